@@ -1,0 +1,44 @@
+"""The ``choreo`` command line: a thin layer over the Python API in :mod:`choreo`.
+
+Each submodule registers its commands on the shared typer ``app``.
+"""
+
+from __future__ import annotations
+
+from typing import Annotated
+
+import typer
+
+from .. import __version__
+from ._common import app, out
+
+
+def _version(value: bool) -> None:
+    if value:
+        out.print(f"choreo {__version__}")
+        raise typer.Exit()
+
+
+@app.callback()
+def main(
+    version: Annotated[
+        bool, typer.Option("--version", "-V", callback=_version, is_eager=True, help="Print the version and exit.")
+    ] = False,
+) -> None:
+    """choreo writes new 2D skeleton dances that move to your music, in the style you name.
+
+    Typical use:  choreo generate song.mp3 --style locking --render
+    """
+
+
+# Registering the commands: import order is the order of `choreo --help`.
+import importlib as _importlib
+
+for _name in ("extract", "render", "train", "styles", "generate", "evaluate"):
+    try:
+        _importlib.import_module(f"{__name__}.{_name}")
+    except ModuleNotFoundError as _exc:  # a command module not written yet
+        if _exc.name != f"{__name__}.{_name}":
+            raise
+
+__all__ = ["app"]

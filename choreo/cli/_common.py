@@ -1,0 +1,101 @@
+"""The typer app, shared option aliases and the one place where errors become messages.
+
+Every command module registers itself with ``@command()``; the wrapper turns a
+:class:`~choreo.errors.ChoreoError` into one red line on stderr and exit code 1, so no user ever
+sees a traceback for bad input. Set ``CHOREO_DEBUG=1`` to get the traceback of an unexpected error.
+"""
+
+from __future__ import annotations
+
+import functools
+import os
+from pathlib import Path
+from typing import Annotated, Callable, Optional
+
+import typer
+from rich.console import Console
+
+from ..errors import ChoreoError
+
+app = typer.Typer(
+    name="choreo",
+    help="Music-to-dance choreography: give it a song and a dance style, get a new 2D skeleton dance.",
+    no_args_is_help=True,
+    add_completion=False,
+    rich_markup_mode="rich",
+    context_settings={"help_option_names": ["-h", "--help"]},
+    pretty_exceptions_enable=False,
+)
+
+console = Console(stderr=True, highlight=False)
+out = Console(highlight=False)  # stdout: tables and results that scripts may capture
+
+
+def fail(message: str, code: int = 1) -> typer.Exit:
+    """Print one red error line on stderr and return the Exit to raise."""
+    console.print(f"[bold red]error:[/] {message}", soft_wrap=True)
+    return typer.Exit(code)
+
+
+def command(*args, **kwargs) -> Callable:
+    """``@app.command`` plus the error boundary."""
+
+    def decorate(func: Callable) -> Callable:
+        @functools.wraps(func)
+        def wrapper(*a, **kw):
+            try:
+                return func(*a, **kw)
+            except ChoreoError as exc:
+                raise fail(str(exc)) from None
+            except KeyboardInterrupt:
+                raise fail("interrupted (nothing half-written was left behind)", 130) from None
+            except (typer.Exit, typer.Abort, SystemExit):
+                raise
+            except Exception as exc:  # noqa: BLE001 - the last line of defence against tracebacks
+                if os.environ.get("CHOREO_DEBUG"):
+                    raise
+                raise fail(f"unexpected {type(exc).__name__}: {exc} (set CHOREO_DEBUG=1 for the traceback)") from None
+
+        return app.command(*args, **kwargs)(wrapper)
+
+    return decorate
+
+
+# Option aliases shared by the commands, so every command spells them the same way.
+Quiet = Annotated[bool, typer.Option("--quiet", "-q", help="Print nothing but errors (no progress bars).")]
+Force = Annotated[bool, typer.Option("--force", "-f", help="Overwrite output files that already exist.")]
+Seed = Annotated[
+    Optional[int], typer.Option("--seed", "-s", help="Random seed: the same seed gives the same result. Default: a fresh one each run.")
+]
+OutDir = Annotated[
+    Optional[Path], typer.Option("--out-dir", "-o", help="Folder for the outputs (default: the current folder).")
+]
+ModelOpt = Annotated[
+    str, typer.Option("--model", "-m", help="A shipped model name (see `choreo styles`) or a path to a .pt model file.")
+]
+
+
+def progress(quiet: bool = False, transient: bool = False):
+    """A rich progress bar on stderr, silent when ``quiet``."""
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
+
+    return Progress(
+        TextColumn("[bold]{task.description}"),
+        BarColumn(),
+        MofNCompleteColumn(),
+        TimeElapsedColumn(),
+        TimeRemainingColumn(),
+        console=console,
+        disable=quiet,
+        transient=transient,
+    )
+
+
+def report_batch(failures: list[tuple[str, str]], total: int, what: str = "file") -> None:
+    """End of a batch: list the failures (one line each) and exit 1 if there were any."""
+    if not failures:
+        return
+    console.print(f"[bold red]{len(failures)} of {total} {what}(s) failed:[/]")
+    for name, reason in failures:
+        console.print(f"  [red]-[/] {name}: {reason}", soft_wrap=True)
+    raise typer.Exit(1)

@@ -1,0 +1,72 @@
+"""Small file helpers shared by every writer: atomic writes and overwrite protection."""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import os
+import tempfile
+from pathlib import Path
+from typing import Any, Iterator
+
+import numpy as np
+
+from .errors import OutputError
+
+
+def check_writable(path: str | os.PathLike, force: bool = False) -> Path:
+    """Refuse to overwrite an existing file unless ``force``; make sure the folder can be written."""
+    path = Path(path)
+    if path.is_dir():
+        raise OutputError(f"{path}: is a directory, expected a file name")
+    if path.exists() and not force:
+        raise OutputError(f"{path}: already exists (use --force to overwrite, or choose another -o)")
+    parent = path.parent if str(path.parent) else Path(".")
+    try:
+        parent.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise OutputError(f"{parent}: cannot create output folder ({exc.strerror or exc})") from None
+    if not os.access(parent, os.W_OK):
+        raise OutputError(f"{parent}: output folder is not writable")
+    return path
+
+
+@contextlib.contextmanager
+def atomic_path(path: str | os.PathLike, force: bool = False) -> Iterator[Path]:
+    """Yield a temporary path beside ``path``; on success rename it onto ``path``.
+
+    An interrupted or failed write leaves no file at ``path`` (and no temp file behind), so a
+    half-written output can never look finished. The temp name keeps the suffix, so writers that
+    pick a format from the extension (numpy, OpenCV, ffmpeg) still work.
+    """
+    path = check_writable(path, force)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.stem}.", suffix=f".part{path.suffix}", dir=path.parent)
+    os.close(fd)
+    tmp_path = Path(tmp)
+    try:
+        yield tmp_path
+        os.replace(tmp_path, path)
+    except BaseException:
+        with contextlib.suppress(OSError):
+            tmp_path.unlink()
+        raise
+
+
+def save_npy(path: str | os.PathLike, array: np.ndarray, force: bool = False) -> Path:
+    with atomic_path(path, force) as tmp:
+        with open(tmp, "wb") as f:
+            np.save(f, array)
+    return Path(path)
+
+
+def save_npz(path: str | os.PathLike, force: bool = False, **arrays: Any) -> Path:
+    with atomic_path(path, force) as tmp:
+        with open(tmp, "wb") as f:
+            np.savez(f, **arrays)
+    return Path(path)
+
+
+def save_json(path: str | os.PathLike, obj: Any, force: bool = False) -> Path:
+    with atomic_path(path, force) as tmp:
+        tmp.write_text(json.dumps(obj, indent=2, sort_keys=False) + "\n")
+    return Path(path)

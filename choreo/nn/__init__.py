@@ -1,0 +1,1 @@
+"""Neural network modules of the GenDance model (paper section 4)."""

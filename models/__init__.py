@@ -1,0 +1,1 @@
+"""The shipped default model: weights, style files and the registry (see registry.json)."""

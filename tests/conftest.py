@@ -1,0 +1,36 @@
+"""Shared fixtures: where the real data lives, and small synthetic inputs.
+
+Tests that need ../shared/data use the ``shared_data`` fixture (or the ``needs_shared`` mark) and skip
+cleanly when it is absent, so a fresh clone without the data still passes.
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import pytest
+
+REPO = Path(__file__).resolve().parents[1]
+SHARED = Path(os.environ.get("CHOREO_SHARED", REPO.parent / "shared"))
+DATA = SHARED / "data"
+
+needs_shared = pytest.mark.skipif(not (DATA / "coach-v1" / "manifest.json").exists(), reason="../shared/data is absent")
+
+
+@pytest.fixture(scope="session")
+def shared_data() -> Path:
+    if not (DATA / "coach-v1" / "manifest.json").exists():
+        pytest.skip("../shared/data is absent")
+    return DATA
+
+
+@pytest.fixture(autouse=True, scope="session")
+def _few_threads():
+    # Two cores here: keep torch from oversubscribing when tests run beside other work.
+    try:
+        import torch
+
+        torch.set_num_threads(max(1, min(2, os.cpu_count() or 1)))
+    except ImportError:
+        pass
