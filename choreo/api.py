@@ -1,0 +1,329 @@
+"""The Python API under the CLI: load a model, fit and sample styles, generate and render dances.
+
+    import choreo
+    model = choreo.load_model()                      # the shipped default (sha256-checked)
+    dance = choreo.generate("song.mp3", style="locking", model=model, seed=7)
+    dance.save("song.locking.npy")                   # poses (T, 21, 2) + a JSON sidecar
+    choreo.render(dance, "song.locking.mp4", music="song.mp3")
+
+Every function raises :class:`choreo.ChoreoError` (with a one-line message) for bad input and prints
+nothing; long work reports through an optional ``progress(done, total)`` callback.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+import secrets
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Callable, Iterable, Optional, Sequence, Union
+
+import numpy as np
+
+from . import __version__
+from .errors import ChoreoError, MotionError, StyleError
+
+Progress = Optional[Callable[[int, int], None]]
+StyleSpec = Union[str, os.PathLike, "Style", Sequence[tuple[str, float]]]  # noqa: F821
+
+DANCE_FORMAT_VERSION = 1
+MUSIC_SUFFIX = ".music.npz"
+
+
+# --------------------------------------------------------------------------------------------- models
+
+
+def load_model(name_or_path: Union[str, os.PathLike] = "default"):
+    """A shipped model by registry name (``"default"``) or a ``.pt`` file / training run folder.
+
+    The checkpoint is loaded with ``torch.load(weights_only=True)`` and rebuilt from the config stored
+    inside it; a shipped file whose sha256 does not match the registry is refused.
+    """
+    from .model import load_model as _load
+    from .registry import resolve_model
+
+    path, entry = resolve_model(name_or_path)
+    model = _load(path)
+    model.choreo_source = entry.name if entry else str(path)
+    model.choreo_styles_dir = entry.styles_dir if entry else Path(path).parent / "styles"
+    return model
+
+
+def _as_model(model):
+    return load_model(model) if isinstance(model, (str, os.PathLike)) else model
+
+
+# --------------------------------------------------------------------------------------------- styles
+
+
+def style_dirs(model=None) -> list[Path]:
+    """Where style names are looked up: the model's own styles first, then the user style folder."""
+    from .styles import user_style_dir
+
+    dirs = []
+    if model is not None and getattr(model, "choreo_styles_dir", None) is not None:
+        dirs.append(Path(model.choreo_styles_dir))
+    dirs.append(user_style_dir())
+    return dirs
+
+
+def load_style(spec: StyleSpec, model=None):
+    """A style name, a style file, a :class:`~choreo.styles.Style`, or a mix ``[(name, weight), ...]``.
+
+    With ``model`` given, the style must belong to it (same fingerprint).
+    """
+    from .styles import Style, check_model, mix, parse_mix, resolve_style
+
+    if isinstance(spec, Style):
+        style = spec
+    elif isinstance(spec, (list, tuple)):
+        style = mix([load_style(name, model) for name, _ in spec], [w for _, w in spec])
+    else:
+        text = str(spec)
+        if "=" in text:  # "popping=0.7,locking=0.3"
+            return load_style(parse_mix(text), model)
+        path = resolve_style(text, style_dirs(model))
+        style = Style.load(path)
+        if model is not None:
+            check_model(style, model.fingerprint, path)
+    if model is not None and not isinstance(spec, (str, os.PathLike)):
+        check_model(style, model.fingerprint)
+    return style
+
+
+def _content_hash(path: Path) -> str:
+    digest = hashlib.sha256()
+    files = sorted(p for p in path.rglob("*") if p.is_file()) if path.is_dir() else [path]
+    for file in files:
+        digest.update(file.name.encode())
+        with open(file, "rb") as f:
+            while block := f.read(1 << 20):
+                digest.update(block)
+    return digest.hexdigest()
+
+
+def motion_windows(poses: np.ndarray, window: int, hop: Optional[int] = None) -> np.ndarray:
+    """Overlapping windows of a model-space dance ``(T, 21, 2)`` -> ``(N, window, 21, 2)``."""
+    hop = hop or max(1, window // 2)
+    if len(poses) < window:
+        return np.zeros((0, window) + poses.shape[1:], dtype=np.float32)
+    starts = range(0, len(poses) - window + 1, hop)
+    return np.stack([poses[s : s + window] for s in starts]).astype(np.float32)
+
+
+def read_clips(inputs: Iterable[Union[str, os.PathLike]], progress: Progress = None):
+    """Every coach clip under ``inputs`` (files or folders) -> list of (path, Motion) and failures."""
+    from .motion_io import find_motion_inputs, read_motion
+
+    paths: list[Path] = []
+    failures: list[tuple[str, str]] = []
+    for item in inputs:
+        try:
+            paths.extend(find_motion_inputs(Path(item)))
+        except ChoreoError as exc:
+            failures.append((str(item), str(exc)))
+    clips = []
+    for i, path in enumerate(paths):
+        try:
+            clips.append((path, read_motion(path)))
+        except ChoreoError as exc:
+            failures.append((str(path), str(exc)))
+        if progress:
+            progress(i + 1, len(paths))
+    return clips, failures
+
+
+def fit_style(
+    inputs: Iterable[Union[str, os.PathLike]],
+    name: str,
+    model="default",
+    description: str = "",
+    progress: Progress = None,
+):
+    """Fit a style from coach clips: the Gaussian of the style learner's attention weights (paper 5.4).
+
+    Each clip is normalised to model space, cut into the style learner's windows (half overlap),
+    and every window's attention weights (4 heads x 10 prototypes) are collected.
+    Returns ``(style, failures)``: unreadable clips are skipped and reported, not fatal.
+    """
+    from .skeleton import normalize
+    from .styles import fit_style as _fit
+
+    model = _as_model(model)
+    clips, failures = read_clips(inputs, progress)
+    windows, used = [], []
+    for path, motion in clips:
+        poses, _ = normalize(motion.poses)
+        w = motion_windows(poses, model.window_frames)
+        if len(w) == 0:
+            failures.append((str(path), f"shorter than one style window ({model.window_frames} frames)"))
+            continue
+        windows.append(w)
+        used.append({"name": motion.name, "sha256": _content_hash(path), "windows": int(len(w))})
+    if not windows:
+        reason = "; ".join(f"{n}: {r}" for n, r in failures[:3]) or "no coach clips found"
+        raise StyleError(f"no usable coach clip for style {name!r} ({reason})")
+    all_windows = np.concatenate(windows)
+    attention, embeddings = model.style_attention(all_windows)
+    style = _fit(
+        attention,
+        name=name,
+        model_fingerprint=model.fingerprint,
+        embeddings=embeddings,
+        clips=used,
+        description=description or f"fitted from {len(used)} clip(s), {len(all_windows)} windows",
+    )
+    return style, failures
+
+
+def sample_style(style: StyleSpec, n: int, model="default", seed: Optional[int] = None, spread: float = 1.0):
+    """Draw ``n`` attention-weight samples ``(n, H, P)`` from a style and the embeddings ``(n, D)`` they give."""
+    model = _as_model(model)
+    style = load_style(style, model)
+    rng = np.random.default_rng(seed)
+    attention = style.sample(n, rng, spread=spread)
+    return attention, model.embed_from_attention(attention)
+
+
+# --------------------------------------------------------------------------------------------- dances
+
+
+@dataclass
+class Dance:
+    """A generated dance: ``poses (T, 21, 2)`` float32 in model space at ``fps``, and how it was made."""
+
+    poses: np.ndarray
+    fps: float = 30.0
+    metadata: dict = field(default_factory=dict)
+
+    @property
+    def seconds(self) -> float:
+        return len(self.poses) / self.fps
+
+    def save(self, path: Union[str, os.PathLike], force: bool = False) -> Path:
+        """Write ``path`` (.npy, what ``choreo render`` reads) and ``<stem>.json`` beside it, atomically."""
+        from .io_utils import check_writable, save_json, save_npy
+
+        path = Path(path)
+        sidecar = path.with_suffix(".json")
+        check_writable(path, force)
+        check_writable(sidecar, force)
+        save_npy(path, self.poses.astype(np.float32), force=force)
+        save_json(sidecar, self.metadata, force=force)
+        return path
+
+
+def load_music(song: Union[str, os.PathLike]):
+    """A song file, or a ``.music.npz`` written by ``choreo extract`` -> MusicFeatures."""
+    from .audio import MusicFeatures, extract_music
+
+    song = Path(song)
+    if song.name.endswith(MUSIC_SUFFIX):
+        return MusicFeatures.load(song)
+    return extract_music(song)
+
+
+def _init_pose(init_pose, model, rng: np.random.Generator) -> np.ndarray:
+    """None/"random" -> a sample of the pose VAE; a file -> its first frame in model space."""
+    if init_pose is None or (isinstance(init_pose, str) and init_pose == "random"):
+        return model.sample_init_pose(rng)
+    if isinstance(init_pose, np.ndarray):
+        pose = init_pose
+    else:
+        from .motion_io import read_motion
+        from .skeleton import normalize
+
+        path = Path(init_pose)
+        if path.suffix == ".npy":
+            try:
+                array = np.load(path, allow_pickle=False)
+            except (OSError, ValueError) as exc:
+                raise MotionError(f"{path}: cannot read the initial pose ({exc})") from None
+            if array.shape == (21, 2):
+                return array.astype(np.float32)
+        pose = normalize(read_motion(path).poses)[0][0]
+    pose = np.asarray(pose, dtype=np.float32)
+    if pose.shape != (21, 2) or not np.isfinite(pose).all():
+        raise MotionError(f"initial pose must be 21 finite (x, y) joints, got shape {pose.shape}")
+    return pose
+
+
+def style_label(spec: StyleSpec) -> str:
+    """A short name for file names: "locking", "popping70-locking30", or the style file's stem."""
+    from .styles import Style, parse_mix
+
+    if isinstance(spec, Style):
+        return spec.name
+    if isinstance(spec, (list, tuple)):
+        total = sum(w for _, w in spec) or 1.0
+        return "-".join(f"{n}{round(100 * w / total)}" for n, w in spec)
+    text = str(spec)
+    if "=" in text:
+        return style_label(parse_mix(text))
+    return Path(text).stem if text.endswith(".json") else text
+
+
+def generate(
+    song: Union[str, os.PathLike],
+    style: StyleSpec,
+    model="default",
+    seed: Optional[int] = None,
+    spread: float = 1.0,
+    init_pose=None,
+    music=None,
+) -> Dance:
+    """A new dance for the whole ``song`` in ``style``.
+
+    One attention-weight vector is drawn from the style's Gaussian (``spread`` scales its spread: 0 gives
+    the style's mean), turned into a style embedding, and the generator dances the whole song with it,
+    continuously, from an initial pose (a pose-VAE sample unless ``init_pose`` is given).
+    Same ``seed``, same dance; without one a fresh seed is drawn and recorded in the metadata.
+    ``music`` may pass pre-extracted MusicFeatures (then ``song`` only names it).
+    """
+    model = _as_model(model)
+    style_obj = load_style(style, model)
+    if spread < 0 or not np.isfinite(spread):
+        raise StyleError(f"--spread must be a finite number >= 0, got {spread}")
+    music = music if music is not None else load_music(song)
+    if seed is None:
+        seed = secrets.randbits(31)
+    rng = np.random.default_rng(seed)
+    attention = style_obj.sample(1, rng, spread=spread)  # (1, H, P)
+    embedding = model.embed_from_attention(attention)[0]
+    pose0 = _init_pose(init_pose, model, rng)
+    poses = model.generate(music.features, music.beat_times, embedding, init_pose=pose0, seed=seed)
+    metadata = {
+        "format_version": DANCE_FORMAT_VERSION,
+        "choreo_version": __version__,
+        "song": str(Path(song).resolve()) if Path(song).exists() else str(song),
+        "style": style_label(style),
+        "style_name": style_obj.name,
+        "attention": np.asarray(attention[0]).round(6).tolist(),
+        "spread": spread,
+        "seed": int(seed),
+        "init_pose": "random" if init_pose is None or isinstance(init_pose, str) and init_pose == "random" else str(init_pose),
+        "model": getattr(model, "choreo_source", "?"),
+        "model_fingerprint": model.fingerprint,
+        "fps": 30.0,
+        "frames": int(len(poses)),
+        "tempo_bpm": float(music.tempo),
+    }
+    return Dance(poses=np.asarray(poses, dtype=np.float32), metadata=metadata)
+
+
+def render(dance, out: Union[str, os.PathLike], music=None, force: bool = False, progress: Progress = None, **options):
+    """Render a Dance, a ``(T, 21, 2)`` array or a dance file to a stick-figure MP4 (music muxed in)."""
+    from .render import render_video
+
+    if isinstance(dance, Dance):
+        poses = dance.poses
+        if music is None and dance.metadata.get("song") and Path(dance.metadata["song"]).exists():
+            music = dance.metadata["song"]
+    elif isinstance(dance, np.ndarray):
+        poses = dance
+    else:
+        from .motion_io import read_motion
+
+        poses = read_motion(dance).poses
+    return render_video(poses, out, music=music, force=force, progress=progress, **options)

@@ -1,0 +1,124 @@
+"""Style knowledge on the command line: ``styles``, ``fit-style``, ``sample-style``."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Annotated, List, Optional
+
+import numpy as np
+import typer
+
+from ..errors import ChoreoError
+from ._common import Force, ModelOpt, Quiet, Seed, command, console, out, progress
+
+
+@command("styles")
+def styles_command(
+    model: ModelOpt = "default",
+) -> None:
+    """List the styles you can name with --style: those shipped with the model and your own.
+
+    Your own style files live in $CHOREO_STYLE_DIR, else ~/.config/choreo/styles
+    (`choreo fit-style` writes there when no --out is given).
+    """
+    from rich.table import Table
+
+    from .. import api
+    from ..styles import Style, list_styles
+
+    loaded = api.load_model(model)
+    table = Table(title=f"styles for model {getattr(loaded, 'choreo_source', model)}")
+    for column in ("name", "where", "windows", "clips", "description"):
+        table.add_column(column)
+    for folder in api.style_dirs(loaded):
+        for name, path in list_styles([folder]):
+            try:
+                style = Style.load(path)
+            except ChoreoError as exc:
+                table.add_row(name, str(folder), "-", "-", f"[red]unreadable: {exc}[/]")
+                continue
+            other = style.model_fingerprint != loaded.fingerprint
+            description = ("[yellow](for another model)[/] " if other else "") + (style.description or "")
+            table.add_row(name, str(folder), str(style.n_windows), str(len(style.clips)), description)
+    out.print(table)
+
+
+@command("fit-style")
+def fit_style_command(
+    coach: Annotated[List[Path], typer.Argument(help="Coach clips or folders of clips (pack .npz, BVH, OpenPose folders, .npy).", show_default=False)],
+    out_path: Annotated[Optional[Path], typer.Option("--out", "-o", help="Style file to write (default: <name>.json in your style folder).")] = None,
+    name: Annotated[Optional[str], typer.Option("--name", "-n", help="The style's name (default: the --out file's stem, else the first input's name).")] = None,
+    description: Annotated[str, typer.Option("--description", "-d", help="One line shown by `choreo styles`.")] = "",
+    model: ModelOpt = "default",
+    force: Force = False,
+    quiet: Quiet = False,
+) -> None:
+    """Learn a style from coach dances: the Gaussian of how much it favours each prototype move.
+
+    Examples:
+
+      choreo fit-style coach/popping/ --out popping.json
+
+      choreo fit-style my-clips/*.bvh --name robot      (then: choreo generate song.wav --style robot)
+    """
+    from .. import api
+    from ..io_utils import check_writable
+    from ..styles import user_style_dir
+
+    name = name or (out_path.stem if out_path else Path(coach[0]).stem.split(".")[0])
+    out_path = out_path or user_style_dir() / f"{name}.json"
+    check_writable(out_path, force)
+    loaded = api.load_model(model)
+    with progress(quiet, transient=True) as bar:
+        task = bar.add_task("reading clips", total=None)
+        style, failures = api.fit_style(coach, name, loaded, description, progress=lambda d, t: bar.update(task, completed=d, total=t))
+    style.save(out_path, force=force)
+    for path, reason in failures:
+        console.print(f"[yellow]skipped[/] {path}: {reason}", soft_wrap=True)
+    if not quiet:
+        console.print(f"[green]wrote[/] {out_path}: style {style.name!r} from {len(style.clips)} clip(s), {style.n_windows} windows")
+    if failures:
+        raise typer.Exit(1)
+
+
+@command("sample-style")
+def sample_style_command(
+    style: Annotated[str, typer.Argument(help="A style name or style .json file.", show_default=False)],
+    n: Annotated[int, typer.Option("-n", min=1, help="How many samples.")] = 5,
+    seed: Seed = None,
+    spread: Annotated[float, typer.Option("--spread", min=0.0, help="Scale of the style's spread (0 = its mean).")] = 1.0,
+    out_path: Annotated[Optional[Path], typer.Option("--out", "-o", help="Write the samples (weights + embeddings) as JSON.")] = None,
+    model: ModelOpt = "default",
+    force: Force = False,
+) -> None:
+    """Draw attention weights from a style's Gaussian, and the style embeddings they give.
+
+    Each sample is 4 heads x 10 prototype weights (each head sums to 1). Without --out, prints a
+    table: per sample, the favourite prototype of each head and its weight.
+    """
+    from rich.table import Table
+
+    from .. import api
+    from ..io_utils import check_writable, save_json
+
+    if out_path is not None:
+        check_writable(out_path, force)
+    attention, embeddings = api.sample_style(style, n, model=model, seed=seed, spread=spread)
+    if out_path is not None:
+        save_json(
+            out_path,
+            {"style": style, "seed": seed, "spread": spread, "attention": np.round(attention, 6).tolist(), "embeddings": np.round(embeddings, 6).tolist()},
+            force=force,
+        )
+        console.print(f"[green]wrote[/] {n} samples to {out_path}")
+        return
+    table = Table(title=f"{n} samples of {style} (spread {spread})")
+    table.add_column("sample")
+    for h in range(attention.shape[1]):
+        table.add_column(f"head {h + 1}: top prototype (weight)")
+    table.add_column("|embedding|")
+    for i, sample in enumerate(attention):
+        cells = [f"p{int(np.argmax(w)) + 1} ({w.max():.2f})" for w in sample]
+        table.add_row(str(i + 1), *cells, f"{np.linalg.norm(embeddings[i]):.3f}")
+    out.print(table)
