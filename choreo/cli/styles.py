@@ -122,3 +122,39 @@ def sample_style_command(
         cells = [f"p{int(np.argmax(w)) + 1} ({w.max():.2f})" for w in sample]
         table.add_row(str(i + 1), *cells, f"{np.linalg.norm(embeddings[i]):.3f}")
     out.print(table)
+
+
+@command("inspect-styles")
+def inspect_styles_command(
+    styles: Annotated[Optional[List[str]], typer.Argument(help="Style names or files (default: every style of the model).", show_default=False)] = None,
+    out_dir: Annotated[Path, typer.Option("--out-dir", "-o", help="Folder for the PNG figures.")] = Path("."),
+    n: Annotated[int, typer.Option("-n", min=2, help="Samples drawn from each style's Gaussian.")] = 300,
+    seed: Seed = 0,
+    model: ModelOpt = "default",
+    force: Force = False,
+) -> None:
+    """Draw the paper's Fig. 3 and Fig. 4 for your styles, as PNG files.
+
+    [bold]style-pca.png[/]: the style embeddings of samples of each style, on their first two principal
+    components (do the styles form separate clusters?). [bold]style-attention.png[/]: how much each style
+    favours each prototype move, per attention head (mean bar, 5-95 % whisker).
+    """
+    from .. import api
+    from ..figures import attention_figure, pca_figure, write_png
+    from ..io_utils import check_writable
+    from ..styles import list_styles
+
+    loaded = api.load_model(model)
+    if not styles:
+        styles = sorted({name for name, _ in list_styles(api.style_dirs(loaded))})
+        if not styles:
+            raise ChoreoError("no styles found for this model (fit one with `choreo fit-style`)")
+    targets = [out_dir / "style-pca.png", out_dir / "style-attention.png"]
+    for path in targets:
+        check_writable(path, force)
+    attention, embeddings = {}, {}
+    for k, name in enumerate(styles):
+        attention[name], embeddings[name] = api.sample_style(name, n, model=loaded, seed=None if seed is None else seed + k)
+    write_png(targets[0], pca_figure(embeddings, f"style embeddings of {n} samples per style (PCA)"), force)
+    write_png(targets[1], attention_figure(attention, "attention weights per (head, prototype), per style"), force)
+    console.print(f"[green]wrote[/] {targets[0]} and {targets[1]}")
