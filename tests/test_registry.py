@@ -1,0 +1,54 @@
+"""The model registry: names and paths resolve, a corrupted shipped file is refused."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from choreo.errors import ModelError
+from choreo.registry import file_sha256, resolve_model
+
+
+def _models_dir(tmp_path, payload: bytes, sha: str | None = None):
+    (tmp_path / "tiny.pt").write_bytes(payload)
+    registry = {
+        "format_version": 1,
+        "default": "tiny",
+        "models": {"tiny": {"file": "tiny.pt", "sha256": sha or file_sha256(tmp_path / "tiny.pt")}},
+    }
+    (tmp_path / "registry.json").write_text(json.dumps(registry))
+    return tmp_path
+
+
+def test_name_and_default_resolve(tmp_path, monkeypatch):
+    monkeypatch.setenv("CHOREO_MODELS_DIR", str(_models_dir(tmp_path, b"weights")))
+    path, entry = resolve_model("default")
+    assert path == tmp_path / "tiny.pt" and entry.name == "tiny"
+    assert resolve_model("tiny")[0] == path
+
+
+def test_corrupted_shipped_file_is_refused(tmp_path, monkeypatch):
+    folder = _models_dir(tmp_path, b"weights")
+    (folder / "tiny.pt").write_bytes(b"weightz")  # same size, one byte flipped
+    monkeypatch.setenv("CHOREO_MODELS_DIR", str(folder))
+    with pytest.raises(ModelError, match="sha256 does not match"):
+        resolve_model("tiny")
+
+
+def test_unknown_name_lists_available(tmp_path, monkeypatch):
+    monkeypatch.setenv("CHOREO_MODELS_DIR", str(_models_dir(tmp_path, b"weights")))
+    with pytest.raises(ModelError, match="available models: tiny"):
+        resolve_model("nope")
+
+
+def test_missing_path_and_run_folder(tmp_path, monkeypatch):
+    monkeypatch.setenv("CHOREO_MODELS_DIR", str(_models_dir(tmp_path / "m" if (tmp_path / "m").mkdir() is None else tmp_path, b"w")))
+    with pytest.raises(ModelError, match="no such model file"):
+        resolve_model(tmp_path / "absent.pt")
+    run = tmp_path / "run"
+    run.mkdir()
+    with pytest.raises(ModelError, match="is a directory"):
+        resolve_model(run)
+    (run / "model.pt").write_bytes(b"x")
+    assert resolve_model(run)[0] == run / "model.pt"
