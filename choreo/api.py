@@ -58,13 +58,12 @@ def _as_model(model):
 
 
 def style_dirs(model=None) -> list[Path]:
-    """Where style names are looked up: the model's own styles first, then the user style folder."""
+    """Where style names are looked up: your style folder first (your own fit wins), then the model's."""
     from .styles import user_style_dir
 
-    dirs = []
+    dirs = [user_style_dir()]
     if model is not None and getattr(model, "choreo_styles_dir", None) is not None:
         dirs.append(Path(model.choreo_styles_dir))
-    dirs.append(user_style_dir())
     return dirs
 
 
