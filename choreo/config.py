@@ -1,0 +1,183 @@
+"""Dataclass configs of the GenDance network and of its training, stored inside every checkpoint.
+
+``ModelConfig()`` is the paper's model (section 5.1); ``ModelConfig.tiny()`` is the same code with tiny
+sizes, for tests and smoke runs. ``TrainConfig`` holds everything the paper leaves open (window length,
+batch, optimiser, scheduled sampling, augmentation). Both load from JSON with ``from_file`` so that
+``choreo train --config FILE`` can override any field.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+from .errors import ChoreoError
+
+NUM_JOINTS = 21
+POSE_DIM = 2 * NUM_JOINTS  # 42: (x, y) of the 21 choreo joints, flattened joint-major
+NUM_AUDIO_FEATURES = 36  # choreo.audio.NUM_FEATURES
+# Derived rhythm channels appended to the 36 audio features (choreo.model.music_input):
+# beat one-hot, sin and cos of the beat phase, has_audio flag, has_beats flag.
+NUM_RHYTHM_CHANNELS = 5
+MUSIC_INPUT_DIM = NUM_AUDIO_FEATURES + NUM_RHYTHM_CHANNELS  # 41
+
+
+def _from_dict(cls, values: dict[str, Any], source: str):
+    names = {f.name for f in dataclasses.fields(cls)}
+    unknown = sorted(set(values) - names)
+    if unknown:
+        raise ChoreoError(f"{source}: unknown {cls.__name__} field(s) {', '.join(unknown)} (known: {', '.join(sorted(names))})")
+    base = asdict(cls())
+    base.update(values)
+    for key, value in list(base.items()):  # JSON has lists where the dataclass has tuples
+        if isinstance(value, list):
+            base[key] = tuple(value)
+    return cls(**base)
+
+
+@dataclass(frozen=True)
+class ModelConfig:
+    """Sizes of the four networks. Defaults are the paper's (AAAI 2023, section 5.1)."""
+
+    # --- style embedding learner (section 4.1) ---
+    style_conv_channels: tuple[int, ...] = (16, 32, 64)  # 3x3 stride-2 conv stack over the motion-shift image
+    style_gru_units: int = 128  # d_gru: the 1-layer GRU whose last state is z_motion
+    num_prototypes: int = 10  # d_w: rows of the codebook W (prototype motion patterns)
+    num_heads: int = 4  # H: attention heads of Eq. 1
+    style_window: int = 120  # frames of a reference window the style learner reads (4 s at 30 fps)
+    # --- music encoder (section 4.3) ---
+    music_layers: int = 4  # transformer layers
+    d_model: int = 128  # must equal style_gru_units (the paper says so; the two are concatenated per step)
+    music_heads: int = 4  # attention heads of each transformer layer
+    music_ffn: int = 256  # feed-forward width of each transformer layer
+    music_band: int = 60  # local attention: each frame sees +-music_band frames (2 s) per layer
+    music_dropout: float = 0.1  # dropout inside the transformer layers (training only)
+    # --- dance generator ---
+    lstm_layers: int = 3  # stacked LSTM layers
+    lstm_units: int = 128  # hidden units per LSTM layer (FC lstm_units -> 42 after it)
+    # --- initial-pose VAE (Eq. 3) ---
+    vae_hidden: int = 128  # 42 -> 128 -> 16 and 16 -> 128 -> 42
+    vae_latent: int = 16
+    # --- losses (Eq. 2, 5) ---
+    lambda_style: float = 1.0  # weight of the contrastive loss
+    contrastive_margin: float = 2.0  # m in Eq. 2
+    lambda_velocity: float = 1.0  # weight of the L1 loss on frame-to-frame velocities (not in the paper: against frozen poses)
+    vae_kl_weight: float = 0.01  # weight of the KL term next to the per-coordinate L1 reconstruction of the VAE
+
+    def __post_init__(self):
+        if self.d_model != self.style_gru_units:
+            raise ChoreoError(f"model config: d_model ({self.d_model}) must equal style_gru_units ({self.style_gru_units})")
+        if self.d_model % self.music_heads:
+            raise ChoreoError(f"model config: d_model ({self.d_model}) must be divisible by music_heads ({self.music_heads})")
+
+    @classmethod
+    def paper(cls) -> "ModelConfig":
+        return cls()
+
+    @classmethod
+    def tiny(cls) -> "ModelConfig":
+        """Same code, tiny sizes: tests and smoke runs in seconds."""
+        return cls(
+            style_conv_channels=(8, 8, 8),
+            style_gru_units=32,
+            num_prototypes=4,
+            num_heads=4,
+            style_window=48,
+            music_layers=1,
+            d_model=32,
+            music_heads=4,
+            music_ffn=32,
+            music_band=16,
+            music_dropout=0.0,
+            lstm_layers=1,
+            lstm_units=32,
+            vae_hidden=32,
+            vae_latent=4,
+        )
+
+    @classmethod
+    def from_dict(cls, values: dict[str, Any], source: str = "model config") -> "ModelConfig":
+        return _from_dict(cls, values, source)
+
+
+@dataclass(frozen=True)
+class TrainConfig:
+    """How the model is trained. The paper is silent on all of this; see the README for why these values."""
+
+    window: int = 120  # frames per training window (4 s); also the style reference length
+    batch_size: int = 32  # windows per optimiser step (per process under torchrun)
+    lr: float = 1e-3  # AdamW learning rate (cosine decay to lr_min over the run after warmup)
+    lr_min: float = 1e-5
+    warmup_steps: int = 200
+    weight_decay: float = 1e-4
+    grad_clip: float = 1.0  # max gradient norm
+    steps: int = 6000  # optimiser steps of the main training (overridden by --steps / --epochs)
+    teacher_forcing_start: float = 0.5  # probability to feed the true previous pose at step 0 of training...
+    teacher_forcing_end_frac: float = 0.3  # ...decaying linearly to 0 at this fraction of the run (free-running after)
+    detach_feedback: bool = False  # detach the fed-back prediction (the authors' demo does); False = BPTT through it
+    style_balance: float = 0.5  # style sampling weight = frames**style_balance (0 uniform over styles, 1 by length)
+    mirror_prob: float = 0.5  # augmentation: mirror left/right
+    yaw_degrees: tuple[float, ...] = (-30.0, -15.0, 0.0, 15.0, 30.0)  # augmentation: camera yaws of 3D clips
+    scale_jitter: float = 0.05  # augmentation: uniform scale factor 1 +- this
+    shift_jitter: float = 0.05  # augmentation: uniform x/y offset +- this (model units, torso ~ 1)
+    use_contrastive: bool = True  # False = the "no contrastive loss" ablation (paper Table 2)
+    use_music_less_clips: bool = True  # False = drop clips with neither audio nor beats (ablation)
+    vae_steps: int = 2000  # pre-training steps of the initial-pose VAE
+    vae_batch: int = 256
+    vae_lr: float = 2e-3
+    test_fraction: float = 0.2  # the last 20 % of every clip is the held-out test split
+    align_dwm: bool = True  # check and correct the Dance-with-Melody music offsets (choreo.data.check_alignment)
+    checkpoint_minutes: float = 3.0  # write a checkpoint at least this often
+    log_every: int = 25  # steps between log lines
+    num_threads: int = 0  # torch threads per process (0 = leave torch's default)
+
+    @classmethod
+    def from_dict(cls, values: dict[str, Any], source: str = "train config") -> "TrainConfig":
+        return _from_dict(cls, values, source)
+
+
+@dataclass(frozen=True)
+class RunConfig:
+    """A model config plus a train config, as read from ``--config``."""
+
+    model: ModelConfig = field(default_factory=ModelConfig)
+    train: TrainConfig = field(default_factory=TrainConfig)
+
+
+def tiny_train_config() -> TrainConfig:
+    """Training settings matching ``ModelConfig.tiny()``: short windows, small batches, few steps."""
+    return TrainConfig(window=48, batch_size=8, steps=200, warmup_steps=10, vae_steps=100, vae_batch=64, log_every=10)
+
+
+def from_file(path: str | Path) -> RunConfig:
+    """Read ``{"base": "paper"|"tiny", "model": {...}, "train": {...}}`` (every key optional) from JSON."""
+    path = Path(path)
+    try:
+        values = json.loads(path.read_text())
+    except FileNotFoundError:
+        raise ChoreoError(f"{path}: config file not found (use --config paper, tiny or a JSON file)") from None
+    except (OSError, json.JSONDecodeError) as exc:
+        raise ChoreoError(f"{path}: not a readable JSON config ({exc})") from None
+    if not isinstance(values, dict):
+        raise ChoreoError(f"{path}: a config must be a JSON object with keys base, model, train")
+    unknown = sorted(set(values) - {"base", "model", "train"})
+    if unknown:
+        raise ChoreoError(f"{path}: unknown config key(s) {', '.join(unknown)} (known: base, model, train)")
+    base = named_config(values.get("base", "paper"))
+    model = _from_dict(ModelConfig, {**asdict(base.model), **values.get("model", {})}, str(path))
+    train = _from_dict(TrainConfig, {**asdict(base.train), **values.get("train", {})}, str(path))
+    return RunConfig(model, train)
+
+
+def named_config(name: str) -> RunConfig:
+    """``paper`` (the default), ``tiny``, or a path to a JSON file."""
+    if name == "paper":
+        return RunConfig(ModelConfig(), TrainConfig())
+    if name == "tiny":
+        return RunConfig(ModelConfig.tiny(), tiny_train_config())
+    if name.endswith(".json") or Path(name).exists():
+        return from_file(name)
+    raise ChoreoError(f"unknown config {name!r}: use paper, tiny or a path to a JSON file")

@@ -1,0 +1,344 @@
+"""GenDance: the style learner, music encoder, dance generator and initial-pose VAE in one module.
+
+Training calls ``forward(batch)`` for the loss terms; the rest of choreo uses the numpy inference API:
+``music_input``, ``style_attention``, ``embed_from_attention``, ``sample_init_pose``, ``generate``,
+``window_frames``, ``fingerprint``; files go through ``save_model`` / ``load_model``.
+
+Music input per frame (41 channels): the 36 audio features z-scored with the training set's statistics
+(stored in the model) and set to 0 where there is no audio, then 5 rhythm channels derived from beat times:
+beat one-hot, sin and cos of the beat phase (0 -> 1 between consecutive beats), has_audio, has_beats.
+Clips that only have beat times (mocap without its music) still teach rhythm; clips with neither teach
+style and poses with an all-zero music input.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+from dataclasses import asdict
+from pathlib import Path
+
+import numpy as np
+import torch
+from torch import nn
+
+from .config import MUSIC_INPUT_DIM, NUM_AUDIO_FEATURES, NUM_JOINTS, POSE_DIM, ModelConfig
+from .errors import ModelError
+from .nn.generator import DanceGenerator
+from .nn.music import MusicEncoder
+from .nn.pose_vae import PoseVAE
+from .nn.style import StyleLearner, contrastive_loss
+
+FPS = 30
+FORMAT_VERSION = 1
+# Channel indices of the music input after the 36 audio features.
+BEAT_CHANNEL, PHASE_SIN, PHASE_COS, HAS_AUDIO, HAS_BEATS = range(NUM_AUDIO_FEATURES, MUSIC_INPUT_DIM)
+
+
+# ----------------------------------------------------------------------------------------------- rhythm
+def regular_beats(beat_times: np.ndarray) -> tuple[np.ndarray, float]:
+    """Sorted beats with skipped beats filled in (a gap of ~k periods gets k-1 evenly spaced beats).
+
+    Returns (beats (B',), median period in s). Needs at least 2 beats.
+    """
+    beats = np.unique(np.asarray(beat_times, dtype=np.float64))
+    beats = beats[np.isfinite(beats)]
+    if len(beats) < 2:
+        return beats, 0.0
+    period = float(np.median(np.diff(beats)))
+    filled = [beats[:1]]
+    for a, b in zip(beats[:-1], beats[1:]):
+        k = max(1, int(round((b - a) / period)))
+        filled.append(a + (b - a) * np.arange(1, k + 1) / k)
+    return np.concatenate(filled), period
+
+
+def rhythm_channels(beat_times: np.ndarray | None, n_frames: int, fps: float = FPS) -> np.ndarray:
+    """Beat times (s from frame 0) -> (T, 4): beat one-hot, sin(2 pi phase), cos(2 pi phase), has_beats.
+
+    The phase goes 0 -> 1 between consecutive beats and is extrapolated with the median period for one
+    period before the first and after the last beat; outside that, and with fewer than 2 beats, all 0.
+    """
+    out = np.zeros((n_frames, 4), np.float32)
+    if beat_times is None or n_frames == 0:
+        return out
+    beats, period = regular_beats(beat_times)
+    if len(beats) < 2 or period <= 0:
+        return out
+    times = np.arange(n_frames) / fps
+    index = np.searchsorted(beats, times, side="right") - 1  # the beat at or before t
+    phase = np.empty(n_frames)
+    before, after = index < 0, index >= len(beats) - 1
+    inside = ~before & ~after
+    k = index[inside]
+    phase[inside] = (times[inside] - beats[k]) / (beats[k + 1] - beats[k])
+    phase[before] = np.mod((times[before] - beats[0]) / period, 1.0)
+    phase[after] = np.mod((times[after] - beats[-1]) / period, 1.0)
+    covered = (times >= beats[0] - period) & (times <= beats[-1] + period)
+    frames = np.round(beats * fps).astype(np.int64)
+    frames = frames[(frames >= 0) & (frames < n_frames)]
+    out[frames, 0] = 1.0
+    out[:, 1] = np.where(covered, np.sin(2 * np.pi * phase), 0.0)
+    out[:, 2] = np.where(covered, np.cos(2 * np.pi * phase), 0.0)
+    out[:, 3] = covered
+    return out
+
+
+def raw_music_input(
+    features: np.ndarray | None, beat_times: np.ndarray | None, n_frames: int, audio_mask: np.ndarray | None = None
+) -> np.ndarray:
+    """The un-normalised music input (T, 41): 36 audio features (0 where absent), beat one-hot, phase sin/cos,
+    has_audio, has_beats. ``features`` (T, 36) or None, ``audio_mask`` (T,) bool (default: all True if
+    features are given), ``beat_times`` in s from frame 0 or None."""
+    out = np.zeros((n_frames, MUSIC_INPUT_DIM), np.float32)
+    if features is not None:
+        features = np.asarray(features, np.float32)
+        if features.shape != (n_frames, NUM_AUDIO_FEATURES):
+            raise ModelError(f"music features must be ({n_frames}, {NUM_AUDIO_FEATURES}), got {features.shape}")
+        mask = np.ones(n_frames, bool) if audio_mask is None else np.asarray(audio_mask, bool)
+        out[:, :NUM_AUDIO_FEATURES] = np.where(mask[:, None], np.nan_to_num(features), 0.0)
+        out[:, HAS_AUDIO] = mask
+    rhythm = rhythm_channels(beat_times, n_frames)
+    out[:, BEAT_CHANNEL] = rhythm[:, 0]
+    out[:, PHASE_SIN] = rhythm[:, 1]
+    out[:, PHASE_COS] = rhythm[:, 2]
+    out[:, HAS_BEATS] = rhythm[:, 3]
+    return out
+
+
+# ------------------------------------------------------------------------------------------------ model
+class GenDance(nn.Module):
+    def __init__(self, config: ModelConfig | None = None):
+        super().__init__()
+        self.config = config = config or ModelConfig()
+        self.style_learner = StyleLearner(
+            POSE_DIM, tuple(config.style_conv_channels), config.style_gru_units, config.num_prototypes, config.num_heads
+        )
+        self.music_encoder = MusicEncoder(
+            MUSIC_INPUT_DIM, config.d_model, config.music_layers, config.music_heads, config.music_ffn,
+            config.music_band, config.music_dropout,
+        )
+        self.generator = DanceGenerator(config.d_model, config.style_gru_units, POSE_DIM, config.lstm_units, config.lstm_layers)
+        self.pose_vae = PoseVAE(POSE_DIM, config.vae_hidden, config.vae_latent)
+        # Data statistics, set once from the training set (choreo.train) and saved with the weights.
+        self.register_buffer("music_mean", torch.zeros(NUM_AUDIO_FEATURES))
+        self.register_buffer("music_std", torch.ones(NUM_AUDIO_FEATURES))
+        self.register_buffer("pose_mean", torch.zeros(POSE_DIM))
+        self.register_buffer("pose_std", torch.ones(POSE_DIM))
+
+    # -------------------------------------------------------------------------------- normalisation
+    def set_statistics(self, music_mean, music_std, pose_mean, pose_std) -> None:
+        for name, value in (("music_mean", music_mean), ("music_std", music_std), ("pose_mean", pose_mean), ("pose_std", pose_std)):
+            getattr(self, name).copy_(torch.as_tensor(np.asarray(value, np.float32)))
+
+    def normalize_music(self, raw: torch.Tensor) -> torch.Tensor:
+        """(..., 41) raw music input -> z-scored audio channels (0 where has_audio = 0), rhythm channels as is."""
+        audio = (raw[..., :NUM_AUDIO_FEATURES] - self.music_mean) / self.music_std
+        audio = audio * raw[..., HAS_AUDIO : HAS_AUDIO + 1]
+        return torch.cat([audio, raw[..., NUM_AUDIO_FEATURES:]], dim=-1)
+
+    def _to_net(self, poses: torch.Tensor) -> torch.Tensor:
+        return (poses - self.pose_mean) / self.pose_std
+
+    def _from_net(self, poses: torch.Tensor) -> torch.Tensor:
+        return poses * self.pose_std + self.pose_mean
+
+    # ------------------------------------------------------------------------------------- training
+    def forward(
+        self,
+        batch: dict[str, torch.Tensor],
+        teacher_forcing: float = 0.0,
+        detach_feedback: bool = False,
+        use_contrastive: bool = True,
+        generator: torch.Generator | None = None,
+    ) -> dict[str, torch.Tensor]:
+        """Loss terms of Eq. 5 (plus the velocity term) for one batch.
+
+        batch: ``music`` (B, T, 41) raw music input; ``poses`` (B, T+1, 42) model space, frame 0 is the
+        initial pose; ``mask`` (B, T+1, 42) 1 where the joint was measured; ``reference`` (B, Tr, 42) a
+        different window of the same style; ``style`` (B,) int style ids.
+        Returns {"loss", "pose", "velocity", "contrastive"} (scalars).
+        """
+        config = self.config
+        poses = self._to_net(batch["poses"])
+        mask = batch["mask"]
+        _, style = self.style_learner(self._to_net(batch["reference"]))
+        music = self.music_encoder(self.normalize_music(batch["music"]))
+        predicted, _ = self.generator(
+            music, style, poses[:, 0], target=poses[:, 1:], teacher_forcing=teacher_forcing,
+            detach_feedback=detach_feedback, generator=generator,
+        )
+        predicted = self._from_net(predicted)  # (B, T, 42) model space
+        target = batch["poses"][:, 1:]
+        target_mask = mask[:, 1:]
+        pose_loss = ((predicted - target).abs() * target_mask).sum() / target_mask.sum().clamp(min=1)
+        full = torch.cat([batch["poses"][:, :1], predicted], dim=1)
+        velocity_mask = mask[:, 1:] * mask[:, :-1]
+        velocity_error = (full[:, 1:] - full[:, :-1]) - (batch["poses"][:, 1:] - batch["poses"][:, :-1])
+        velocity_loss = (velocity_error.abs() * velocity_mask).sum() / velocity_mask.sum().clamp(min=1)
+        if use_contrastive:
+            style_loss = contrastive_loss(style, batch["style"], config.contrastive_margin)
+        else:
+            style_loss = style.sum() * 0.0
+        loss = pose_loss + config.lambda_velocity * velocity_loss + config.lambda_style * style_loss
+        return {"loss": loss, "pose": pose_loss, "velocity": velocity_loss, "contrastive": style_loss}
+
+    def vae_loss(self, poses: torch.Tensor, generator: torch.Generator | None = None) -> dict[str, torch.Tensor]:
+        """Eq. 3 on single poses (B, 42) model space (computed in the network's standardised space)."""
+        return self.pose_vae.loss(self._to_net(poses), self.config.vae_kl_weight, generator)
+
+    # ------------------------------------------------------------------------------------ inference
+    @property
+    def window_frames(self) -> int:
+        """Frames of one reference window for the style learner."""
+        return self.config.style_window
+
+    @property
+    def device(self) -> torch.device:
+        return self.music_mean.device
+
+    @property
+    def fingerprint(self) -> str:
+        """Short stable hash of the config and every weight and buffer (style files name their model by it)."""
+        digest = hashlib.sha256(json.dumps(asdict(self.config), sort_keys=True).encode())
+        for name, tensor in sorted(self.state_dict().items()):
+            digest.update(name.encode())
+            digest.update(tensor.detach().cpu().contiguous().numpy().tobytes())
+        return digest.hexdigest()[:16]
+
+    def music_input(self, features: np.ndarray, beat_times: np.ndarray | None) -> torch.Tensor:
+        """Music features (T, 36) from choreo.audio + beat times (s) -> normalised music input (T, 41)."""
+        features = np.asarray(features, np.float32)
+        if features.ndim != 2 or features.shape[1] != NUM_AUDIO_FEATURES:
+            raise ModelError(f"music features must have shape (T, {NUM_AUDIO_FEATURES}), got {features.shape}")
+        raw = raw_music_input(features, beat_times, len(features))
+        return self.normalize_music(torch.from_numpy(raw).to(self.device))
+
+    def _pose_windows(self, windows: np.ndarray) -> torch.Tensor:
+        windows = np.asarray(windows, np.float32)
+        if windows.ndim != 4 or windows.shape[2:] != (NUM_JOINTS, 2) or windows.shape[1] < 2:
+            raise ModelError(f"style windows must have shape (N, T, {NUM_JOINTS}, 2) with T >= 2, got {windows.shape}")
+        if not np.isfinite(windows).all():
+            raise ModelError("style windows contain NaN or inf: fill missing joints first")
+        return torch.from_numpy(windows.reshape(len(windows), windows.shape[1], POSE_DIM)).to(self.device)
+
+    @torch.no_grad()
+    def style_attention(self, windows: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Reference windows (N, T, 21, 2) model space -> (attention (N, H, P), embeddings (N, D)), numpy."""
+        was_training = self.training
+        self.eval()
+        try:
+            attention, embedding = self.style_learner(self._to_net(self._pose_windows(windows)))
+        finally:
+            self.train(was_training)
+        return attention.cpu().numpy(), embedding.cpu().numpy()
+
+    @torch.no_grad()
+    def embed_from_attention(self, attention: np.ndarray) -> np.ndarray:
+        """Attention weights (N, H, P) -> style embeddings (N, D): the exact map of the forward pass."""
+        attention = np.asarray(attention, np.float32)
+        config = self.config
+        if attention.ndim != 3 or attention.shape[1:] != (config.num_heads, config.num_prototypes):
+            raise ModelError(f"attention must have shape (N, {config.num_heads}, {config.num_prototypes}), got {attention.shape}")
+        embedding = self.style_learner.embed_from_attention(torch.from_numpy(attention).to(self.device))
+        return embedding.cpu().numpy()
+
+    @torch.no_grad()
+    def sample_init_pose(self, rng: int | np.random.Generator | None = None) -> np.ndarray:
+        """One initial pose (21, 2) model space from the VAE; the same seed gives the same pose."""
+        seed = int(rng.integers(2**63 - 1)) if isinstance(rng, np.random.Generator) else (0 if rng is None else int(rng))
+        generator = torch.Generator().manual_seed(seed)
+        latent = torch.randn(1, self.config.vae_latent, generator=generator).to(self.device)
+        pose = self._from_net(self.pose_vae.decode(latent))
+        return pose.view(NUM_JOINTS, 2).cpu().numpy().astype(np.float32)
+
+    @torch.no_grad()
+    def generate(
+        self,
+        features: np.ndarray,
+        beat_times: np.ndarray | None,
+        style_embedding: np.ndarray,
+        init_pose: np.ndarray | None = None,
+        seed: int | None = None,
+        progress=None,
+    ) -> np.ndarray:
+        """A dance for the whole song: features (T, 36), beat times (s), style embedding (D,),
+        init pose (21, 2) model space or None (sampled from the VAE with ``seed``) -> poses (T, 21, 2)
+        model space. One continuous LSTM roll-out: no window boundaries for any T.
+        ``progress(done_frames, total_frames)`` is called now and then if given."""
+        was_training = self.training
+        self.eval()
+        try:
+            music = self.music_encoder(self.music_input(features, beat_times)[None])  # (1, T, D)
+            style = torch.as_tensor(np.asarray(style_embedding, np.float32)).reshape(1, -1).to(self.device)
+            if style.shape[1] != self.config.style_gru_units:
+                raise ModelError(f"style embedding must have {self.config.style_gru_units} values, got {style.shape[1]}")
+            if init_pose is None:
+                init_pose = self.sample_init_pose(seed)
+            init = np.asarray(init_pose, np.float32)
+            if init.shape != (NUM_JOINTS, 2) or not np.isfinite(init).all():
+                raise ModelError(f"init pose must be a finite ({NUM_JOINTS}, 2) array, got {init.shape}")
+            previous = self._to_net(torch.from_numpy(init.reshape(1, POSE_DIM)).to(self.device))
+            state = self.generator.initial_state(previous)
+            total = music.shape[1]
+            out = np.empty((total, POSE_DIM), np.float32)
+            chunk = 300
+            for start in range(0, total, chunk):
+                piece, state = self.generator(music[:, start : start + chunk], style, previous, state=state)
+                previous = piece[:, -1]
+                out[start : start + piece.shape[1]] = self._from_net(piece)[0].cpu().numpy()
+                if progress is not None:
+                    progress(min(start + chunk, total), total)
+        finally:
+            self.train(was_training)
+        return out.reshape(total, NUM_JOINTS, 2)
+
+
+# ------------------------------------------------------------------------------------------------ files
+def model_payload(model: GenDance, extra: dict | None = None) -> dict:
+    return {
+        "format_version": FORMAT_VERSION,
+        "config": asdict(model.config),
+        "model_state_dict": {k: v.detach().cpu() for k, v in model.state_dict().items()},
+        "extra": dict(extra or {}),
+    }
+
+
+def save_model(model: GenDance, path: str | Path, extra: dict | None = None, force: bool = False) -> Path:
+    """Write ``{"format_version", "config", "model_state_dict", "extra"}`` atomically (torch.save)."""
+    from .io_utils import atomic_path
+
+    with atomic_path(path, force) as tmp:
+        torch.save(model_payload(model, extra), tmp)
+    return Path(path)
+
+
+def model_from_payload(payload, source: str) -> GenDance:
+    if not isinstance(payload, dict) or "model_state_dict" not in payload or "config" not in payload:
+        raise ModelError(f"{source}: not a choreo model file (no config / model_state_dict inside)")
+    version = payload.get("format_version")
+    if version != FORMAT_VERSION:
+        raise ModelError(f"{source}: model format version {version}, this choreo reads version {FORMAT_VERSION} (retrain or update choreo)")
+    try:
+        config = ModelConfig.from_dict(dict(payload["config"]), source)
+        model = GenDance(config)
+        model.load_state_dict(payload["model_state_dict"])
+    except (RuntimeError, TypeError, ValueError, KeyError) as exc:
+        raise ModelError(f"{source}: weights do not match the config stored in the file ({str(exc).splitlines()[0]})") from None
+    except Exception as exc:  # ChoreoError from the config
+        raise ModelError(f"{source}: bad model config ({exc})") from None
+    model.extra = dict(payload.get("extra") or {})
+    model.eval()
+    return model
+
+
+def load_model(path: str | Path, map_location: str = "cpu") -> GenDance:
+    """Load a file written by ``save_model`` (``weights_only=True``: no code is unpickled)."""
+    path = Path(path)
+    if not path.is_file():
+        raise ModelError(f"{path}: model file not found")
+    try:
+        payload = torch.load(path, map_location=map_location, weights_only=True)
+    except Exception as exc:  # noqa: BLE001 - truncated, not a zip, not torch, unsafe pickle...
+        raise ModelError(f"{path}: corrupt or not a choreo model file ({type(exc).__name__})") from None
+    return model_from_payload(payload, str(path))

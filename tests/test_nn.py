@@ -1,0 +1,163 @@
+"""The four networks and the losses: the paper's shapes, Eq. 1-3 invariants, chunked music encoding,
+save -> load and the numpy inference API."""
+
+from __future__ import annotations
+
+import itertools
+import math
+
+import numpy as np
+import pytest
+import torch
+
+from choreo.config import MUSIC_INPUT_DIM, ModelConfig
+from choreo.errors import ModelError
+from choreo.model import GenDance, load_model, raw_music_input, rhythm_channels, save_model
+from choreo.nn.music import MusicEncoder
+from choreo.nn.pose_vae import PoseVAE, kl_to_standard_normal
+from choreo.nn.style import contrastive_loss
+
+
+@pytest.fixture(scope="module")
+def paper_model():
+    torch.manual_seed(0)
+    return GenDance(ModelConfig()).eval()
+
+
+def test_paper_shapes(paper_model):
+    model, config = paper_model, ModelConfig()
+    batch, frames = 3, 120
+    poses = torch.randn(batch, frames, 42)
+    z = model.style_learner.encoder(poses)
+    assert z.shape == (batch, 128)  # d_gru
+    assert model.style_learner.codebook.prototypes.shape == (10, 128)  # W
+    attention, embedding = model.style_learner(poses)
+    assert attention.shape == (batch, 4, 10) and embedding.shape == (batch, 128)
+    convs = [m for m in model.style_learner.encoder.convs if isinstance(m, torch.nn.Conv2d)]
+    assert [c.out_channels for c in convs] == [16, 32, 64]
+    assert all(c.kernel_size == (3, 3) and c.stride == (2, 2) for c in convs)
+    assert model.style_learner.encoder.gru.num_layers == 1 and model.style_learner.encoder.gru.hidden_size == 128
+    music = model.music_encoder(torch.randn(batch, frames, MUSIC_INPUT_DIM))
+    assert music.shape == (batch, frames, 128) and len(model.music_encoder.layers) == 4
+    lstm = model.generator.lstm
+    assert lstm.num_layers == 3 and lstm.hidden_size == 128
+    assert (model.generator.head.in_features, model.generator.head.out_features) == (128, 42)
+    out, _ = model.generator(music, embedding, torch.randn(batch, 42))
+    assert out.shape == (batch, frames, 42)
+    vae = model.pose_vae
+    assert [l.out_features for l in vae.encoder if isinstance(l, torch.nn.Linear)] == [128, 32]  # mu + logvar of 16
+    assert [l.out_features for l in vae.decoder if isinstance(l, torch.nn.Linear)] == [128, 42]
+    assert vae.sample(5).shape == (5, 42)
+    assert config.lambda_style == 1.0 and config.contrastive_margin == 2.0
+
+
+def test_attention_is_convex_combination_of_projected_prototypes(paper_model):
+    model = paper_model
+    attention, embedding = model.style_learner(torch.randn(6, 120, 42))
+    assert torch.all(attention >= 0)
+    torch.testing.assert_close(attention.sum(-1), torch.ones(6, 4))
+    codebook = model.style_learner.codebook
+    values = codebook.value(codebook.prototypes).view(10, 4, 128)  # V_h(W) computed by hand: (P, H, D)
+    expected = sum(attention[:, h] @ values[:, h] for h in range(4)) / 4
+    torch.testing.assert_close(embedding, expected)
+    # The numpy API uses the very same map.
+    np.testing.assert_allclose(model.embed_from_attention(attention.detach().numpy()), embedding.detach().numpy(), atol=1e-6)
+
+
+def test_contrastive_loss_equals_eq2_by_hand():
+    e = torch.tensor([[0.0, 0.0], [3.0, 4.0], [0.6, 0.8], [1.0, 0.0]])
+    labels = torch.tensor([0, 0, 1, 1])
+    m = 2.0
+    expected = []
+    for i, j in itertools.combinations(range(4), 2):
+        dis = math.dist(e[i].tolist(), e[j].tolist())
+        y = 0 if labels[i] == labels[j] else 1
+        expected.append(0.5 * ((1 - y) * dis**2 + y * max(0.0, m - dis) ** 2))
+    # By hand: pairs (0,1) same: 25/2; (0,2) diff dis 1: 0.5; (0,3) diff dis 1: 0.5; (1,2) diff dis 4: 0;
+    # (1,3) diff dis sqrt(20): 0; (2,3) same dis^2 0.8: 0.4.
+    assert np.allclose(expected, [12.5, 0.5, 0.5, 0.0, 0.0, 0.4])
+    assert contrastive_loss(e, labels, m).item() == pytest.approx(np.mean(expected), rel=1e-5)
+
+
+def test_vae_kl_matches_closed_form_and_monte_carlo():
+    mu = torch.tensor([[0.5, -1.0, 0.0]])
+    logvar = torch.tensor([[0.0, math.log(0.25), math.log(4.0)]])
+    by_hand = 0.5 * sum(m**2 + v - 1 - math.log(v) for m, v in zip([0.5, -1.0, 0.0], [1.0, 0.25, 4.0]))
+    assert kl_to_standard_normal(mu, logvar).item() == pytest.approx(by_hand, rel=1e-6)
+    q = torch.distributions.Normal(mu, (0.5 * logvar).exp())
+    p = torch.distributions.Normal(torch.zeros(3), torch.ones(3))
+    assert torch.distributions.kl_divergence(q, p).sum().item() == pytest.approx(by_hand, rel=1e-5)
+    vae = PoseVAE(42, 128, 16)
+    losses = vae.loss(torch.randn(8, 42), kl_weight=0.5)
+    assert torch.isclose(losses["vae"], losses["vae_l1"] + 0.5 * losses["vae_kl"])
+
+
+def test_chunked_music_encoding_equals_unchunked():
+    torch.manual_seed(1)
+    encoder = MusicEncoder(MUSIC_INPUT_DIM, 16, layers=2, heads=2, ffn=16, band=5, dropout=0.0).eval()
+    with torch.no_grad():
+        for p in encoder.parameters():
+            p.add_(torch.randn_like(p) * 0.1)  # non-zero relative biases too
+        music = torch.randn(2, 203, MUSIC_INPUT_DIM)
+        whole = encoder._encode(music)
+        for chunk in (7, 30, 64):
+            torch.testing.assert_close(encoder(music, chunk=chunk), whole, atol=1e-5, rtol=1e-5)
+    # and the output at a frame does not depend on frames further than the receptive field
+    far = music.clone()
+    far[:, 100:] += 5.0
+    with torch.no_grad():
+        changed = encoder._encode(far)
+    torch.testing.assert_close(changed[:, : 100 - encoder.receptive_field], whole[:, : 100 - encoder.receptive_field])
+
+
+def test_rhythm_channels():
+    beats = np.array([1.0, 1.5, 2.0, 3.0, 3.5])  # a skipped beat at 2.5
+    r = rhythm_channels(beats, 150)
+    assert r[30, 0] == 1 and r[45, 0] == 1 and r[75, 0] == 1 and r[70, 0] == 0  # 2.5 s skipped, filled in
+    phase = np.mod(np.arctan2(r[:, 1], r[:, 2]) / (2 * np.pi), 1)
+    assert phase[30] == pytest.approx(0.0, abs=1e-6) and phase[37] == pytest.approx(7 / 15, abs=1e-5)
+    assert phase[82] == pytest.approx((82 / 30 - 2.5) / 0.5, abs=1e-5)  # the filled-in beat at 2.5 s
+    assert r[20, 3] == 1 and r[10, 3] == 0  # covered from one period before the first beat
+    assert phase[20] == pytest.approx(np.mod((20 / 30 - 1.0) / 0.5, 1), abs=1e-5)
+    assert np.all(rhythm_channels(None, 10) == 0) and np.all(rhythm_channels(np.array([1.0]), 10) == 0)
+    raw = raw_music_input(None, beats, 150)
+    assert raw.shape == (150, MUSIC_INPUT_DIM) and np.all(raw[:, :36] == 0) and np.all(raw[:, 39] == 0)
+
+
+def test_save_load_identical_and_generate_any_length(tmp_path):
+    torch.manual_seed(2)
+    model = GenDance(ModelConfig.tiny())
+    model.set_statistics(np.full(36, 0.5), np.full(36, 2.0), np.full(42, 0.1), np.full(42, 0.7))
+    path = save_model(model, tmp_path / "m.pt", extra={"styles": ["a"]})
+    loaded = load_model(path)
+    assert loaded.fingerprint == model.fingerprint and loaded.extra == {"styles": ["a"]}
+    rng = np.random.default_rng(0)
+    features = rng.normal(size=(400, 36)).astype(np.float32)  # longer than a window and than a chunk
+    windows = rng.normal(size=(3, model.window_frames, 21, 2)).astype(np.float32)
+    attention, embedding = model.style_attention(windows)
+    attention2, embedding2 = loaded.style_attention(windows)
+    np.testing.assert_array_equal(attention, attention2)
+    np.testing.assert_array_equal(embedding, embedding2)
+    dance = model.generate(features, np.arange(0, 13, 0.5), embedding[0], seed=3)
+    assert dance.shape == (400, 21, 2) and dance.dtype == np.float32 and np.isfinite(dance).all()
+    np.testing.assert_array_equal(dance, loaded.generate(features, np.arange(0, 13, 0.5), embedding[0], seed=3))
+    np.testing.assert_array_equal(model.sample_init_pose(5), loaded.sample_init_pose(5))
+    assert model.generate(features[:1], None, embedding[0], seed=0).shape == (1, 21, 2)
+
+
+def test_load_model_refuses_bad_files(tmp_path):
+    with pytest.raises(ModelError, match="not found"):
+        load_model(tmp_path / "missing.pt")
+    (tmp_path / "junk.pt").write_bytes(b"not a torch file")
+    with pytest.raises(ModelError, match="corrupt"):
+        load_model(tmp_path / "junk.pt")
+    model = GenDance(ModelConfig.tiny())
+    payload = {"format_version": 99, "config": {}, "model_state_dict": {}}
+    torch.save(payload, tmp_path / "v99.pt")
+    with pytest.raises(ModelError, match="version 99"):
+        load_model(tmp_path / "v99.pt")
+    from dataclasses import asdict
+
+    torch.save({"format_version": 1, "config": asdict(ModelConfig()), "model_state_dict": model.state_dict()}, tmp_path / "mismatch.pt")
+    with pytest.raises(ModelError, match="do not match"):
+        load_model(tmp_path / "mismatch.pt")
