@@ -118,7 +118,7 @@ class TrainConfig:
     teacher_forcing_start: float = 0.5  # probability to feed the true previous pose at step 0 of training...
     teacher_forcing_end_frac: float = 0.3  # ...decaying linearly to 0 at this fraction of the run (free-running after)
     detach_feedback: bool = False  # detach the fed-back prediction (the authors' demo does); False = BPTT through it
-    style_balance: float = 0.5  # style sampling weight = frames**style_balance (0 uniform over styles, 1 by length)
+    style_balance: float = 0.3  # style sampling weight = frames**style_balance (0 uniform over styles, 1 by length)
     mirror_prob: float = 0.5  # augmentation: mirror left/right
     yaw_degrees: tuple[float, ...] = (-30.0, -15.0, 0.0, 15.0, 30.0)  # augmentation: camera yaws of 3D clips
     scale_jitter: float = 0.05  # augmentation: uniform scale factor 1 +- this
@@ -132,6 +132,8 @@ class TrainConfig:
     align_dwm: bool = True  # check and correct the Dance-with-Melody music offsets (choreo.data.check_alignment)
     checkpoint_minutes: float = 3.0  # write a checkpoint at least this often
     log_every: int = 25  # steps between log lines
+    eval_every: int = 250  # steps between held-out losses (free-running, on fixed test-split windows)
+    eval_windows: int = 64  # test-split windows in that held-out loss
     num_threads: int = 0  # torch threads per process (0 = leave torch's default)
 
     @classmethod

@@ -1,0 +1,501 @@
+"""Training data: aligned (music input, poses) windows of coach clips, style labels and reference windows.
+
+A training directory is either the coach pack (``manifest.json`` naming each clip's style, audio and
+``audio_offset_s``) or a plain layout made by hand: ``DATA/<style>/<clip>.<motion>`` with an optional
+``<clip>.<audio>`` of the same stem (offset 0).
+
+Every clip is read once, turned into model space (3D clips once per augmentation yaw, before projection),
+and its music input (T, 41) is built frame-aligned with its poses (choreo.model.raw_music_input):
+audio features where the clip has audio, rhythm channels from beat times where it has beats, zeros
+otherwise. Extracted music features are cached by file hash.
+
+Hold-out split used by everyone: the LAST ``test_fraction`` (20 %) of every clip's frames is the test
+split, never trained on (``split_point``). Windows come from one split only.
+
+Alignment (``check_alignment``): for clips with audio, the motion beats (local minima of the smoothed
+mean joint speed) are placed on the song's beat grid; the circular mean of their phases is the offset
+error and its resultant length says how consistent it is. Offsets are corrected only where the error is
+consistent (resultant >= ``ALIGN_MIN_RESULTANT``) and the song's beat grid is regular.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Callable, Optional
+
+import numpy as np
+
+from . import skeleton
+from .config import MUSIC_INPUT_DIM, NUM_AUDIO_FEATURES, POSE_DIM, TrainConfig
+from .errors import ChoreoError, DataError
+from .model import FPS, raw_music_input, regular_beats
+
+AUDIO_EXTENSIONS = (".wav", ".flac", ".mp3", ".ogg", ".m4a", ".aac", ".opus")
+ALIGN_MIN_RESULTANT = 0.35  # circular consistency needed before an offset is corrected
+ALIGN_MIN_BEATS = 24  # motion beats needed for a trustworthy phase estimate
+ALIGN_MAX_PERIOD_SPREAD = 0.15  # beat grid regularity: IQR of the beat periods / median period
+
+
+def split_point(n_frames: int, test_fraction: float = 0.2) -> int:
+    """Frames [0, split_point) are the train split, [split_point, n_frames) the held-out test split."""
+    return int(round(n_frames * (1.0 - test_fraction)))
+
+
+@dataclass
+class Alignment:
+    """Result of checking one clip's music offset against its dance."""
+
+    clip: str
+    period_s: float  # median beat period of the song
+    motion_beats: int  # number of motion beats found
+    phase: float  # circular mean phase of the motion beats on the beat grid, in beats, in (-0.5, 0.5]
+    resultant: float  # circular resultant length in [0, 1]: 1 = every motion beat at the same phase
+    correction_s: float  # applied to audio_offset_s (0 when not consistent enough)
+
+    def to_dict(self) -> dict:
+        return {k: (round(v, 4) if isinstance(v, float) else v) for k, v in self.__dict__.items()}
+
+
+@dataclass
+class Clip:
+    """One coach clip in memory, ready to cut windows from."""
+
+    name: str
+    style: str
+    style_id: int
+    poses: dict  # yaw (deg) -> (T, 42) float32 model space, NaN-filled; 2D clips only have yaw 0.0
+    mask: np.ndarray  # (T, 42) float32: 1 where the joint was measured (loss weight), 0 filled/estimated
+    music: np.ndarray  # (T, 41) float32 raw music input (choreo.model.raw_music_input)
+    features: Optional[np.ndarray]  # (T, 36) audio features aligned to the frames (None without audio)
+    beat_times: Optional[np.ndarray]  # beat times in s from frame 0 (None without beats)
+    audio_path: Optional[Path]
+    audio_offset_s: Optional[float]  # after correction
+    train_end: int  # split_point
+    alignment: Optional[Alignment] = None
+
+    @property
+    def n_frames(self) -> int:
+        return len(self.mask)
+
+    @property
+    def has_audio(self) -> bool:
+        return self.features is not None
+
+    @property
+    def has_beats(self) -> bool:
+        return self.beat_times is not None and len(self.beat_times) >= 2
+
+    def frames(self, split: str) -> tuple[int, int]:
+        if split == "train":
+            return 0, self.train_end
+        if split == "test":
+            return self.train_end, self.n_frames
+        if split == "all":
+            return 0, self.n_frames
+        raise ValueError(f"split must be train, test or all, got {split!r}")
+
+    def model_poses(self, yaw: float = 0.0) -> np.ndarray:
+        """(T, 21, 2) model space, front view unless another augmentation yaw is asked for."""
+        return self.poses[yaw].reshape(-1, 21, 2)
+
+
+# --------------------------------------------------------------------------------------------- reading
+@dataclass
+class _PackMotion:
+    poses: np.ndarray
+    confidence: np.ndarray
+    joints3d: Optional[np.ndarray]
+    beat_times: Optional[np.ndarray]
+    estimated: np.ndarray
+
+
+def _read_pack_npz(path: Path) -> _PackMotion:
+    """Minimal reader of the pack's .npz, used only when choreo.motion_io is not installed."""
+    with np.load(path, allow_pickle=False) as z:
+        keypoints = np.asarray(z["keypoints"], np.float32)
+        names = [str(n) for n in z["joint_names"]]
+        confidence = np.asarray(z["confidence"], np.float32) if "confidence" in z else None
+        beats = np.asarray(z["beat_times"], np.float64) if "beat_times" in z else None
+    poses, conf, estimated = skeleton.convert(keypoints, names, confidence)
+    joints3d = None
+    if poses.shape[2] == 3:
+        joints3d = poses
+        poses = skeleton.project(poses)
+    else:
+        poses = poses * np.array([1.0, -1.0], np.float32)  # pixels, y down -> y up
+    return _PackMotion(poses, conf, joints3d, beats, estimated)
+
+
+def _read_motion(path: Path):
+    try:
+        from .motion_io import read_motion
+    except ModuleNotFoundError:
+        if Path(path).suffix == ".npz":
+            return _read_pack_npz(Path(path))
+        raise
+    return read_motion(path)
+
+
+def _file_hash(path: Path) -> str:
+    digest = hashlib.sha256()
+    with open(path, "rb") as f:
+        for block in iter(lambda: f.read(1 << 20), b""):
+            digest.update(block)
+    return digest.hexdigest()[:20]
+
+
+def load_music_features(path: Path, cache_dir: Optional[Path]):
+    """choreo.audio.extract_music(path), cached in ``cache_dir`` by file hash (and feature layout)."""
+    from . import audio
+
+    if cache_dir is None:
+        return audio.extract_music(path)
+    layout = hashlib.sha256(json.dumps([audio.FORMAT_VERSION, *audio.FEATURE_NAMES]).encode()).hexdigest()[:8]
+    cached = Path(cache_dir) / f"{_file_hash(path)}-{layout}.npz"
+    if cached.exists():
+        try:
+            return audio.MusicFeatures.load(cached)
+        except Exception:  # noqa: BLE001 - a broken cache entry is recomputed
+            pass
+    features = audio.extract_music(path)
+    try:
+        cached.parent.mkdir(parents=True, exist_ok=True)
+        if cached.exists():
+            cached.unlink()
+        features.save(cached)
+    except (OSError, ChoreoError):
+        pass
+    return features
+
+
+def align_features(features: np.ndarray, offset_s: float, n_frames: int) -> tuple[np.ndarray, np.ndarray]:
+    """Song features (Ta, 36) at 30 fps + offset (song time of motion frame 0) -> (n_frames, 36) and the
+    (n_frames,) mask of motion frames that have music."""
+    shift = int(round(offset_s * FPS))
+    index = np.arange(n_frames) + shift
+    valid = (index >= 0) & (index < len(features))
+    out = np.zeros((n_frames, features.shape[1]), np.float32)
+    out[valid] = features[index[valid]]
+    return out, valid
+
+
+def motion_beats(poses: np.ndarray, sigma_frames: float = 2.5) -> np.ndarray:
+    """Frames where the movement sharply slows: local minima of the Gaussian-smoothed mean joint speed.
+
+    poses (T, 21, 2) -> sorted frame indices. The speed is mean_j |p[t+1, j] - p[t, j]| (frame t+1/2).
+    """
+    from scipy.ndimage import gaussian_filter1d
+    from scipy.signal import find_peaks
+
+    speed = np.linalg.norm(np.diff(poses, axis=0), axis=-1).mean(-1)
+    smooth = gaussian_filter1d(speed, sigma_frames)
+    minima, _ = find_peaks(-smooth, prominence=0.05 * float(np.median(smooth) + 1e-9))
+    return minima + 0.5
+
+
+def beat_phases(event_times: np.ndarray, beat_times: np.ndarray) -> np.ndarray:
+    """Phase (0..1) of each event on the beat grid; events outside the grid get NaN."""
+    beats, _ = regular_beats(beat_times)
+    index = np.searchsorted(beats, event_times, side="right") - 1
+    ok = (index >= 0) & (index < len(beats) - 1)
+    phase = np.full(len(event_times), np.nan)
+    k = index[ok]
+    phase[ok] = (event_times[ok] - beats[k]) / (beats[k + 1] - beats[k])
+    return phase
+
+
+def check_alignment(name: str, poses: np.ndarray, beat_times: np.ndarray, correct: bool = True) -> Alignment:
+    """Phase of the dance's motion beats on the music's beat grid (beat times in s from motion frame 0).
+
+    The correction (added to audio_offset_s) moves the mean phase to 0, i.e. makes the dance's slow-downs
+    fall on the beats, when the phase is consistent; else 0.
+    """
+    beats, period = regular_beats(beat_times)
+    events = motion_beats(poses) / FPS
+    phase = beat_phases(events, beats)
+    phase = phase[np.isfinite(phase)]
+    if len(phase) == 0 or period <= 0:
+        return Alignment(name, float(period), 0, 0.0, 0.0, 0.0)
+    vector = np.exp(2j * np.pi * phase).mean()
+    mean_phase = float(np.angle(vector) / (2 * np.pi))  # (-0.5, 0.5]
+    resultant = float(abs(vector))
+    periods = np.diff(beats)
+    spread = float((np.percentile(periods, 75) - np.percentile(periods, 25)) / period)
+    consistent = resultant >= ALIGN_MIN_RESULTANT and len(phase) >= ALIGN_MIN_BEATS and spread <= ALIGN_MAX_PERIOD_SPREAD
+    # motion beat at music time b + phase*P: offset' = offset + phase*P puts it on the beat.
+    correction = mean_phase * period if (correct and consistent) else 0.0
+    return Alignment(name, period, len(phase), mean_phase, resultant, float(correction))
+
+
+# --------------------------------------------------------------------------------------------- listing
+@dataclass
+class ClipSource:
+    name: str
+    style: str
+    motion_path: Path
+    audio_path: Optional[Path]
+    audio_offset_s: Optional[float]
+
+
+def list_sources(data_dir: str | Path) -> list[ClipSource]:
+    """The clips of a training directory: the pack's manifest, or ``<style>/<clip>.<motion>`` folders."""
+    data_dir = Path(data_dir)
+    if not data_dir.is_dir():
+        raise DataError(f"{data_dir}: training data folder not found")
+    manifest = data_dir / "manifest.json"
+    if manifest.is_file():
+        try:
+            clips = json.loads(manifest.read_text())["clips"]
+            return [
+                ClipSource(
+                    c["id"], c["style"], data_dir / c["file"],
+                    (data_dir / c["audio"]) if c.get("audio") else None,
+                    float(c["audio_offset_s"]) if c.get("audio_offset_s") is not None else None,
+                )
+                for c in clips
+            ]
+        except (OSError, ValueError, KeyError, TypeError) as exc:
+            raise DataError(f"{manifest}: not a readable clip manifest ({type(exc).__name__}: {exc})") from None
+    from .motion_io import find_motion_inputs
+
+    sources = []
+    for style_dir in sorted(p for p in data_dir.iterdir() if p.is_dir() and not p.name.startswith(".")):
+        found = find_motion_inputs(style_dir)
+        if not found:
+            raise DataError(f"{style_dir}: style folder with no motion file (expected <clip>.npz, .bvh, .json, ...)")
+        for motion_path in found:
+            motion_path = Path(motion_path)
+            stem = motion_path.with_suffix("") if motion_path.is_file() else motion_path
+            audio = next((stem.with_suffix(ext) for ext in AUDIO_EXTENSIONS if stem.with_suffix(ext).is_file()), None)
+            sources.append(ClipSource(f"{style_dir.name}/{stem.name}", style_dir.name, motion_path, audio, 0.0 if audio else None))
+    if not sources:
+        raise DataError(f"{data_dir}: no clips found (expected a manifest.json or <style>/<clip>.<motion> folders)")
+    return sources
+
+
+# --------------------------------------------------------------------------------------------- dataset
+class TrainingData:
+    """All clips of a training directory in memory, and the window sampler of the training loop.
+
+    ``TrainingData(data_dir, config, cache_dir)``; ``.clips``, ``.styles`` (sorted names; style id =
+    index), ``.skipped`` [(name, reason)], ``.warnings`` [(name, reason)], ``.alignments`` [Alignment]; ``sample_batch(rng, ...)`` cuts a
+    style-balanced batch of augmented windows; ``windows(split, length, stride)`` for evaluation.
+    """
+
+    def __init__(
+        self,
+        data_dir: str | Path,
+        config: TrainConfig | None = None,
+        cache_dir: str | Path | None = None,
+        min_frames: int | None = None,
+        progress: Optional[Callable[[int, int, str], None]] = None,
+    ):
+        self.config = config = config or TrainConfig()
+        self.data_dir = Path(data_dir)
+        self.cache_dir = Path(cache_dir) if cache_dir else None
+        self.skipped: list[tuple[str, str]] = []
+        self.alignments: list[Alignment] = []
+        self.warnings: list[tuple[str, str]] = []  # clips used without part of their data
+        window = config.window
+        # a clip must hold one window (+ its initial pose) and one reference window in its train split
+        self.min_frames = min_frames if min_frames is not None else window + 1
+        sources = list_sources(self.data_dir)
+        self.styles = sorted({s.style for s in sources})
+        self.clips: list[Clip] = []
+        for i, source in enumerate(sources):
+            if progress is not None:
+                progress(i, len(sources), source.name)
+            try:
+                clip = self._load_clip(source)
+            except ChoreoError as exc:
+                self.skipped.append((source.name, str(exc)))
+                continue
+            except Exception as exc:  # noqa: BLE001 - one bad file never stops the others
+                self.skipped.append((source.name, f"{type(exc).__name__}: {exc}"))
+                continue
+            if clip.train_end < self.min_frames:
+                self.skipped.append((source.name, f"only {clip.n_frames} frames: its train split is shorter than one window of {self.min_frames}"))
+                continue
+            if not config.use_music_less_clips and not (clip.has_audio or clip.has_beats):
+                self.skipped.append((source.name, "no audio and no beats (use_music_less_clips = false)"))
+                continue
+            self.clips.append(clip)
+        if progress is not None:
+            progress(len(sources), len(sources), "")
+        if not self.clips:
+            reasons = "; ".join(f"{n}: {r}" for n, r in self.skipped[:3])
+            raise DataError(f"{self.data_dir}: no usable clip ({len(self.skipped)} skipped: {reasons})")
+        present = {c.style for c in self.clips}
+        missing = [s for s in self.styles if s not in present]
+        if missing:
+            raise DataError(
+                f"{self.data_dir}: style(s) {', '.join(missing)} have no readable clip long enough for a "
+                f"{window}-frame window (fix or remove those folders)"
+            )
+        self.by_style = {s: [c for c in self.clips if c.style == s] for s in self.styles}
+        frames = np.array([sum(c.train_end for c in self.by_style[s]) for s in self.styles], float)
+        weights = frames ** config.style_balance
+        self.style_probs = weights / weights.sum()
+
+    # ------------------------------------------------------------------------------------ one clip
+    def _load_clip(self, source: ClipSource) -> Clip:
+        motion = _read_motion(source.motion_path)
+        confidence = np.asarray(motion.confidence, np.float32)
+        estimated = np.asarray(getattr(motion, "estimated", np.zeros(21, bool)), bool)
+        measured = (confidence > 0) & ~estimated[None, :]
+        n = len(confidence)
+        views = {}
+        joints3d = getattr(motion, "joints3d", None)
+        yaws = self.config.yaw_degrees if joints3d is not None else (0.0,)
+        if 0.0 not in yaws:
+            yaws = (0.0, *yaws)
+        for yaw in yaws:
+            if joints3d is not None:
+                filled3d = skeleton.fill_missing(np.asarray(joints3d, np.float32), confidence)
+                poses = skeleton.project(filled3d, float(yaw))
+            else:
+                poses = skeleton.fill_missing(np.asarray(motion.poses, np.float32), confidence)
+            normed, _ = skeleton.normalize(poses)
+            if not np.isfinite(normed).all():
+                raise DataError(f"{source.motion_path}: poses still contain NaN after filling missing joints")
+            views[float(yaw)] = normed.reshape(n, POSE_DIM).astype(np.float32)
+        mask = np.repeat(measured.astype(np.float32), 2, axis=1)  # (T, 42), x and y of each joint
+
+        features = beats = None
+        offset = source.audio_offset_s
+        alignment = None
+        music = None
+        if source.audio_path is not None:
+            try:
+                music = load_music_features(source.audio_path, self.cache_dir)
+            except ChoreoError as exc:  # keep the dance, train it without music, and say so
+                self.warnings.append((source.name, f"music not used: {exc}"))
+        if music is not None:
+            offset = float(offset or 0.0)
+            song_beats = np.asarray(music.beat_times, np.float64)
+            # checked for every clip with audio; corrected only for the Dance-with-Melody clips, whose
+            # offsets the pack says are uncertain (MMD and hand-made clips are trusted as given)
+            correct = self.config.align_dwm and source.name.startswith("dwm-")
+            alignment = check_alignment(source.name, views[0.0].reshape(n, 21, 2), song_beats - offset, correct=correct)
+            self.alignments.append(alignment)
+            offset += alignment.correction_s
+            features, audio_mask = align_features(np.asarray(music.features, np.float32), offset, n)
+            beats = song_beats - offset
+            beats = beats[(beats > -2.0) & (beats < n / FPS + 2.0)]
+        else:
+            audio_mask = None
+            if getattr(motion, "beat_times", None) is not None and len(motion.beat_times) >= 2:
+                beats = np.asarray(motion.beat_times, np.float64)
+        raw = raw_music_input(features, beats, n, audio_mask)
+        return Clip(
+            name=source.name, style=source.style, style_id=self.styles.index(source.style), poses=views, mask=mask,
+            music=raw, features=features, beat_times=beats, audio_path=source.audio_path, audio_offset_s=offset,
+            train_end=split_point(n, self.config.test_fraction), alignment=alignment,
+        )
+
+    # ------------------------------------------------------------------------------------ statistics
+    def statistics(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """(music_mean (36,), music_std (36,), pose_mean (42,), pose_std (42,)) over the train split."""
+        audio = [c.music[: c.train_end][c.music[: c.train_end, NUM_AUDIO_FEATURES + 3] > 0, :NUM_AUDIO_FEATURES] for c in self.clips]
+        audio = [a for a in audio if len(a)]
+        if audio:
+            stacked = np.concatenate(audio)
+            music_mean, music_std = stacked.mean(0), stacked.std(0)
+        else:
+            music_mean, music_std = np.zeros(NUM_AUDIO_FEATURES), np.ones(NUM_AUDIO_FEATURES)
+        poses = np.concatenate([c.poses[0.0][: c.train_end] for c in self.clips])
+        music_std = np.where(music_std > 1e-6, music_std, 1.0)
+        pose_std = np.maximum(poses.std(0), 1e-3)
+        return music_mean.astype(np.float32), music_std.astype(np.float32), poses.mean(0).astype(np.float32), pose_std.astype(np.float32)
+
+    def summary(self) -> dict:
+        return {
+            "clips": len(self.clips),
+            "skipped": len(self.skipped),
+            "warnings": len(self.warnings),
+            "styles": {s: len(self.by_style[s]) for s in self.styles},
+            "train_frames": int(sum(c.train_end for c in self.clips)),
+            "test_frames": int(sum(c.n_frames - c.train_end for c in self.clips)),
+            "with_audio": sum(c.has_audio for c in self.clips),
+            "with_beats_only": sum((not c.has_audio) and c.has_beats for c in self.clips),
+        }
+
+    # ------------------------------------------------------------------------------------ sampling
+    def _augment(self, poses: np.ndarray, rng: np.random.Generator, augment: bool) -> np.ndarray:
+        """(T, 42) model space -> augmented copy: mirror, scale and shift jitter (the same for every frame)."""
+        if not augment:
+            return poses.copy()
+        config = self.config
+        p = poses.reshape(len(poses), 21, 2)
+        if rng.random() < config.mirror_prob:
+            p = p[:, list(skeleton.MIRROR)] * np.array([-1.0, 1.0], np.float32)
+        scale = 1.0 + rng.uniform(-config.scale_jitter, config.scale_jitter)
+        shift = rng.uniform(-config.shift_jitter, config.shift_jitter, size=2)
+        return (p * scale + shift).astype(np.float32).reshape(len(poses), POSE_DIM)
+
+    def _cut(self, clip: Clip, start: int, length: int, rng: np.random.Generator, augment: bool):
+        yaw = float(rng.choice(list(clip.poses))) if augment else 0.0
+        poses = self._augment(clip.poses[yaw][start : start + length], rng, augment)
+        return poses
+
+    def _start(self, clip: Clip, length: int, split: str, rng: np.random.Generator, avoid: tuple[int, int] | None = None) -> int:
+        lo, hi = clip.frames(split)
+        last = hi - length
+        if last < lo:
+            raise DataError(f"{clip.name}: the {split} split has {hi - lo} frames, fewer than a window of {length}")
+        if avoid is not None:  # a reference from another part of the same clip: no overlap if there is room
+            a, b = avoid
+            choices = [s for s in (rng.integers(lo, last + 1) for _ in range(8)) if s + length <= a or s >= b]
+            if choices:
+                return int(choices[0])
+        return int(rng.integers(lo, last + 1))
+
+    def sample_batch(
+        self, rng: np.random.Generator, batch_size: int, window: int, reference_window: int, split: str = "train", augment: bool = True
+    ) -> dict[str, np.ndarray]:
+        """A style-balanced batch: ``music`` (B, W, 41), ``poses`` (B, W+1, 42) (frame 0 = initial pose),
+        ``mask`` (B, W+1, 42), ``reference`` (B, Wr, 42) from another clip of the same style when there
+        is one, else another part of the same clip, ``style`` (B,) int64."""
+        styles = rng.choice(len(self.styles), size=batch_size, p=self.style_probs)
+        out = {
+            "music": np.empty((batch_size, window, MUSIC_INPUT_DIM), np.float32),
+            "poses": np.empty((batch_size, window + 1, POSE_DIM), np.float32),
+            "mask": np.empty((batch_size, window + 1, POSE_DIM), np.float32),
+            "reference": np.empty((batch_size, reference_window, POSE_DIM), np.float32),
+            "style": styles.astype(np.int64),
+        }
+        for b, style_id in enumerate(styles):
+            clips = self.by_style[self.styles[style_id]]
+            lengths = np.array([c.train_end for c in clips], float)
+            k = int(rng.choice(len(clips), p=lengths / lengths.sum()))
+            clip = clips[k]
+            start = self._start(clip, window + 1, split, rng)
+            out["poses"][b] = self._cut(clip, start, window + 1, rng, augment)
+            out["mask"][b] = clip.mask[start : start + window + 1]
+            out["music"][b] = clip.music[start + 1 : start + window + 1]
+            if len(clips) > 1:
+                others = [c for i, c in enumerate(clips) if i != k]
+                ref_clip = others[int(rng.integers(len(others)))]
+                ref_start = self._start(ref_clip, reference_window, split, rng)
+            else:
+                ref_clip = clip
+                ref_start = self._start(clip, reference_window, split, rng, avoid=(start, start + window + 1))
+            out["reference"][b] = self._cut(ref_clip, ref_start, reference_window, rng, augment)
+        return out
+
+    def all_train_poses(self) -> np.ndarray:
+        """Every train-split pose of every view (N, 42): the initial-pose VAE's training set."""
+        return np.concatenate([v[: c.train_end] for c in self.clips for v in c.poses.values()])
+
+    def windows(self, split: str, length: int, stride: int | None = None) -> list[tuple[Clip, int]]:
+        """Every (clip, start) of non-overlapping (or ``stride``) windows of ``length`` frames in a split."""
+        stride = stride or length
+        out = []
+        for clip in self.clips:
+            lo, hi = clip.frames(split)
+            out += [(clip, s) for s in range(lo, hi - length + 1, stride)]
+        return out
