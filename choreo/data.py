@@ -14,8 +14,9 @@ split, never trained on (``split_point``). Windows come from one split only.
 
 Alignment (``check_alignment``): for clips with audio, the motion beats (local minima of the smoothed
 mean joint speed) are placed on the song's beat grid; the circular mean of their phases is the offset
-error and its resultant length says how consistent it is. Offsets are corrected only where the error is
-consistent (resultant >= ``ALIGN_MIN_RESULTANT``) and the song's beat grid is regular.
+error and its resultant length says how consistent it is; the joint speed folded on the beat grid gives
+the phase where the dance is slowest, measured on 6 parts of the clip. Offsets are corrected only where
+the parts agree and the beat-locked modulation is clear (see ``check_alignment``).
 """
 
 from __future__ import annotations
@@ -35,9 +36,9 @@ from .errors import ChoreoError, DataError
 from .model import FPS, raw_music_input, regular_beats
 
 AUDIO_EXTENSIONS = (".wav", ".flac", ".mp3", ".ogg", ".m4a", ".aac", ".opus")
-ALIGN_MIN_RESULTANT = 0.35  # circular consistency needed before an offset is corrected
-ALIGN_MIN_BEATS = 24  # motion beats needed for a trustworthy phase estimate
-ALIGN_MAX_PERIOD_SPREAD = 0.15  # beat grid regularity: IQR of the beat periods / median period
+ALIGN_SEGMENTS = 6  # parts of a clip whose slow phases must agree before an offset is corrected
+ALIGN_MIN_CONSISTENCY = 0.75  # resultant length of the parts' slow phases needed
+ALIGN_MIN_DEPTH = 0.05  # first-harmonic depth of the beat-folded speed needed
 
 
 def split_point(n_frames: int, test_fraction: float = 0.2) -> int:
@@ -51,10 +52,13 @@ class Alignment:
 
     clip: str
     period_s: float  # median beat period of the song
-    motion_beats: int  # number of motion beats found
-    phase: float  # circular mean phase of the motion beats on the beat grid, in beats, in (-0.5, 0.5]
-    resultant: float  # circular resultant length in [0, 1]: 1 = every motion beat at the same phase
-    correction_s: float  # applied to audio_offset_s (0 when not consistent enough)
+    motion_beats: int  # number of motion beats (speed minima) found
+    beat_phase: float  # circular mean phase of the motion beats on the beat grid, in beats, (-0.5, 0.5]
+    beat_resultant: float  # their circular resultant length in [0, 1]
+    slow_phase: float  # phase where the beat-folded joint speed is lowest, in beats, (-0.5, 0.5]
+    depth: float  # first-harmonic depth of the beat-folded speed (0 = no beat-locked speed change)
+    consistency: float  # agreement of slow_phase across ALIGN_SEGMENTS parts of the clip, in [0, 1]
+    correction_s: float  # added to audio_offset_s (0 when the evidence is not consistent enough)
 
     def to_dict(self) -> dict:
         return {k: (round(v, 4) if isinstance(v, float) else v) for k, v in self.__dict__.items()}
@@ -208,27 +212,44 @@ def beat_phases(event_times: np.ndarray, beat_times: np.ndarray) -> np.ndarray:
     return phase
 
 
-def check_alignment(name: str, poses: np.ndarray, beat_times: np.ndarray, correct: bool = True) -> Alignment:
-    """Phase of the dance's motion beats on the music's beat grid (beat times in s from motion frame 0).
+def _folded_speed(speed: np.ndarray, phase: np.ndarray) -> complex:
+    """First harmonic of the speed as a function of beat phase, normalised by the mean |deviation|."""
+    deviation = speed - speed.mean()
+    return complex((deviation * np.exp(2j * np.pi * phase)).sum() / max(1e-12, np.abs(deviation).sum()))
 
-    The correction (added to audio_offset_s) moves the mean phase to 0, i.e. makes the dance's slow-downs
-    fall on the beats, when the phase is consistent; else 0.
+
+def check_alignment(name: str, poses: np.ndarray, beat_times: np.ndarray, correct: bool = True) -> Alignment:
+    """How the dance's slow-downs sit on the music's beat grid (beat times in s from motion frame 0).
+
+    Two measures: the phases of the motion beats (speed minima), and the joint speed folded on the beat
+    grid (its first harmonic gives the phase where the dance is slowest and how deep the beat-locked
+    modulation is), the latter measured on ALIGN_SEGMENTS parts of the clip separately. The offset is
+    corrected (the slow phase moved onto the beat) only when the parts agree (consistency >=
+    ALIGN_MIN_CONSISTENCY) and the modulation is clear (depth >= ALIGN_MIN_DEPTH); otherwise 0.
     """
+    from scipy.ndimage import gaussian_filter1d
+
     beats, period = regular_beats(beat_times)
+    if len(beats) < 2 or period <= 0:
+        return Alignment(name, float(period), 0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
     events = motion_beats(poses) / FPS
-    phase = beat_phases(events, beats)
-    phase = phase[np.isfinite(phase)]
-    if len(phase) == 0 or period <= 0:
-        return Alignment(name, float(period), 0, 0.0, 0.0, 0.0)
-    vector = np.exp(2j * np.pi * phase).mean()
-    mean_phase = float(np.angle(vector) / (2 * np.pi))  # (-0.5, 0.5]
-    resultant = float(abs(vector))
-    periods = np.diff(beats)
-    spread = float((np.percentile(periods, 75) - np.percentile(periods, 25)) / period)
-    consistent = resultant >= ALIGN_MIN_RESULTANT and len(phase) >= ALIGN_MIN_BEATS and spread <= ALIGN_MAX_PERIOD_SPREAD
-    # motion beat at music time b + phase*P: offset' = offset + phase*P puts it on the beat.
-    correction = mean_phase * period if (correct and consistent) else 0.0
-    return Alignment(name, period, len(phase), mean_phase, resultant, float(correction))
+    phases = beat_phases(events, beats)
+    phases = phases[np.isfinite(phases)]
+    vector = np.exp(2j * np.pi * phases).mean() if len(phases) else 0j
+    speed = gaussian_filter1d(np.linalg.norm(np.diff(poses, axis=0), axis=-1).mean(-1), 1.0)
+    frame_phase = beat_phases((np.arange(len(speed)) + 0.5) / FPS, beats)
+    inside = np.flatnonzero(np.isfinite(frame_phase))
+    if len(inside) < ALIGN_SEGMENTS * 2 * FPS:
+        return Alignment(name, period, len(phases), float(np.angle(vector) / (2 * np.pi)), float(abs(vector)), 0.0, 0.0, 0.0, 0.0)
+    whole = _folded_speed(speed[inside], frame_phase[inside])
+    parts = np.array([_folded_speed(speed[i], frame_phase[i]) for i in np.array_split(inside, ALIGN_SEGMENTS)])
+    consistency = float(abs(np.mean(parts / np.maximum(np.abs(parts), 1e-12))))
+    slow = float(np.angle(-whole) / (2 * np.pi))  # the speed's minimum is opposite its first-harmonic peak
+    depth = float(abs(whole))
+    trusted = consistency >= ALIGN_MIN_CONSISTENCY and depth >= ALIGN_MIN_DEPTH
+    # slow-down at music time b + slow*P: offset' = offset + slow*P puts it on the beat
+    correction = slow * period if (correct and trusted) else 0.0
+    return Alignment(name, period, len(phases), float(np.angle(vector) / (2 * np.pi)), float(abs(vector)), slow, depth, consistency, float(correction))
 
 
 # --------------------------------------------------------------------------------------------- listing

@@ -113,15 +113,16 @@ def test_alignment_finds_a_known_shift():
     t = np.arange(900) / fps
     beats = np.arange(0, 30, period)
     # a dance whose speed dips 0.2 beat after each beat
-    speed = 1.2 - np.cos(2 * np.pi * (t / period - 0.2))
+    speed = 1.2 - np.cos(2 * np.pi * ((t - 0.5 / fps) / period - 0.2))  # x[t] - x[t-1] is the speed at t - 1/2
     x = np.cumsum(speed) / fps
     poses = np.zeros((900, 21, 2), np.float32)
     poses[:, :, 0] = x[:, None]
     events = motion_beats(poses) / fps
     assert np.nanmedian(beat_phases(events, beats)) == pytest.approx(0.2, abs=0.04)
     result = check_alignment("synthetic", poses, beats)
-    assert result.phase == pytest.approx(0.2, abs=0.04) and result.resultant > 0.9
-    assert result.correction_s == pytest.approx(0.2 * period, abs=0.02)
+    assert result.beat_phase == pytest.approx(0.2, abs=0.04) and result.beat_resultant > 0.9
+    assert result.slow_phase == pytest.approx(0.2, abs=0.03) and result.consistency > 0.95 and result.depth > 0.3
+    assert result.correction_s == pytest.approx(0.2 * period, abs=0.015)
     # random slow-downs: inconsistent, nothing corrected
     rng = np.random.default_rng(0)
     noisy = np.cumsum(rng.normal(size=(900, 21, 2)), axis=0).astype(np.float32)
