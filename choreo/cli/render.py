@@ -1,0 +1,171 @@
+"""``choreo render``: any dance or coach clip -> a stick-figure MP4 with the music, and contact sheets."""
+
+from __future__ import annotations
+
+import json
+import re
+from enum import Enum
+from pathlib import Path
+from typing import Annotated, Optional
+
+import typer
+
+from ..errors import OutputError
+from ._common import Force, Quiet, command, console, out, progress
+
+
+class Layout(str, Enum):
+    choreo21 = "choreo21"
+    body25 = "body25"
+    coco17 = "coco17"
+    coco18 = "coco18"
+    mpi15 = "mpi15"
+
+
+def _parse_size(text: str) -> tuple[int, int]:
+    m = re.fullmatch(r"\s*(\d+)\s*[xX*]\s*(\d+)\s*", text)
+    if not m:
+        raise OutputError(f"--size {text!r}: expected WIDTHxHEIGHT, e.g. 640x480")
+    return int(m.group(1)), int(m.group(2))
+
+
+def _sidecar_song(dance: Path) -> tuple[Optional[Path], Optional[str]]:
+    """The ``song`` of ``<stem>.json`` beside a generated ``.npy`` -> (path if it exists, a note)."""
+    sidecar = dance.with_suffix(".json")
+    if dance.suffix.lower() != ".npy" or not sidecar.is_file():
+        return None, None
+    try:
+        song = json.loads(sidecar.read_text()).get("song")
+    except (OSError, ValueError, AttributeError):
+        return None, f"{sidecar}: not readable JSON, rendering without music"
+    if not song:
+        return None, None
+    path = Path(song)
+    if not path.is_absolute():
+        path = sidecar.parent / path
+    if path.is_file():
+        return path, f"music: {path} (the song named in {sidecar.name})"
+    return None, f"the song in {sidecar.name} ({song}) is not there: rendering without music"
+
+
+@command("render")
+def render(
+    dance: Annotated[
+        Path,
+        typer.Argument(
+            help="The dance: a .npy of `choreo generate`, a coach clip (.npz, .bvh, .npy, OpenPose .json) "
+            "or an OpenPose output folder.",
+            show_default=False,
+        ),
+    ],
+    music: Annotated[
+        Optional[Path],
+        typer.Option(
+            "--music",
+            help="Song to mux into the video. Default: for a generated .npy, the `song` in its <stem>.json "
+            "sidecar; for a data-pack clip, its own song when the pack has it.",
+        ),
+    ] = None,
+    no_music: Annotated[bool, typer.Option("--no-music", help="A silent video, even when a song is known.")] = False,
+    music_offset: Annotated[
+        Optional[float],
+        typer.Option("--music-offset", help="Time in the song (s) at which the dance starts; negative delays the song."),
+    ] = None,
+    output: Annotated[
+        Optional[Path], typer.Option("--output", "-o", help="The MP4 to write. Default: <dance name>.mp4 in the current folder.")
+    ] = None,
+    sheet: Annotated[
+        Optional[Path], typer.Option("--sheet", help="Also write a contact sheet of 12 frames to this PNG.")
+    ] = None,
+    no_video: Annotated[bool, typer.Option("--no-video", help="Write only the --sheet, no MP4.")] = False,
+    size: Annotated[str, typer.Option("--size", help="Video size WIDTHxHEIGHT (even numbers).")] = "640x480",
+    fps: Annotated[float, typer.Option("--fps", help="Frame rate of the video (the dance is resampled to it).")] = 30.0,
+    source_fps: Annotated[
+        Optional[float],
+        typer.Option("--source-fps", help="Frame rate of an OpenPose folder or .npy clip (default 30)."),
+    ] = None,
+    layout: Annotated[
+        Optional[Layout],
+        typer.Option("--layout", help="Joint order of a .npy: choreo21 (default for 21 joints), body25, coco17, coco18, mpi15."),
+    ] = None,
+    left_color: Annotated[str, typer.Option("--left-color", help="Left limbs: #rrggbb, r,g,b or a name.")] = "#ff8c1e",
+    right_color: Annotated[str, typer.Option("--right-color", help="Right limbs.")] = "#2896ff",
+    center_color: Annotated[str, typer.Option("--center-color", help="Spine, neck and head.")] = "#ebebeb",
+    background: Annotated[str, typer.Option("--background", help="Background colour.")] = "#101018",
+    line_width: Annotated[Optional[int], typer.Option("--line-width", help="Line width in pixels (default: height / 160).")] = None,
+    follow: Annotated[
+        bool,
+        typer.Option("--follow", help="Follow the dancer across the floor (default: the whole clip fits in the frame)."),
+    ] = False,
+    force: Force = False,
+    quiet: Quiet = False,
+) -> None:
+    """Render a dance as a stick-figure MP4 (left limbs orange, right blue), with the song muxed in sync.
+
+    Examples:
+      choreo render song.locking.npy                 # uses the song named in song.locking.json
+      choreo render coach/popping/clip.npz --music song.mp3 -o clip.mp4 --sheet clip.png
+      choreo render openpose_out/ --source-fps 25
+    """
+    from .. import skeleton
+    from ..io_utils import check_writable
+    from ..motion_io import _clip_name, read_motion
+    from ..render import check_size, parse_color, probe_audio, render_sheet, render_video
+
+    width, height = check_size(_parse_size(size))
+    colors = {"left": parse_color(left_color), "right": parse_color(right_color), "center": parse_color(center_color)}
+    bg = parse_color(background)
+    if no_video and sheet is None:
+        raise OutputError("--no-video needs --sheet (otherwise there is nothing to write)")
+    if not (1 <= fps <= 240):
+        raise OutputError(f"--fps must be between 1 and 240, got {fps}")
+    name = _clip_name(dance)
+    video = None if no_video else (output or Path.cwd() / f"{name}.mp4")
+    if video is not None:
+        if video.suffix.lower() != ".mp4":
+            raise OutputError(f"{video}: the video must be an .mp4 file")
+        check_writable(video, force)
+    if sheet is not None:
+        if sheet.suffix.lower() != ".png":
+            raise OutputError(f"{sheet}: the contact sheet must be a .png file")
+        check_writable(sheet, force)
+    if music is not None and no_music:
+        raise OutputError("--music and --no-music contradict each other")
+    if music is not None:
+        probe_audio(music)
+
+    motion = read_motion(dance, layout=layout.value if layout else None, fps=source_fps)
+    poses = motion.poses
+    if abs(fps - motion.fps) > 1e-6:
+        poses = skeleton.resample(poses, motion.fps, fps)
+
+    offset = music_offset if music_offset is not None else 0.0
+    if video is not None and music is None and not no_music:
+        song, note = _sidecar_song(dance)
+        if song is None and motion.music is not None:
+            song, note = motion.music, f"music: {motion.music} (the clip's own song, from the data pack's manifest)"
+            if music_offset is None:
+                offset = motion.music_offset_s
+        if note and not quiet:
+            console.print(note, soft_wrap=True)
+        music = song
+
+    style = dict(colors=colors, background=bg, line_width=line_width, follow=follow)
+    if video is not None:
+        with progress(quiet, transient=True) as bar:
+            task = bar.add_task(f"rendering {name}", total=len(poses))
+            render_video(
+                poses,
+                video,
+                music=music,
+                fps=fps,
+                size=(width, height),
+                force=force,
+                progress=lambda done, total: bar.update(task, completed=done),
+                music_offset=offset,
+                **style,
+            )
+        out.print(str(video))
+    if sheet is not None:
+        render_sheet(poses, sheet, fps=fps, force=force, **style)
+        out.print(str(sheet))

@@ -1,0 +1,185 @@
+"""Rendering: an MP4 with the right frames, fps, duration and audio, and the limb colours where the joints are."""
+
+from __future__ import annotations
+
+import json
+import re
+import subprocess
+from pathlib import Path
+
+import cv2
+import imageio_ffmpeg
+import numpy as np
+import pytest
+from typer.testing import CliRunner
+
+import choreo.render as render
+from choreo import skeleton as sk
+from choreo.cli import app
+from choreo.errors import AudioError, MotionError, OutputError
+from choreo.motion_io import read_motion
+
+J = sk.JOINT_INDEX
+runner = CliRunner()
+FRAMES = 45
+
+
+@pytest.fixture(scope="module")
+def dance(shared_data) -> np.ndarray:
+    """45 frames of a real mocap dance (y up, metres), from frame 600 where the arms move."""
+    return read_motion(shared_data / "coach-v1/hiphop/motorica-hiphop-d02.npz").poses[600 : 600 + FRAMES]
+
+
+@pytest.fixture(scope="module")
+def song(shared_data) -> Path:
+    return shared_data / "music/choice-drum-bass.ogg"
+
+
+def _probe(path: Path) -> dict:
+    """Streams of a media file as ffmpeg sees them: {"video": line, "audio": line or None, "duration": s}."""
+    info = subprocess.run([imageio_ffmpeg.get_ffmpeg_exe(), "-hide_banner", "-i", str(path)], capture_output=True, text=True).stderr
+    video = re.search(r"Stream #\S+.*Video: (.*)", info)
+    audio = re.search(r"Stream #\S+.*Audio: (.*)", info)
+    h, m, s = re.search(r"Duration: (\d+):(\d+):([\d.]+)", info).groups()
+    return {"video": video.group(1) if video else None, "audio": audio.group(1) if audio else None,
+            "duration": int(h) * 3600 + int(m) * 60 + float(s)}  # fmt: skip
+
+
+def _frames(path: Path) -> list[np.ndarray]:
+    reader = imageio_ffmpeg.read_frames(str(path))
+    meta = next(reader)
+    w, h = meta["size"]
+    return [np.frombuffer(f, np.uint8).reshape(h, w, 3) for f in reader]
+
+
+def _audio_seconds(path: Path) -> float:
+    """Length of the audio stream alone (decoded)."""
+    info = subprocess.run(
+        [imageio_ffmpeg.get_ffmpeg_exe(), "-hide_banner", "-i", str(path), "-map", "0:a", "-f", "null", "-"],
+        capture_output=True, text=True,
+    ).stderr  # fmt: skip
+    h, m, s = re.findall(r"time=(\d+):(\d+):([\d.]+)", info)[-1]
+    return int(h) * 3600 + int(m) * 60 + float(s)
+
+
+def test_video_has_the_frames_fps_duration_and_the_music(dance, song, tmp_path):
+    seen = []
+    out = render.render_video(dance, tmp_path / "dance.mp4", music=song, progress=lambda d, t: seen.append((d, t)))
+    assert out == tmp_path / "dance.mp4" and out.is_file()
+    assert not list(tmp_path.glob(".*part*"))  # the atomic temp file is gone
+    frames, seconds = imageio_ffmpeg.count_frames_and_secs(str(out))
+    assert frames == FRAMES
+    assert seconds == pytest.approx(FRAMES / 30, abs=0.04)
+    probe = _probe(out)
+    assert "h264" in probe["video"] and "yuv420p" in probe["video"] and "640x480" in probe["video"]
+    assert re.search(r"\b30 fps\b", probe["video"])
+    assert probe["audio"] is not None and "aac" in probe["audio"]
+    assert _audio_seconds(out) == pytest.approx(FRAMES / 30, abs=0.06)  # the 25 s song is trimmed to the dance
+    assert seen[-1] == (FRAMES, FRAMES)
+
+
+def test_limb_colours_are_where_the_joints_are(dance, tmp_path):
+    out = render.render_video(dance, tmp_path / "colours.mp4")
+    assert _probe(out)["audio"] is None
+    frames = _frames(out)
+    assert len(frames) == FRAMES
+    pixels = render.fit_frame(dance, (640, 480)).to_pixels(dance)
+    palette = {**render.DEFAULT_COLORS, "background": render.DEFAULT_BACKGROUND}
+    names = list(palette)
+    colours = np.array([palette[n] for n in names], dtype=np.float64)
+    expected = {"LElbow": "left", "LKnee": "left", "LAnkle": "left", "RElbow": "right", "RKnee": "right",
+                "RAnkle": "right", "MidHip": "center"}  # fmt: skip
+    hits, total = 0, 0
+    for t in range(0, FRAMES, 4):
+        for joint, role in expected.items():
+            x, y = np.round(pixels[t, J[joint]]).astype(int)
+            patch = frames[t][y - 1 : y + 2, x - 1 : x + 2].reshape(-1, 3).astype(np.float64)
+            nearest = names[int(np.argmin(np.linalg.norm(colours - patch.mean(0), axis=1)))]
+            hits += nearest == role
+            total += 1
+    assert hits / total >= 0.9, f"{hits}/{total} joints drawn in their limb colour"
+    # Far from the dancer the frame is background.
+    corner = frames[0][:20, :20].reshape(-1, 3).mean(0)
+    assert np.abs(corner - render.DEFAULT_BACKGROUND).max() < 8
+
+
+def test_one_scale_for_the_whole_clip(dance):
+    """The figure does not pulse: the pixel torso length follows the real one with one factor."""
+    fit = render.fit_frame(dance, (640, 480))
+    px = fit.to_pixels(dance)
+    torso_px = np.linalg.norm(px[:, J["Neck"]] - px[:, J["MidHip"]], axis=-1)
+    torso = np.linalg.norm(dance[:, J["Neck"]] - dance[:, J["MidHip"]], axis=-1)
+    np.testing.assert_allclose(torso_px / torso, fit.scale, rtol=1e-5)
+    assert (px[..., 0] >= 0).all() and (px[..., 0] < 640).all() and (px[..., 1] >= 0).all() and (px[..., 1] < 480).all()
+
+
+def test_contact_sheet_and_overwrite_protection(dance, tmp_path):
+    sheet = render.render_sheet(dance, tmp_path / "sheet.png", n=8)
+    image = cv2.imread(str(sheet))
+    assert image.shape == (2 * 240, 6 * 200, 3)
+    cells = [image[r * 240 : (r + 1) * 240, c * 200 : (c + 1) * 200] for r in range(2) for c in range(6)]
+    drawn = [(np.abs(cell[30:-5, 5:-5].astype(int) - render.DEFAULT_BACKGROUND[::-1]).max(-1) > 60).sum() for cell in cells]
+    assert all(d > 100 for d in drawn[:8]) and all(d == 0 for d in drawn[8:])  # 8 figures, 4 empty cells
+    with pytest.raises(OutputError, match="already exists"):
+        render.render_sheet(dance, sheet)
+    with pytest.raises(OutputError, match="already exists"):
+        render.render_video(dance, _touch(tmp_path / "x.mp4"))
+    render.render_video(dance[:5], tmp_path / "x.mp4", force=True)
+    assert imageio_ffmpeg.count_frames_and_secs(str(tmp_path / "x.mp4"))[0] == 5
+
+
+def _touch(path: Path) -> Path:
+    path.write_bytes(b"")
+    return path
+
+
+def test_bad_render_inputs(dance, tmp_path):
+    with pytest.raises(MotionError, match=r"\(T, 21, 2\)"):
+        render.render_video(np.zeros((10, 17, 2)), tmp_path / "a.mp4")
+    with pytest.raises(MotionError, match="NaN"):
+        render.render_video(np.full((10, 21, 2), np.nan), tmp_path / "a.mp4")
+    with pytest.raises(OutputError, match="even"):
+        render.render_video(dance, tmp_path / "a.mp4", size=(641, 480))
+    with pytest.raises(AudioError, match="no such music"):
+        render.render_video(dance, tmp_path / "a.mp4", music=tmp_path / "missing.mp3")
+    (tmp_path / "noise.mp3").write_bytes(b"\x00not audio" * 100)
+    with pytest.raises(AudioError, match="noise.mp3: cannot use as music"):
+        render.render_video(dance, tmp_path / "a.mp4", music=tmp_path / "noise.mp3")
+    assert not (tmp_path / "a.mp4").exists()
+    # NaN joints in some frames are simply not drawn.
+    holes = dance.copy()
+    holes[:, J["LHand"]] = np.nan
+    assert render.render_frame(holes, 0).shape == (480, 640, 3)
+    assert render.parse_color("#FF8800") == (255, 136, 0) == render.parse_color("255, 136, 0")
+
+
+def test_cli_renders_a_generated_dance_with_its_sidecar_song(dance, song, tmp_path):
+    normed, _ = sk.normalize(dance)
+    npy = tmp_path / "song.locking.npy"
+    np.save(npy, normed)
+    npy.with_suffix(".json").write_text(json.dumps({"song": str(song), "style": "locking"}))
+    video, sheet = tmp_path / "out" / "dance.mp4", tmp_path / "out" / "dance.png"
+    result = runner.invoke(app, ["render", str(npy), "-o", str(video), "--sheet", str(sheet), "--size", "320x240"])
+    assert result.exit_code == 0, result.output
+    assert "music:" in result.output and str(video) in result.output
+    probe = _probe(video)
+    assert "320x240" in probe["video"] and probe["audio"] is not None
+    assert cv2.imread(str(sheet)) is not None
+    again = runner.invoke(app, ["render", str(npy), "-o", str(video), "-q"])
+    assert again.exit_code == 1 and "already exists" in again.output and len(again.output.strip().splitlines()) == 1
+    silent = runner.invoke(app, ["render", str(npy), "-o", str(video), "-q", "--force", "--no-music", "--fps", "15"])
+    assert silent.exit_code == 0, silent.output
+    assert _probe(video)["audio"] is None
+    assert imageio_ffmpeg.count_frames_and_secs(str(video))[0] == (FRAMES - 1) // 2 + 1  # resampled to 15 fps
+    bad = runner.invoke(app, ["render", str(npy), "-o", str(tmp_path / "b.mp4"), "--size", "big"])
+    assert bad.exit_code == 1 and "--size 'big'" in bad.output
+
+
+def test_follow_keeps_a_travelling_dancer_large(shared_data, tmp_path):
+    """A ballroom clip travels across the floor: fitted whole it is small, followed it fills the frame."""
+    poses = read_motion(shared_data / "coach-v1/rumba/dwm-rumba-05.npz").poses
+    whole = render.fit_frame(poses, (640, 480))
+    followed = render.fit_frame(render._following(poses, 30.0, True), (640, 480))
+    assert followed.head_radius_px > 2 * whole.head_radius_px  # pixels per torso length
+    sheet = render.render_sheet(poses, tmp_path / "followed.png", n=6, follow=True)
+    assert cv2.imread(str(sheet)).shape == (240, 1200, 3)
