@@ -64,7 +64,7 @@ def main() -> None:
 
     import cv2
 
-    import choreo.render as render
+    import choreo.video as render
 
     poses, song, what = dance_and_song()
     size = (640, 480)

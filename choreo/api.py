@@ -313,7 +313,7 @@ def generate(
 
 def render(dance, out: Union[str, os.PathLike], music=None, force: bool = False, progress: Progress = None, **options):
     """Render a Dance, a ``(T, 21, 2)`` array or a dance file to a stick-figure MP4 (music muxed in)."""
-    from .render import render_video
+    from .video import render_video
 
     if isinstance(dance, Dance):
         poses = dance.poses

@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 from typer.testing import CliRunner
 
-import choreo.render as render
+import choreo.video as render
 from choreo import skeleton as sk
 from choreo.cli import app
 from choreo.errors import AudioError, MotionError, OutputError

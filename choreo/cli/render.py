@@ -110,7 +110,7 @@ def render(
     from .. import skeleton
     from ..io_utils import check_writable
     from ..motion_io import _clip_name, read_motion
-    from ..render import check_size, parse_color, probe_audio, render_sheet, render_video
+    from ..video import check_size, parse_color, probe_audio, render_sheet, render_video
 
     width, height = check_size(_parse_size(size))
     colors = {"left": parse_color(left_color), "right": parse_color(right_color), "center": parse_color(center_color)}

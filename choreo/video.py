@@ -12,9 +12,7 @@ from __future__ import annotations
 import os
 import re
 import subprocess
-import sys
 import tempfile
-import types
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable, Mapping, Optional, Sequence, Union
@@ -395,23 +393,3 @@ def render_sheet(
     with atomic_path(out_png, force) as tmp:
         tmp.write_bytes(data.tobytes())
     return out_png
-
-
-# ------------------------------------------------------------------------------------ name clash guard
-
-
-class _CallableModule(types.ModuleType):
-    """``choreo.render`` names both this module and the API function :func:`choreo.api.render`.
-
-    Importing this module makes ``choreo.render`` the module (the import system sets the package
-    attribute), which would break ``choreo.render(dance, "out.mp4")`` after the first use; calling the
-    module forwards to the API function, so both spellings keep working.
-    """
-
-    def __call__(self, *args, **kwargs):
-        from .api import render as api_render
-
-        return api_render(*args, **kwargs)
-
-
-sys.modules[__name__].__class__ = _CallableModule
