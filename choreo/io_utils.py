@@ -25,6 +25,8 @@ def check_writable(path: str | os.PathLike, force: bool = False) -> Path:
     path = Path(path)
     if path.is_dir():
         raise OutputError(f"{path}: is a directory, expected a file name")
+    if path.exists() and not path.is_file():
+        raise OutputError(f"{path}: exists and is not a regular file; choose another output name")
     if path.exists() and not force:
         raise OutputError(f"{path}: already exists (use --force to overwrite, or choose another -o)")
     parent = path.parent if str(path.parent) else Path(".")
