@@ -65,6 +65,8 @@ class ModelConfig:
     lambda_style: float = 1.0  # weight of the contrastive loss
     contrastive_margin: float = 2.0  # m in Eq. 2
     lambda_velocity: float = 1.0  # weight of the L1 loss on frame-to-frame velocities (not in the paper: against frozen poses)
+    lambda_energy: float = 1.0  # weight of the motion-energy loss: relative error of each joint's mean speed and mean
+    # acceleration over the window (not in the paper; phase-free, so uncertainty about timing cannot shrink it to 0)
     vae_kl_weight: float = 0.01  # weight of the KL term next to the per-coordinate L1 reconstruction of the VAE
 
     def __post_init__(self):
@@ -114,7 +116,7 @@ class TrainConfig:
     warmup_steps: int = 200
     weight_decay: float = 1e-4
     grad_clip: float = 1.0  # max gradient norm
-    steps: int = 6000  # optimiser steps of the main training (overridden by --steps / --epochs)
+    steps: int = 3000  # optimiser steps of the main training (overridden by --steps / --epochs); ~1 h here
     teacher_forcing_start: float = 0.5  # probability to feed the true previous pose at step 0 of training...
     teacher_forcing_end_frac: float = 0.3  # ...decaying linearly to 0 at this fraction of the run (free-running after)
     detach_feedback: bool = False  # detach the fed-back prediction (the authors' demo does); False = BPTT through it
@@ -125,7 +127,7 @@ class TrainConfig:
     shift_jitter: float = 0.05  # augmentation: uniform x/y offset +- this (model units, torso ~ 1)
     use_contrastive: bool = True  # False = the "no contrastive loss" ablation (paper Table 2)
     use_music_less_clips: bool = True  # False = drop clips with neither audio nor beats (ablation)
-    vae_steps: int = 2000  # pre-training steps of the initial-pose VAE
+    vae_steps: int = 1000  # pre-training steps of the initial-pose VAE
     vae_batch: int = 256
     vae_lr: float = 2e-3
     test_fraction: float = 0.2  # the last 20 % of every clip is the held-out test split

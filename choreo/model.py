@@ -106,6 +106,27 @@ def raw_music_input(
     return out
 
 
+def motion_energy_loss(predicted: torch.Tensor, target: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
+    """Relative error of each joint's mean speed and mean acceleration over the window.
+
+    predicted, target, mask (B, T+1, 42) model space (frame 0 = the shared initial pose). Phase-free: a
+    dance that moves as much as the real one but not in step scores 0, a frozen one scores ~2, so
+    uncertainty about timing (which pulls an L1 loss towards a still mean pose) cannot shrink it.
+    """
+    joint_mask = mask.view(*mask.shape[:2], 21, 2)[..., 0]  # (B, T+1, 21)
+    losses = []
+    for order in (1, 2):
+        p, t, m = predicted.view(*predicted.shape[:2], 21, 2), target.view(*target.shape[:2], 21, 2), joint_mask
+        for _ in range(order):
+            p, t, m = p[:, 1:] - p[:, :-1], t[:, 1:] - t[:, :-1], m[:, 1:] * m[:, :-1]
+        count = m.sum(1).clamp(min=1)
+        energy_p = (p.norm(dim=-1) * m).sum(1) / count  # (B, 21)
+        energy_t = (t.norm(dim=-1) * m).sum(1) / count
+        valid = (m.sum(1) > 0).to(p.dtype)
+        losses.append(((energy_p - energy_t).abs() * valid).sum() / (energy_t * valid).sum().clamp(min=1e-6))
+    return losses[0] + losses[1]
+
+
 # ------------------------------------------------------------------------------------------------ model
 class GenDance(nn.Module):
     def __init__(self, config: ModelConfig | None = None):
@@ -157,7 +178,7 @@ class GenDance(nn.Module):
         batch: ``music`` (B, T, 41) raw music input; ``poses`` (B, T+1, 42) model space, frame 0 is the
         initial pose; ``mask`` (B, T+1, 42) 1 where the joint was measured; ``reference`` (B, Tr, 42) a
         different window of the same style; ``style`` (B,) int style ids.
-        Returns {"loss", "pose", "velocity", "contrastive"} (scalars).
+        Returns {"loss", "pose", "velocity", "energy", "contrastive"} (scalars).
         """
         config = self.config
         poses = self._to_net(batch["poses"])
@@ -176,12 +197,13 @@ class GenDance(nn.Module):
         velocity_mask = mask[:, 1:] * mask[:, :-1]
         velocity_error = (full[:, 1:] - full[:, :-1]) - (batch["poses"][:, 1:] - batch["poses"][:, :-1])
         velocity_loss = (velocity_error.abs() * velocity_mask).sum() / velocity_mask.sum().clamp(min=1)
+        energy_loss = motion_energy_loss(full, batch["poses"], mask)
         if use_contrastive:
             style_loss = contrastive_loss(style, batch["style"], config.contrastive_margin)
         else:
             style_loss = style.sum() * 0.0
-        loss = pose_loss + config.lambda_velocity * velocity_loss + config.lambda_style * style_loss
-        return {"loss": loss, "pose": pose_loss, "velocity": velocity_loss, "contrastive": style_loss}
+        loss = pose_loss + config.lambda_velocity * velocity_loss + config.lambda_energy * energy_loss + config.lambda_style * style_loss
+        return {"loss": loss, "pose": pose_loss, "velocity": velocity_loss, "energy": energy_loss, "contrastive": style_loss}
 
     def vae_loss(self, poses: torch.Tensor, generator: torch.Generator | None = None) -> dict[str, torch.Tensor]:
         """Eq. 3 on single poses (B, 42) model space (computed in the network's standardised space)."""

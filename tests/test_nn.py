@@ -161,3 +161,16 @@ def test_load_model_refuses_bad_files(tmp_path):
     torch.save({"format_version": 1, "config": asdict(ModelConfig()), "model_state_dict": model.state_dict()}, tmp_path / "mismatch.pt")
     with pytest.raises(ModelError, match="do not match"):
         load_model(tmp_path / "mismatch.pt")
+
+
+def test_motion_energy_loss_is_phase_free_and_punishes_freezing():
+    from choreo.model import motion_energy_loss
+
+    t = torch.arange(61, dtype=torch.float32)[None, :, None] / 30
+    target = torch.sin(2 * np.pi * 2 * t).expand(2, 61, 42).contiguous()
+    mask = torch.ones(2, 61, 42)
+    shifted = torch.sin(2 * np.pi * 2 * (t + 0.125)).expand(2, 61, 42).contiguous()  # a quarter period later
+    frozen = target[:, :1].expand(2, 61, 42)
+    assert motion_energy_loss(target, target, mask).item() == pytest.approx(0.0, abs=1e-6)
+    assert motion_energy_loss(shifted, target, mask).item() < 0.05
+    assert motion_energy_loss(frozen, target, mask).item() == pytest.approx(2.0, abs=1e-5)

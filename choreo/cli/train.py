@@ -82,7 +82,7 @@ def train_command(
             rate = (info["step"] - started[1]) / max(1e-9, time.time() - started[0])
             bar.update(
                 tasks["train"], completed=info["step"],
-                info=f"epoch {info['epoch']:.1f} loss {l['loss']:.3f} pose {l['pose']:.3f} vel {l['velocity']:.3f} "
+                info=f"epoch {info['epoch']:.1f} loss {l['loss']:.3f} pose {l['pose']:.3f} vel {l['velocity']:.3f} energy {l['energy']:.3f} "
                 f"contr {l['contrastive']:.3f} {rate:.2f} steps/s",
             )
         elif kind == "eval":
