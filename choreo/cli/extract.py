@@ -1,0 +1,145 @@
+"""``choreo extract``: music features of songs (and model-space poses of coach clips), one file per input."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Annotated, List, Optional
+
+import typer
+
+from ..errors import ChoreoError
+from ._common import Force, OutDir, Quiet, command, console, fail, progress, report_batch
+
+# Inputs that are dance clips, not songs: handed to choreo.motion_io.
+MOTION_SUFFIXES = frozenset({".npz", ".bvh", ".json", ".npy"})
+MUSIC_SUFFIX = ".music.npz"
+
+
+def music_output_path(song: Path, out_dir: Path) -> Path:
+    """``<out_dir>/<song stem>.music.npz``."""
+    return out_dir / f"{song.stem}{MUSIC_SUFFIX}"
+
+
+def _is_motion_input(path: Path) -> bool:
+    return path.is_dir() or path.suffix.lower() in MOTION_SUFFIXES
+
+
+def _split_message(message: str, name: str) -> tuple[str, str]:
+    """``"<file>: <reason>"`` -> (file, reason) for the batch summary; (name, message) when no file leads it."""
+    subject, sep, reason = message.partition(": ")
+    if sep and (subject == name or (" " not in subject and ("/" in subject or "." in subject))):
+        return subject, reason
+    return name, message
+
+
+@command("extract")
+def extract_command(
+    inputs: Annotated[
+        List[Path],
+        typer.Argument(
+            help="Songs (wav, flac, ogg, mp3, m4a, aac, ... any rate, any channels), or coach clips "
+            "(.npz, .bvh, .npy, OpenPose .json or folders).",
+            show_default=False,
+        ),
+    ],
+    out_dir: OutDir = None,
+    layout: Annotated[
+        Optional[str],
+        typer.Option(
+            "--layout", help="Joint layout of plain .npy coach clips (choreo21, body25, coco17, coco18, mpi15)."
+        ),
+    ] = None,
+    fps: Annotated[
+        Optional[float], typer.Option("--fps", help="Frame rate of coach clips that do not store one (OpenPose, .npy).")
+    ] = None,
+    force: Force = False,
+    quiet: Quiet = False,
+) -> None:
+    """Extract features: 36 music channels at 30 fps per song, model-space poses per coach clip.
+
+    Each song becomes [bold]<DIR>/<song>.music.npz[/]: the (T, 36) matrix (20 MFCC, 12 constant-Q chroma, pitch, RMS, beat, onset strength; frame t = audio time t/30 s), the channel names, the beat times in seconds, the tempo and the duration. Each coach clip becomes [bold]<DIR>/<clip>.motion.npz[/].
+
+    A bad file does not stop the others: they are listed at the end and the exit code is 1. Existing outputs are kept unless --force.
+
+    Examples:
+
+      choreo extract song.mp3                          (writes ./song.music.npz)
+
+      choreo extract music/*.ogg coach/ -o features/ --force
+    """  # noqa: E501
+    out_dir = Path(out_dir) if out_dir is not None else Path(".")
+    failures: list[tuple[str, str]] = []
+    total = 0  # files tried (a folder of coach clips counts each clip)
+    written_by: dict[Path, Path] = {}  # output -> the input that claimed it in this run
+
+    with progress(quiet) as bar:
+        files_task = bar.add_task("extracting", total=len(inputs))
+        for source in inputs:
+            source = Path(source)
+            bar.update(files_task, description=source.name)
+            try:
+                if not source.exists():
+                    raise ChoreoError(f"{source}: no such file or folder")
+                if _is_motion_input(source):
+                    clip_failures, clips = _extract_motion(source, out_dir, force, layout, fps, bar, quiet)
+                    total += clips
+                    failures.extend(clip_failures)
+                else:
+                    _extract_song(source, out_dir, force, written_by, bar, quiet)
+                    total += 1
+            except ChoreoError as exc:
+                total += 1
+                failures.append(_split_message(str(exc), str(source)))
+            bar.advance(files_task)
+    if not quiet and total > len(failures):
+        console.print(f"[green]done:[/] {total - len(failures)} of {total} written to {out_dir}")
+    if total == 1 and len(failures) == 1:  # a single input: just its one-line error
+        raise fail(": ".join(failures[0]))
+    report_batch(failures, total)
+
+
+def _extract_song(song: Path, out_dir: Path, force: bool, written_by: dict[Path, Path], bar, quiet: bool) -> None:
+    from ..audio import extract_music
+    from ..errors import OutputError
+    from ..io_utils import check_writable
+
+    target = music_output_path(song, out_dir)
+    if target in written_by:
+        raise OutputError(
+            f"{song}: same name as {written_by[target]} (both would write {target}); use separate -o folders"
+        )
+    written_by[target] = song
+    try:
+        check_writable(target, force)  # refuse before the work, not after
+    except OutputError as exc:
+        raise OutputError(f"{song}: {exc}") from None
+    task = bar.add_task(f"  {song.name}", total=None, transient=True)
+    try:
+        music = extract_music(song, progress=lambda done, frames: bar.update(task, completed=done, total=frames))
+    finally:
+        bar.remove_task(task)
+    music.save(target, force=force)
+    if not quiet:
+        bar.console.print(
+            f"[green]wrote[/] {target}  ({music.n_frames} frames, {music.duration:.1f} s, "
+            f"{music.tempo:.1f} BPM, {len(music.beat_times)} beats)",
+            soft_wrap=True,
+        )
+
+
+def _extract_motion(
+    clip: Path, out_dir: Path, force: bool, layout, fps, bar, quiet: bool
+) -> tuple[list[tuple[str, str]], int]:
+    """Hand a coach clip (or folder of clips) to choreo.motion_io; returns (failures, clips tried)."""
+    try:
+        from ..motion_io import extract_motion
+    except ImportError:
+        raise ChoreoError(f"{clip}: not an audio file (and motion clips cannot be read by this installation)") from None
+    options = {key: value for key, value in (("layout", layout), ("fps", fps)) if value is not None}
+    result = extract_motion(clip, out_dir, force, **options)
+    written, failures = result if isinstance(result, tuple) else (result, [])
+    if not quiet:
+        for path in written:
+            bar.console.print(f"[green]wrote[/] {path}", soft_wrap=True)
+    failures = [_split_message(reason, name) for name, reason in failures]
+    return failures, len(written) + len(failures)
