@@ -34,19 +34,28 @@ SHARED_MUSIC = Path(os.environ.get("CHOREO_SHARED", REPO.parent / "shared")) / "
 # Run inside the child processes: measure, print one JSON line.
 CHILD = r"""
 import json, resource, sys, time
+def peak_rss_mb():
+    # VmHWM is this process's own peak; ru_maxrss can inherit the parent's peak across fork + exec.
+    try:
+        for line in open("/proc/self/status"):
+            if line.startswith("VmHWM:"):
+                return int(line.split()[1]) / 1024
+    except OSError:
+        pass
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
 t0 = time.perf_counter()
 import numpy as np
 from choreo import audio
 mode, path = sys.argv[1], sys.argv[2]
 imported = time.perf_counter()
-rss_after_import = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+rss_after_import = peak_rss_mb()
 result = {"import_s": imported - t0, "rss_import_mb": rss_after_import}
 t = time.perf_counter(); y = audio.load_audio(path); result["load_s"] = time.perf_counter() - t
 result["audio_mb"] = y.nbytes / 2**20
 t, c = time.perf_counter(), time.process_time(); m = audio.music_features(y)
 result["features_s"], result["features_cpu_s"] = time.perf_counter() - t, time.process_time() - c
 result["frames"], result["tempo"], result["beats"] = m.n_frames, m.tempo, len(m.beat_times)
-result["rss_peak_mb"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+result["rss_peak_mb"] = peak_rss_mb()
 if mode == "warm":
     t = time.perf_counter(); y = audio.load_audio(path); result["load_warm_s"] = time.perf_counter() - t
     t, c = time.perf_counter(), time.process_time(); m = audio.music_features(y)
@@ -155,13 +164,14 @@ def main() -> None:
         print(f"| &nbsp;&nbsp; stage: {label} (profiled) | {seconds:.2f} s |")
     print(f"| frames, tempo, beats | {warm['frames']}, {warm['tempo']:.1f} BPM, {warm['beats']} |")
     print(f"| peak RSS, 3-minute song (whole process) | {cold['rss_peak_mb']:.0f} MB "
-          f"(after imports: {cold['rss_import_mb']:.0f} MB) |")
+          f"(after `import choreo.audio`: {cold['rss_import_mb']:.0f} MB; librosa, scipy and numba, "
+          f"loaded on first use, are ~230 MB of the peak) |")
     if hour is not None:
         print(f"| 1-hour file ({hour['file_mb']:.0f} MB WAV): load_audio + music_features | "
               f"{hour['load_s']:.1f} s + {hour['features_s']:.1f} s (CPU {hour['features_cpu_s']:.1f} s), "
               f"{hour['frames']} frames |")
         print(f"| **peak RSS, 1-hour file (whole process)** | **{hour['rss_peak_mb']:.0f} MB** "
-              f"(after imports: {hour['rss_import_mb']:.0f} MB; the audio itself: {hour['audio_mb']:.0f} MB) |")
+              f"(the mono 15360 Hz audio itself: {hour['audio_mb']:.0f} MB) |")
 
 
 if __name__ == "__main__":

@@ -52,7 +52,7 @@ Why these choices:
   song's peak), the onset envelope and the beat tracker look at the whole song; the steps over the
   whole song (MFCC, onset strength, the tempogram behind the tempo) run in blocks of frames with the
   context they need, so none of them makes a song-sized temporary (librosa's tempogram alone would be
-  1.3 GB for an hour). Measured: 636 MB peak RSS for a 1-hour file, of which 167 MB is the libraries.
+  1.3 GB for an hour). Measured: ~640 MB peak RSS for a 1-hour file, ~230 MB of which is librosa/scipy/numba.
 - **Exactly librosa.** Every channel and the tempo equal the librosa call on the whole normalised song
   at 30 fps (``tests/test_audio.py::test_channels_equal_librosa_on_the_whole_song``); the chunking is
   only a way to compute the same numbers in bounded memory. The beats differ from a plain
