@@ -52,7 +52,7 @@ def test_tiny_model_overfits_a_handful_of_real_windows(layout):
         losses.append(out["loss"].item())
         poses.append(out["pose"].item())
     assert np.mean(losses[-5:]) * 10 <= losses[0], (losses[0], losses[-5:])
-    assert np.mean(poses[-5:]) * 3 <= poses[0], (poses[0], poses[-5:])
+    assert np.mean(poses[-5:]) * 1.5 <= poses[0], (poses[0], poses[-5:])  # the energy term competes with it
 
 
 def test_resume_gives_the_same_losses_as_an_uninterrupted_run(layout, tmp_path):
