@@ -159,7 +159,7 @@ def pretrain_vae(model: GenDance, poses: np.ndarray, config: TrainConfig, seed: 
         optimizer.step()
         if on_step is not None:
             on_step(step, {k: v.item() for k, v in losses.items()})
-    return {k: float(v) for k, v in losses.items()}
+    return {k: v.item() for k, v in losses.items()}
 
 
 @torch.no_grad()
