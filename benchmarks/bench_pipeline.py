@@ -1,0 +1,103 @@
+"""Speed and memory of the whole pipeline for a 3-minute song, as a user runs it (one process each).
+
+    python benchmarks/bench_pipeline.py [--model default] [--style locking] [--seconds 180]
+
+Prints a markdown table: wall time and peak RSS of `choreo extract`, `choreo generate` on the extracted
+features, `choreo render`, and the whole `choreo generate song.wav --render`; then, in one process, the
+model load, generation alone (features already extracted), and ten songs in one call vs ten calls.
+The song is synthesised (choreo.synth.example_song), so anyone can rerun this.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import re
+import shutil
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+CHOREO = [str(Path(sys.executable).with_name("choreo"))]  # the console script of this interpreter
+
+
+def timed(cmd: list[str], cwd: Path) -> tuple[float, float]:
+    """Wall seconds and peak RSS (MB, from GNU time) of one command in a fresh process."""
+    start = time.perf_counter()
+    result = subprocess.run(["/usr/bin/time", "-v", *cmd], cwd=cwd, capture_output=True, text=True)
+    wall = time.perf_counter() - start
+    if result.returncode != 0:
+        raise SystemExit(f"failed: {' '.join(cmd)}\n{result.stderr[-2000:]}")
+    peak = int(re.search(r"Maximum resident set size \(kbytes\): (\d+)", result.stderr).group(1)) / 1024
+    return wall, peak
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--model", default="default")
+    parser.add_argument("--style", default="locking")
+    parser.add_argument("--seconds", type=float, default=180.0)
+    args = parser.parse_args()
+
+
+    import torch
+
+    torch.set_num_threads(max(1, min(2, os.cpu_count() or 1)))
+    import choreo
+    from choreo.synth import example_song, write_wav
+
+    work = Path(tempfile.mkdtemp(prefix="choreo-bench-"))
+    try:
+        song = work / "song.wav"
+        write_wav(song, example_song(seconds=args.seconds, bpm=120, sr=22050, seed=0), 22050)
+        m = ["--model", args.model]
+        rows = []
+        rows.append(("choreo extract song.wav", *timed([*CHOREO, "extract", "song.wav", "-q"], work)))
+        rows.append(("choreo generate song.music.npz (features given)", *timed([*CHOREO, "generate", "song.music.npz", "--style", args.style, "--seed", "0", "-q", *m], work)))
+        rows.append(("choreo render song.<style>.npy --music song.wav", *timed([*CHOREO, "render", f"song.{args.style}.npy", "--music", "song.wav", "-q"], work)))
+        whole = work / "whole"
+        whole.mkdir()
+        shutil.copy(song, whole / "song.wav")
+        rows.append(("choreo generate song.wav --render (everything)", *timed([*CHOREO, "generate", "song.wav", "--style", args.style, "--seed", "0", "--render", "-q", *m], whole)))
+
+        print(f"\n### Pipeline for a {args.seconds / 60:.0f}-minute song ({os.cpu_count()} cores)\n")
+        print("| command (fresh process) | wall s | peak RSS MB |")
+        print("|---|---:|---:|")
+        for name, wall, peak in rows:
+            print(f"| `{name}` | {wall:.2f} | {peak:.0f} |")
+
+        # In one process: the pieces a Python user pays.
+        t = time.perf_counter()
+        model = choreo.load_model(args.model)
+        load_s = time.perf_counter() - t
+        music = choreo.load_music(work / "song.music.npz")
+        choreo.generate(song, args.style, model=model, seed=0, music=music)  # warm-up
+        t = time.perf_counter()
+        dance = choreo.generate(song, args.style, model=model, seed=1, music=music)
+        gen_s = time.perf_counter() - t
+        short = [work / f"s{i}.wav" for i in range(10)]
+        for i, path in enumerate(short):
+            write_wav(path, example_song(seconds=20, bpm=100 + 5 * i, sr=22050, seed=i), 22050)
+        out1, out10 = work / "one-call", work / "ten-calls"
+        t = time.perf_counter()
+        subprocess.run([*CHOREO, "generate", *map(str, short), "--style", args.style, "--seed", "0", "-q", "-o", str(out1), *m], check=True)
+        one_call = time.perf_counter() - t
+        t = time.perf_counter()
+        for path in short:
+            subprocess.run([*CHOREO, "generate", str(path), "--style", args.style, "--seed", "0", "-q", "-o", str(out10), *m], check=True)
+        ten_calls = time.perf_counter() - t
+        print("\n| in one process | value |")
+        print("|---|---:|")
+        print(f"| model load (`choreo.load_model`) | {load_s:.2f} s |")
+        print(f"| generate {dance.seconds / 60:.0f} min of dance, features given | {gen_s:.2f} s ({dance.seconds / gen_s:.0f}x real time) |")
+        print(f"| ten 20-s songs: one `choreo generate` call | {one_call:.1f} s |")
+        print(f"| ten 20-s songs: ten calls | {ten_calls:.1f} s |")
+
+    finally:
+        shutil.rmtree(work, ignore_errors=True)
+
+
+if __name__ == "__main__":
+    main()
