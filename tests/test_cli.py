@@ -24,3 +24,38 @@ def test_no_args_shows_help():
 def test_unknown_command_fails():
     result = runner.invoke(app, ["no-such-command"])
     assert result.exit_code != 0
+
+
+def _error_lines(result) -> list[str]:
+    return [line for line in result.output.splitlines() if line.strip()]
+
+
+def test_usage_errors_are_one_red_line_and_exit_1():
+    # a missing argument, an out-of-range value, an unknown option: one line naming it, no usage box
+    for args, words in (
+        (["generate"], "Missing argument"),
+        (["sample-style", "popping", "-n", "-1"], "-n"),
+        (["generate", "song.wav", "--style", "x", "--seed", "-1"], "--seed"),
+        (["--no-such-option"], "--no-such-option"),
+        (["no-such-command"], "no-such-command"),
+    ):
+        result = runner.invoke(app, args)
+        assert result.exit_code == 1, (args, result.output)
+        lines = _error_lines(result)
+        assert len(lines) == 1 and lines[0].startswith("error:") and words in lines[0], (args, result.output)
+        assert "--help" in lines[0] and "Traceback" not in result.output
+
+
+def test_a_batch_of_one_failure_is_one_line_naming_the_file_once(tmp_path):
+    missing = tmp_path / "missing.npy"
+    result = runner.invoke(app, ["evaluate", str(missing)])
+    assert result.exit_code == 1
+    lines = _error_lines(result)
+    assert len(lines) == 1 and lines[0].count("missing.npy") == 1, result.output
+
+
+def test_error_messages_are_printed_literally_not_as_markup(tmp_path):
+    name = tmp_path / "song[red]x.wav"  # rich would eat "[red]" as a style tag
+    result = runner.invoke(app, ["extract", str(name), "-o", str(tmp_path / "out")])
+    assert result.exit_code == 1
+    assert "song[red]x.wav" in result.output

@@ -7,17 +7,49 @@ sees a traceback for bad input. Set ``CHOREO_DEBUG=1`` to get the traceback of a
 
 from __future__ import annotations
 
+import contextlib
 import functools
 import os
 from pathlib import Path
-from typing import Annotated, Callable, Optional
+from typing import Annotated, Callable, Iterator, Optional
 
 import typer
 from rich.console import Console
+from rich.markup import escape
+from typer.core import TyperGroup
 
 from ..errors import ChoreoError
 
+# click's UsageError (typer vendors click in some versions, so find it from an exported subclass).
+_UsageError = next(c for c in typer.BadParameter.__mro__ if c.__name__ == "UsageError")
+
+
+@contextlib.contextmanager
+def _one_line_usage_errors() -> Iterator[None]:
+    """A usage error (missing argument, ``-n -1``, unknown option) -> one red line and exit 1, like any
+    other bad input, instead of click's boxed usage message and exit 2."""
+    try:
+        yield
+    except _UsageError as exc:
+        if type(exc).__name__ == "NoArgsIsHelpError":  # `choreo` alone: click prints the help
+            raise
+        ctx = getattr(exc, "ctx", None)
+        hint = f" (see `{ctx.command_path} --help`)" if ctx is not None else ""
+        raise fail(exc.format_message().rstrip(".") + hint) from None
+
+
+class _Group(TyperGroup):
+    def parse_args(self, ctx, args):
+        with _one_line_usage_errors():
+            return super().parse_args(ctx, args)
+
+    def invoke(self, ctx):
+        with _one_line_usage_errors():
+            return super().invoke(ctx)
+
+
 app = typer.Typer(
+    cls=_Group,
     name="choreo",
     help="Music-to-dance choreography: give it a song and a dance style, get a new 2D skeleton dance.",
     no_args_is_help=True,
@@ -33,7 +65,7 @@ out = Console(highlight=False)  # stdout: tables and results that scripts may ca
 
 def fail(message: str, code: int = 1) -> typer.Exit:
     """Print one red error line on stderr and return the Exit to raise."""
-    console.print(f"[bold red]error:[/] {message}", soft_wrap=True)
+    console.print(f"[bold red]error:[/] {escape(message)}", soft_wrap=True)
     return typer.Exit(code)
 
 
@@ -65,7 +97,7 @@ def command(*args, **kwargs) -> Callable:
 Quiet = Annotated[bool, typer.Option("--quiet", "-q", help="Print nothing but errors (no progress bars).")]
 Force = Annotated[bool, typer.Option("--force", "-f", help="Overwrite output files that already exist.")]
 Seed = Annotated[
-    Optional[int], typer.Option("--seed", "-s", help="Random seed: the same seed gives the same result. Default: a fresh one each run.")
+    Optional[int], typer.Option("--seed", "-s", min=0, help="Random seed: the same seed gives the same result. Default: a fresh one each run.")
 ]
 OutDir = Annotated[
     Optional[Path], typer.Option("--out-dir", "-o", help="Folder for the outputs (default: the current folder).")
@@ -91,11 +123,21 @@ def progress(quiet: bool = False, transient: bool = False):
     )
 
 
+def failure_line(name: str, reason: str) -> str:
+    """``name: reason``, without saying the name twice when the reason already starts with it."""
+    return reason if reason.startswith(f"{name}: ") or reason.startswith(f"{name} ") else f"{name}: {reason}"
+
+
 def report_batch(failures: list[tuple[str, str]], total: int, what: str = "file") -> None:
-    """End of a batch: list the failures (one line each) and exit 1 if there were any."""
+    """End of a batch: list the failures (one line each) and exit 1 if there were any.
+
+    A batch of one that failed is just that one error line.
+    """
     if not failures:
         return
+    if total == 1 and len(failures) == 1:
+        raise fail(failure_line(*failures[0]))
     console.print(f"[bold red]{len(failures)} of {total} {what}(s) failed:[/]")
     for name, reason in failures:
-        console.print(f"  [red]-[/] {name}: {reason}", soft_wrap=True)
+        console.print(f"  [red]-[/] {escape(failure_line(name, reason))}", soft_wrap=True)
     raise typer.Exit(1)
