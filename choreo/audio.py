@@ -81,7 +81,7 @@ from typing import Callable, Iterator, Optional
 import numpy as np
 
 from .errors import AudioError
-from .io_utils import save_npz
+from .io_utils import load_numpy, save_npz
 
 FPS = 30  # music and dance frames per second
 SAMPLE_RATE = 15360  # Hz; SAMPLE_RATE / HOP_LENGTH == FPS exactly, and HOP_LENGTH is a power of two
@@ -468,7 +468,7 @@ class MusicFeatures:
             raise AudioError(f"{path}: {what}")
         keys = ("features", "names", "fps", "sr", "hop", "beat_times", "tempo", "duration", "format_version")
         try:
-            with np.load(path, allow_pickle=False) as data:
+            with load_numpy(path, archive=True) as data:
                 missing = [key for key in keys if key not in data.files]
                 if "format_version" not in missing and int(data["format_version"]) != FORMAT_VERSION:
                     raise AudioError(

@@ -21,7 +21,11 @@ def _umask() -> int:
 
 
 def check_writable(path: str | os.PathLike, force: bool = False) -> Path:
-    """Refuse to overwrite an existing file unless ``force``; make sure the folder can be written."""
+    """Refuse to overwrite an existing file unless ``force``; make sure its folder can be made and written.
+
+    Nothing is created here (a refused or failed run leaves no empty folder behind): the folder is made
+    by :func:`atomic_path` when the file is written.
+    """
     path = Path(path)
     if path.is_dir():
         raise OutputError(f"{path}: is a directory, expected a file name")
@@ -30,12 +34,14 @@ def check_writable(path: str | os.PathLike, force: bool = False) -> Path:
     if path.exists() and not force:
         raise OutputError(f"{path}: already exists (use --force to overwrite, or choose another -o)")
     parent = path.parent if str(path.parent) else Path(".")
-    try:
-        parent.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise OutputError(f"{parent}: cannot create output folder ({exc.strerror or exc})") from None
-    if not os.access(parent, os.W_OK):
-        raise OutputError(f"{parent}: output folder is not writable")
+    existing = parent
+    while not existing.exists() and existing != existing.parent:  # the nearest folder that exists
+        existing = existing.parent
+    if not existing.is_dir():
+        raise OutputError(f"{existing}: is not a folder, so {path} cannot be written there")
+    if not os.access(existing, os.W_OK | os.X_OK):
+        where = "" if existing == parent else f" ({existing}, where it would be created)"
+        raise OutputError(f"{parent}: output folder is not writable{where}")
     return path
 
 
@@ -48,6 +54,10 @@ def atomic_path(path: str | os.PathLike, force: bool = False) -> Iterator[Path]:
     pick a format from the extension (numpy, OpenCV, ffmpeg) still work.
     """
     path = check_writable(path, force)
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise OutputError(f"{path.parent}: cannot create output folder ({exc.strerror or exc})") from None
     fd, tmp = tempfile.mkstemp(prefix=f".{path.stem}.", suffix=f".part{path.suffix}", dir=path.parent)
     os.close(fd)
     tmp_path = Path(tmp)
@@ -79,3 +89,27 @@ def save_json(path: str | os.PathLike, obj: Any, force: bool = False) -> Path:
     with atomic_path(path, force) as tmp:
         tmp.write_text(json.dumps(obj, indent=2, sort_keys=False) + "\n")
     return Path(path)
+
+
+_NUMPY_MAGIC = (b"\x93NUMPY", b"PK\x03\x04", b"PK\x05\x06")  # .npy header; .npz = a zip (or an empty one)
+
+
+def load_numpy(path: str | os.PathLike, archive: bool | None = None):
+    """``np.load(path, allow_pickle=False)`` that says what is wrong with a file that is not NumPy's.
+
+    numpy reads anything without a .npy/.npz header as a pickle and, as pickles are refused, blames
+    "pickled (object) data" and suggests loading it unsafely; here such a file (text renamed to .npy,
+    an empty file) raises ``ValueError("empty file")`` or ``ValueError("not a NumPy .npy/.npz file ...")``
+    instead. ``archive=True`` / ``False`` also insists on an .npz / a .npy. Callers turn OSError and
+    ValueError into their own ChoreoError naming the file.
+    """
+    with open(path, "rb") as f:
+        head = f.read(6)
+    if not head:
+        raise ValueError("empty file")
+    if not head.startswith(_NUMPY_MAGIC):
+        raise ValueError("not a NumPy .npy/.npz file: it has no NumPy header")
+    is_archive = not head.startswith(_NUMPY_MAGIC[0])
+    if archive is not None and archive != is_archive:
+        raise ValueError("a .npz archive, expected a .npy array" if is_archive else "a .npy array, expected a .npz archive")
+    return np.load(path, allow_pickle=False)

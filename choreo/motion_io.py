@@ -31,7 +31,7 @@ import numpy as np
 
 from . import skeleton
 from .errors import ChoreoError, MotionError
-from .io_utils import check_writable, save_npz
+from .io_utils import check_writable, load_numpy, save_npz
 
 FPS = 30.0
 MOTION_SUFFIX = ".motion.npz"
@@ -161,7 +161,7 @@ def _manifest_entry(path: Path) -> dict:
 
 def _load_npz(path: Path) -> dict:
     try:
-        with np.load(path, allow_pickle=False) as z:
+        with load_numpy(path, archive=True) as z:
             return {k: z[k] for k in z.files}
     except (OSError, ValueError, zipfile.BadZipFile, EOFError) as exc:
         raise MotionError(f"{path}: not a readable .npz file ({exc})") from None
@@ -712,7 +712,7 @@ def _read_bvh(path: Path, fps: Optional[float]) -> Motion:
 
 def _read_npy(path: Path, layout: Optional[str], fps: Optional[float]) -> Motion:
     try:
-        array = np.load(path, allow_pickle=False)
+        array = load_numpy(path, archive=False)
     except (OSError, ValueError, EOFError) as exc:
         raise MotionError(f"{path}: not a readable .npy array ({exc})") from None
     if not np.issubdtype(array.dtype, np.number):

@@ -112,7 +112,7 @@ def test_every_bad_input_one_line_error_exit_1(tmp_path, clip):
         assert len(lines) == 1 and lines[0].startswith("error:"), (name, result.output)
         assert name in lines[0] and words in lines[0], (name, result.output)
         assert "Traceback" not in result.output
-        assert not out.exists() or not any(out.iterdir()), name
+        assert not out.exists(), name  # not even an empty output folder
 
 
 def test_batch_keeps_the_good_files_and_lists_the_bad(tmp_path, clip):
@@ -181,3 +181,20 @@ def test_mp3_decoder_noise_never_reaches_the_terminal(tmp_path, clip):
     assert len(lines) == 3, proc.stderr  # no decoder chatter
     assert "truncated.mp3: truncated mp3" in lines[1] and "corrupt.mp3: corrupt" in lines[2], proc.stderr
     assert (tmp_path / "out" / "good.music.npz").is_file()
+
+
+def test_bad_option_values_are_refused_before_any_file(tmp_path, clip):
+    song = synth.write_wav(tmp_path / "tune.wav", clip, 22050)
+    for args, words in ((["--fps", "0"], "--fps"), (["--fps", "nan"], "--fps"), (["--layout", "bogus"], "bogus")):
+        result = extract(song, "-o", tmp_path / "out", "-q", *args)
+        lines = [line for line in result.output.splitlines() if line.strip()]
+        assert result.exit_code == 1 and len(lines) == 1 and words in lines[0], (args, result.output)
+        assert not (tmp_path / "out").exists()
+
+
+def test_an_output_folder_that_is_a_file_is_one_line(tmp_path, clip):
+    song = synth.write_wav(tmp_path / "tune.wav", clip, 22050)
+    (tmp_path / "blocker").write_text("a file")
+    result = extract(song, "-o", tmp_path / "blocker" / "sub", "-q")
+    lines = [line for line in result.output.splitlines() if line.strip()]
+    assert result.exit_code == 1 and len(lines) == 1 and "blocker: is not a folder" in lines[0], result.output

@@ -347,6 +347,10 @@ def _bad_inputs(tmp: Path) -> dict[str, tuple[Path, list[str], str]]:
     (tmp / "other.json").write_text(json.dumps({"frames": [1, 2, 3]}))
     (tmp / "not_json.json").write_text("{people: ")
     np.savez(tmp / "other.npz", weights=np.zeros(3))
+    (tmp / "text.npy").write_text("0.1 0.2 0.3\n")  # text renamed: numpy alone would blame "pickled data"
+    (tmp / "text.npz").write_text("hello")
+    np.save(tmp / "array.npy", np.zeros((30, 21, 2), np.float32))
+    (tmp / "array.npy").rename(tmp / "array.npz")
     return {
         "unknown format": (tmp / "clip.txt", [], "unknown motion format '.txt'"),
         "wrong shape": (tmp / "features.npy", [], "shape (10, 36)"),
@@ -358,6 +362,9 @@ def _bad_inputs(tmp: Path) -> dict[str, tuple[Path, list[str], str]]:
         "not JSON": (tmp / "not_json.json", [], "not valid JSON"),
         "npz not a clip": (tmp / "other.npz", [], "not a coach clip"),
         "missing": (tmp / "nope.npz", [], "no such file"),
+        "text as .npy": (tmp / "text.npy", [], "no NumPy header"),
+        "text as .npz": (tmp / "text.npz", [], "no NumPy header"),
+        ".npy renamed .npz": (tmp / "array.npz", [], "expected a .npz archive"),
     }
 
 
@@ -369,4 +376,5 @@ def test_every_bad_input_is_one_line_and_exit_1(tmp_path):
         assert result.exit_code == 1, (case, result.output)
         assert len(lines) == 1 and lines[0].startswith("error:"), (case, result.output)
         assert message in lines[0] and path.name in lines[0], (case, lines[0])
+        assert "pickle" not in lines[0], (case, lines[0])  # never advise loading a file unsafely
         assert not out.exists()

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 from typing import Annotated, List, Optional
 
@@ -67,6 +68,13 @@ def extract_command(
 
       choreo extract music/*.ogg coach/ -o features/ --force
     """  # noqa: E501
+    if fps is not None and not (0 < fps < math.inf):
+        raise ChoreoError(f"--fps must be a number > 0, got {fps}")
+    if layout is not None:
+        from ..skeleton import LAYOUTS
+
+        if layout not in LAYOUTS:
+            raise ChoreoError(f"--layout {layout!r}: unknown layout (choose {', '.join(LAYOUTS)})")
     out_dir = Path(out_dir) if out_dir is not None else Path(".")
     failures: list[tuple[str, str]] = []
     total = 0  # files tried (a folder of coach clips counts each clip)
