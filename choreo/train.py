@@ -16,6 +16,7 @@ from __future__ import annotations
 import json
 import math
 import os
+import shutil
 import time
 from dataclasses import asdict
 from pathlib import Path
@@ -195,6 +196,12 @@ def train(
     """
     model_config = model_config or ModelConfig()
     train_config = train_config or TrainConfig()
+    if steps is not None and (isinstance(steps, bool) or not isinstance(steps, (int, np.integer)) or steps < 1):
+        raise ChoreoError(f"--steps must be a whole number >= 1, got {steps!r}")
+    if epochs is not None and not (0 < epochs < math.inf):
+        raise ChoreoError(f"--epochs must be a number > 0, got {epochs!r}")
+    if train_config.num_threads < 0:
+        raise ChoreoError(f"--threads must be >= 0 (0 = torch's default), got {train_config.num_threads}")
     run_dir = Path(run_dir)
     dist = Dist()
     emit = on_event if (on_event is not None and dist.is_main) else (lambda kind, info: None)
@@ -217,6 +224,11 @@ def train(
         seed = int(payload["state"]["seed"])
     elif checkpoint_path.exists() or (run_dir / FINAL_MODEL).exists():
         raise OutputError(f"{run_dir}: already holds a training run (use --resume to continue it, or another -o)")
+    created_run_dir = None  # the outermost folder this call creates, removed again if the data is unusable
+    for folder in (run_dir, *run_dir.parents):
+        if folder.exists():
+            break
+        created_run_dir = folder
     if dist.is_main:
         try:
             run_dir.mkdir(parents=True, exist_ok=True)
@@ -227,7 +239,12 @@ def train(
 
     # ---- data
     started = time.time()
-    data = TrainingData(data_dir, train_config, cache_dir=cache_dir if cache_dir is not None else run_dir / "cache")
+    try:
+        data = TrainingData(data_dir, train_config, cache_dir=cache_dir if cache_dir is not None else run_dir / "cache")
+    except ChoreoError:
+        if created_run_dir is not None and dist.is_main:  # nothing usable: leave no empty run folder behind
+            shutil.rmtree(created_run_dir, ignore_errors=True)
+        raise
     summary = data.summary()
     log.line(f"data {data_dir}: {json.dumps(summary)}")
     for name, reason in data.skipped:

@@ -112,3 +112,20 @@ def test_torchrun_two_processes_write_one_checkpoint(layout, tmp_path):
     assert model.extra["world_size"] == 2 and model.extra["steps"] == 3
     log = (tmp_path / "ddp" / "train.log").read_text()
     assert log.count("checkpoint at step 3") == 1  # one writer
+
+
+def test_bad_train_options_and_unusable_data_leave_no_run_folder(tmp_path):
+    runner = CliRunner()
+    (tmp_path / "data" / "popping").mkdir(parents=True)
+    (tmp_path / "data" / "popping" / "clip.npz").write_text("not a clip")
+    for args, words in (
+        (["--steps", "0"], "--steps"),
+        (["--epochs", "-1"], "--epochs"),
+        (["--epochs", "nan"], "--epochs"),
+        (["--threads", "-2"], "--threads"),
+        ([], "no usable clip"),  # data that holds nothing usable: refused, and the run folder removed again
+    ):
+        result = runner.invoke(app, ["train", str(tmp_path / "data"), "-o", str(tmp_path / "new" / "run"), "--config", "tiny", *args])
+        lines = [line for line in result.output.splitlines() if line.strip()]
+        assert result.exit_code == 1 and len(lines) == 1 and words in lines[0], (args, result.output)
+        assert not (tmp_path / "new").exists(), args
