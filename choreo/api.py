@@ -13,6 +13,7 @@ nothing; long work reports through an optional ``progress(done, total)`` callbac
 from __future__ import annotations
 
 import hashlib
+import json
 import os
 import secrets
 from dataclasses import dataclass, field
@@ -29,6 +30,7 @@ StyleSpec = Union[str, os.PathLike, "Style", Sequence[tuple[str, float]]]  # noq
 
 DANCE_FORMAT_VERSION = 1
 MUSIC_SUFFIX = ".music.npz"
+MAX_SAMPLES = 100_000  # most style samples drawn in one call (1e8 would need tens of GB)
 
 
 # --------------------------------------------------------------------------------------------- models
@@ -80,7 +82,7 @@ def load_style(spec: StyleSpec, model=None):
         style = mix([load_style(name, model) for name, _ in spec], [w for _, w in spec])
     else:
         text = str(spec)
-        if "=" in text:  # "popping=0.7,locking=0.3"
+        if _is_mix(text):  # "popping=0.7,locking=0.3"
             return load_style(parse_mix(text), model)
         path = resolve_style(text, style_dirs(model))
         style = Style.load(path)
@@ -89,6 +91,16 @@ def load_style(spec: StyleSpec, model=None):
     if model is not None and not isinstance(spec, (str, os.PathLike)):
         check_model(style, model.fingerprint)
     return style
+
+
+def _is_mix(text: str) -> bool:
+    """``"popping=0.7,locking=0.3"`` rather than a style name or file (a file name may hold a '=')."""
+    return "=" in text and not Path(text).is_file()
+
+
+def _check_seed(seed) -> None:
+    if seed is not None and (isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0):
+        raise ChoreoError(f"--seed must be a whole number >= 0, got {seed!r}")
 
 
 def _content_hash(path: Path) -> str:
@@ -178,6 +190,9 @@ def fit_style(
 
 def sample_style(style: StyleSpec, n: int, model="default", seed: Optional[int] = None, spread: float = 1.0):
     """Draw ``n`` attention-weight samples ``(n, H, P)`` from a style and the embeddings ``(n, D)`` they give."""
+    if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or not 1 <= n <= MAX_SAMPLES:
+        raise StyleError(f"the number of samples must be a whole number from 1 to {MAX_SAMPLES}, got {n!r}")
+    _check_seed(seed)
     model = _as_model(model)
     style = load_style(style, model)
     rng = np.random.default_rng(seed)
@@ -224,27 +239,45 @@ def load_music(song: Union[str, os.PathLike]):
 
 
 def _init_pose(init_pose, model, rng: np.random.Generator) -> np.ndarray:
-    """None/"random" -> a sample of the pose VAE; a file -> its first frame in model space."""
+    """None/"random" -> a sample of the pose VAE; else :func:`read_init_pose`."""
     if init_pose is None or (isinstance(init_pose, str) and init_pose == "random"):
         return model.sample_init_pose(rng)
-    if isinstance(init_pose, np.ndarray):
-        pose = init_pose
-    else:
-        from .motion_io import read_motion
-        from .skeleton import normalize
+    return read_init_pose(init_pose)
 
-        path = Path(init_pose)
-        if path.suffix == ".npy":
+
+def read_init_pose(source) -> np.ndarray:
+    """The pose a dance starts from -> ``(21, 2)`` float32 in model space.
+
+    ``source``: a ``(21, 2)`` array or ``.npy`` (taken as it is, in model space), or any dance or coach
+    clip file (its first frame, normalised to model space). Anything else -> MotionError naming it.
+    """
+    from .io_utils import load_numpy
+    from .motion_io import read_motion
+    from .skeleton import normalize
+
+    name = "initial pose"
+    pose = None
+    if isinstance(source, np.ndarray):
+        pose = source
+    else:
+        path = Path(source)
+        name = str(path)
+        if path.suffix.lower() == ".npy" and path.is_file():
             try:
-                array = np.load(path, allow_pickle=False)
+                array = load_numpy(path, archive=False)
             except (OSError, ValueError) as exc:
                 raise MotionError(f"{path}: cannot read the initial pose ({exc})") from None
-            if array.shape == (21, 2):
-                return array.astype(np.float32)
-        pose = normalize(read_motion(path).poses)[0][0]
-    pose = np.asarray(pose, dtype=np.float32)
+            if array.shape == (21, 2) and np.issubdtype(array.dtype, np.number):
+                pose = array
+        if pose is None:
+            pose = normalize(read_motion(path).poses)[0][0]
+    try:
+        pose = np.asarray(pose, dtype=np.float32)
+    except (TypeError, ValueError):
+        pose = np.zeros(0, np.float32)
     if pose.shape != (21, 2) or not np.isfinite(pose).all():
-        raise MotionError(f"initial pose must be 21 finite (x, y) joints, got shape {pose.shape}")
+        what = "holds NaN or inf" if pose.shape == (21, 2) else f"has shape {pose.shape}"
+        raise MotionError(f"{name}: the initial pose must be 21 finite (x, y) joints, but it {what}")
     return pose
 
 
@@ -253,14 +286,16 @@ def style_label(spec: StyleSpec) -> str:
     from .styles import Style, parse_mix
 
     if isinstance(spec, Style):
-        return spec.name
+        return spec.name.replace("/", "-").replace(os.sep, "-")
     if isinstance(spec, (list, tuple)):
         total = sum(w for _, w in spec) or 1.0
-        return "-".join(f"{n}{round(100 * w / total)}" for n, w in spec)
+        return "-".join(f"{style_label(n)}{round(100 * w / total)}" for n, w in spec)
     text = str(spec)
-    if "=" in text:
+    if _is_mix(text):
         return style_label(parse_mix(text))
-    return Path(text).stem if text.endswith(".json") else text
+    if isinstance(spec, os.PathLike) or text.endswith(".json") or "/" in text or os.sep in text:
+        return Path(text).name[: -len(".json")] if text.endswith(".json") else Path(text).name  # a file: its stem
+    return text
 
 
 def generate(
@@ -280,10 +315,11 @@ def generate(
     Same ``seed``, same dance; without one a fresh seed is drawn and recorded in the metadata.
     ``music`` may pass pre-extracted MusicFeatures (then ``song`` only names it).
     """
+    _check_seed(seed)
+    if not isinstance(spread, (int, float, np.number)) or spread < 0 or not np.isfinite(spread):
+        raise StyleError(f"--spread must be a finite number >= 0, got {spread}")
     model = _as_model(model)
     style_obj = load_style(style, model)
-    if spread < 0 or not np.isfinite(spread):
-        raise StyleError(f"--spread must be a finite number >= 0, got {spread}")
     music = music if music is not None else load_music(song)
     if seed is None:
         seed = secrets.randbits(31)
@@ -301,7 +337,7 @@ def generate(
         "attention": np.asarray(attention[0]).round(6).tolist(),
         "spread": spread,
         "seed": int(seed),
-        "init_pose": "random" if init_pose is None or isinstance(init_pose, str) and init_pose == "random" else str(init_pose),
+        "init_pose": _init_pose_label(init_pose),
         "model": getattr(model, "choreo_source", "?"),
         "model_fingerprint": model.fingerprint,
         "fps": 30.0,
@@ -311,13 +347,44 @@ def generate(
     return Dance(poses=np.asarray(poses, dtype=np.float32), metadata=metadata)
 
 
+def _init_pose_label(init_pose) -> str:
+    if init_pose is None or (isinstance(init_pose, str) and init_pose == "random"):
+        return "random"
+    return "array" if isinstance(init_pose, np.ndarray) else str(init_pose)
+
+
+def sidecar_song(dance_path: Union[str, os.PathLike]) -> Optional[Path]:
+    """The ``song`` named in the JSON sidecar ``<stem>.json`` that :meth:`Dance.save` writes beside a dance.
+
+    A relative name is taken from the sidecar's folder. None when there is no readable sidecar or it
+    names no song; the path returned may no longer exist, and may be a ``.music.npz`` (features, no audio).
+    """
+    dance_path = Path(dance_path)
+    sidecar = dance_path.with_suffix(".json")
+    if sidecar == dance_path or not sidecar.is_file():
+        return None
+    try:
+        song = json.loads(sidecar.read_text()).get("song")
+    except (OSError, ValueError, AttributeError):
+        return None
+    if not song or not isinstance(song, str):
+        return None
+    song = Path(song)
+    return song if song.is_absolute() else sidecar.parent / song
+
+
+def is_audio_song(song) -> bool:
+    """A song file that can be muxed into a video: it exists and is not a ``.music.npz`` of features."""
+    return song is not None and Path(song).is_file() and not Path(song).name.endswith(MUSIC_SUFFIX)
+
+
 def render(dance, out: Union[str, os.PathLike], music=None, force: bool = False, progress: Progress = None, **options):
     """Render a Dance, a ``(T, 21, 2)`` array or a dance file to a stick-figure MP4 (music muxed in)."""
     from .video import render_video
 
     if isinstance(dance, Dance):
         poses = dance.poses
-        if music is None and dance.metadata.get("song") and Path(dance.metadata["song"]).exists():
+        if music is None and is_audio_song(dance.metadata.get("song")):
             music = dance.metadata["song"]
     elif isinstance(dance, np.ndarray):
         poses = dance

@@ -186,3 +186,112 @@ def test_cli_unwritable_output(styles, song, tiny_model, tmp_path):
     r = runner.invoke(app, ["generate", str(song), "--style", str(folder / "waltz.json"), "--model", str(tiny_model), "-o", str(blocker / "sub")])
     assert r.exit_code == 1 and "Traceback" not in r.output
     assert "sub" in r.output
+
+
+# ----------------------------------------------------------------------------- bad input, on an untrained model
+# Refusing bad input needs no trained model: a random-init tiny one and a style fitted with it on random
+# windows take seconds, where the trained tiny_model above takes minutes.
+
+
+@pytest.fixture(scope="module")
+def untrained(tmp_path_factory):
+    """(model.pt, style 'wave' .json, a 2 s song) of a random-init tiny model."""
+    import torch
+
+    import choreo
+    from choreo.config import ModelConfig
+    from choreo.model import GenDance, save_model
+    from choreo.styles import fit_style
+    from choreo.synth import example_song, write_wav
+
+    folder = tmp_path_factory.mktemp("untrained")
+    torch.manual_seed(0)
+    save_model(GenDance(ModelConfig.tiny()), folder / "model.pt")
+    model = choreo.load_model(folder / "model.pt")
+    windows = np.random.default_rng(0).normal(size=(8, model.window_frames, 21, 2)).astype(np.float32)
+    attention, embeddings = model.style_attention(windows)
+    fit_style(attention, "wave", model.fingerprint, embeddings).save(folder / "wave.json")
+    write_wav(folder / "song.wav", example_song(seconds=2, bpm=120, sr=22050, seed=1), 22050)
+    return folder / "model.pt", folder / "wave.json", folder / "song.wav"
+
+
+def _one_line_error(result) -> str:
+    lines = [line for line in result.output.splitlines() if line.strip()]
+    assert result.exit_code == 1, result.output
+    assert len(lines) == 1 and lines[0].startswith("error:"), result.output
+    return lines[0]
+
+
+def test_cli_generate_refuses_bad_options_once_before_any_song(untrained, tmp_path):
+    model, style, song = untrained
+    (tmp_path / "text.npy").write_text("not numpy")
+    np.save(tmp_path / "nan-pose.npy", np.full((21, 2), np.nan, np.float32))
+    out = tmp_path / "out"
+    for args, words in (
+        (["--spread", "-1"], "--spread"),
+        (["--spread", "nan"], "--spread"),
+        (["--seed", "-1"], "--seed"),
+        (["--init-pose", str(tmp_path / "text.npy")], "no NumPy header"),
+        (["--init-pose", str(tmp_path / "nan-pose.npy")], "NaN"),
+        (["--init-pose", str(tmp_path / "missing.npy")], "missing.npy"),
+        (["-o", str(out / "x.mp4")], "give a folder"),
+    ):
+        r = runner.invoke(app, ["generate", str(song), str(song), "--style", str(style), "--model", str(model), "-q", "-o", str(out), *args])
+        assert words in _one_line_error(r), (args, r.output)  # one line, not one per song
+        assert not out.exists(), args
+
+
+def test_cli_generate_refuses_two_songs_that_would_write_one_file(untrained, tmp_path):
+    model, style, song = untrained
+    (tmp_path / "other").mkdir()
+    twin = tmp_path / "other" / song.name
+    twin.write_bytes(song.read_bytes())
+    for songs, words in (([song, song], "given twice"), ([song, twin], "both would write")):
+        r = runner.invoke(app, ["generate", *map(str, songs), "--style", str(style), "--model", str(model), "-q", "-o", str(tmp_path / "out"), "--force"])
+        assert words in _one_line_error(r)
+        assert not (tmp_path / "out").exists()
+
+
+def test_cli_generate_mix_of_style_files_names_the_output_by_their_stems(untrained, tmp_path):
+    model, style, song = untrained
+    other = tmp_path / "calm.json"
+    other.write_text(style.read_text())
+    mix = f"{style}=0.7,{other}=0.3"
+    r = runner.invoke(app, ["generate", str(song), "--mix", mix, "--model", str(model), "--seed", "3", "-q", "-o", str(tmp_path / "out")])
+    assert r.exit_code == 0, r.output
+    assert sorted(p.name for p in (tmp_path / "out").iterdir()) == ["song.wave70-calm30.json", "song.wave70-calm30.npy"]
+
+
+def test_generate_api_validates_its_arguments(untrained):
+    import choreo
+    from choreo.api import read_init_pose
+    from choreo.errors import ChoreoError, MotionError
+
+    model_path, style, song = untrained
+    model = choreo.load_model(model_path)
+    with pytest.raises(ChoreoError, match="--seed"):
+        choreo.generate(song, style, model=model, seed=-1)
+    with pytest.raises(MotionError, match="NaN"):
+        read_init_pose(np.full((21, 2), np.nan))
+    with pytest.raises(ChoreoError, match="number of samples"):
+        choreo.sample_style(style, 10**8, model=model)  # refused, not tens of GB allocated
+    pose = np.zeros((21, 2), np.float32)
+    pose[:, 1] = np.linspace(-1, 1, 21)
+    dance = choreo.generate(song, style, model=model, seed=1, init_pose=pose)
+    assert dance.metadata["init_pose"] == "array"  # not the array's repr
+
+
+def test_cli_fit_style_refuses_names_that_are_not_file_names(untrained, tmp_path, monkeypatch):
+    model, _, _ = untrained
+    monkeypatch.setenv("CHOREO_STYLE_DIR", str(tmp_path / "styles"))
+    clip = tmp_path / "clip.npy"
+    np.save(clip, np.random.default_rng(0).normal(size=(40, 21, 2)).astype(np.float32))
+    for args, words in (
+        (["--name", "../evil"], "style name"),
+        (["--name", "a/b"], "style name"),
+        (["--name", "a=b"], "style name"),
+        (["--out", str(tmp_path / "s.txt")], ".json"),
+    ):
+        r = runner.invoke(app, ["fit-style", str(clip), "--model", str(model), "-q", *args])
+        assert words in _one_line_error(r), (args, r.output)
+    assert not (tmp_path / "evil.json").exists() and not (tmp_path / "styles").exists()

@@ -175,6 +175,36 @@ def test_cli_renders_a_generated_dance_with_its_sidecar_song(dance, song, tmp_pa
     assert bad.exit_code == 1 and "--size 'big'" in bad.output
 
 
+def test_cli_bad_option_values_are_one_line_and_write_nothing(dance, tmp_path):
+    npy = tmp_path / "dance.npy"
+    np.save(npy, sk.normalize(dance)[0])
+    video = tmp_path / "out" / "dance.mp4"
+    for args, words in (
+        (["--music-offset", "nan"], "--music-offset"),
+        (["--line-width", "0"], "--line-width"),
+        (["--source-fps", "0"], "--source-fps"),
+        (["--fps", "0"], "--fps"),
+        (["--size", "0x0"], "0x0"),
+    ):
+        result = runner.invoke(app, ["render", str(npy), "-o", str(video), "-q", *args])
+        lines = [line for line in result.output.splitlines() if line.strip()]
+        assert result.exit_code == 1 and len(lines) == 1 and words in lines[0], (args, result.output)
+        assert not (tmp_path / "out").exists(), args
+
+
+def test_cli_a_dance_made_from_music_features_renders_silent_and_says_so(dance, tmp_path):
+    """`choreo generate x.music.npz` names the features file as the song: it is not audio to mux."""
+    npy = tmp_path / "x.popping.npy"
+    np.save(npy, sk.normalize(dance)[0])
+    (tmp_path / "x.music.npz").write_bytes(b"features, not audio")
+    npy.with_suffix(".json").write_text(json.dumps({"song": str(tmp_path / "x.music.npz")}))
+    video = tmp_path / "x.mp4"
+    result = runner.invoke(app, ["render", str(npy), "-o", str(video), "--size", "160x120"])
+    assert result.exit_code == 0, result.output
+    assert "music features" in result.output and "--music" in result.output
+    assert _probe(video)["audio"] is None
+
+
 def test_follow_keeps_a_travelling_dancer_large(shared_data, tmp_path):
     """A ballroom clip travels across the floor: fitted whole it is small, followed it fills the frame."""
     poses = read_motion(shared_data / "coach-v1/rumba/dwm-rumba-05.npz").poses

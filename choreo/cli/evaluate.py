@@ -44,7 +44,9 @@ def _load(path: Path) -> tuple[np.ndarray, Optional[Path], float, Optional[np.nd
     confidence, song, offset, own_beats = None, None, 0.0, None
     if path.suffix.lower() == ".npy" and path.is_file():
         try:
-            poses = np.load(path, allow_pickle=False)
+            from ..io_utils import load_numpy
+
+            poses = load_numpy(path, archive=False)
         except (OSError, ValueError, EOFError) as exc:
             raise MotionError(f"{path}: not a readable .npy file ({exc})") from None
     else:
@@ -74,17 +76,9 @@ def _load(path: Path) -> tuple[np.ndarray, Optional[Path], float, Optional[np.nd
 
 def sidecar_song(dance_path: Path) -> Optional[Path]:
     """The song named by the dance's JSON sidecar ``<stem>.json`` (key ``song``), if there is one."""
-    sidecar = Path(dance_path).with_suffix(".json")
-    if not sidecar.is_file() or sidecar == Path(dance_path):
-        return None
-    try:
-        song = json.loads(sidecar.read_text()).get("song")
-    except (OSError, ValueError, AttributeError):
-        return None
-    if not song:
-        return None
-    song = Path(song)
-    return song if song.is_absolute() else sidecar.parent / song
+    from ..api import sidecar_song as _sidecar_song
+
+    return _sidecar_song(dance_path)
 
 
 def music_beats(song: Path) -> np.ndarray:
@@ -226,7 +220,7 @@ def evaluate_command(
         typer.Option("--reference", "-R", help="Real dances to compare with (FID_k): a training data folder (its held-out 20 %), a folder of dances, or a file."),
     ] = None,
     json_out: Annotated[Optional[Path], typer.Option("--json", "-j", help="Also write every number to this JSON file (- prints the JSON alone on stdout).")] = None,
-    seed: Annotated[int, typer.Option("--seed", "-s", help="Seed of the shifted-beat control (same seed, same numbers).")] = 0,
+    seed: Annotated[int, typer.Option("--seed", "-s", min=0, help="Seed of the shifted-beat control (same seed, same numbers).")] = 0,
     force: Force = False,
     quiet: Quiet = False,
 ) -> None:

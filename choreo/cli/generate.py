@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 from typing import Annotated, List, Optional
 
@@ -11,8 +12,14 @@ from ..errors import ChoreoError, OutputError
 from ._common import Force, ModelOpt, Quiet, Seed, command, console, progress, report_batch
 
 
+# -o names a file when it ends like one; anything else is a folder (which may have a dot in its name).
+_FILE_SUFFIXES = frozenset({".json", ".mp4", ".npz", ".png", ".wav", ".mp3", ".txt"})
+
+
 def _outputs(song: Path, label: str, out: Optional[Path], n_songs: int, render: bool) -> tuple[Path, Optional[Path]]:
     stem = song.name[: -len(".music.npz")] if song.name.endswith(".music.npz") else song.stem
+    if out is not None and out.suffix.lower() in _FILE_SUFFIXES and not out.is_dir():
+        raise OutputError(f"-o {out}: give a folder, or a .npy file name for one song (the .json and .mp4 go beside it)")
     if out is not None and out.suffix == ".npy":
         if n_songs > 1:
             raise OutputError(f"-o {out}: one file name for {n_songs} songs; give a folder instead")
@@ -53,6 +60,8 @@ def generate_command(
 
     if (style is None) == (mix is None):
         raise ChoreoError("give exactly one of --style NAME|FILE or --mix \"a=0.7,b=0.3\" (see `choreo styles`)")
+    if not (0 <= spread < math.inf):
+        raise ChoreoError(f"--spread must be a finite number >= 0, got {spread}")
     spec = style if style is not None else mix
     if mix is not None:
         from ..styles import parse_mix
@@ -61,14 +70,21 @@ def generate_command(
     loaded = api.load_model(model)
     api.load_style(spec, loaded)  # a bad style fails once, before any song is read
     label = api.style_label(spec)
+    if init_pose is not None and init_pose != "random":
+        api.read_init_pose(init_pose)  # a bad --init-pose fails once, before any song is read
     plan = [(song, *_outputs(song, label, out, len(songs), render)) for song in songs]
-    if not force:  # refuse up front rather than after minutes of work
-        from ..io_utils import check_writable
+    from ..io_utils import check_writable
 
-        for _, npy, mp4 in plan:
-            for path in (npy, npy.with_suffix(".json"), mp4):
-                if path is not None:
-                    check_writable(path)
+    claimed: dict[Path, Path] = {}
+    for song, npy, mp4 in plan:  # refuse up front rather than after minutes of work
+        if npy.resolve() in claimed:
+            other = claimed[npy.resolve()]
+            what = "is given twice" if other.resolve() == song.resolve() else f"and {other} both would write {npy}"
+            raise OutputError(f"{song} {what}; give each song once, or use separate -o folders")
+        claimed[npy.resolve()] = song
+        for path in (npy, npy.with_suffix(".json"), mp4):
+            if path is not None:
+                check_writable(path, force)
     failures: list[tuple[str, str]] = []
     with progress(quiet) as bar:
         task = bar.add_task("generating", total=len(plan))

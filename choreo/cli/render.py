@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-import json
+import math
 import re
 from enum import Enum
 from pathlib import Path
@@ -30,22 +30,18 @@ def _parse_size(text: str) -> tuple[int, int]:
 
 
 def _sidecar_song(dance: Path) -> tuple[Optional[Path], Optional[str]]:
-    """The ``song`` of ``<stem>.json`` beside a generated ``.npy`` -> (path if it exists, a note)."""
-    sidecar = dance.with_suffix(".json")
-    if dance.suffix.lower() != ".npy" or not sidecar.is_file():
+    """The ``song`` of ``<stem>.json`` beside a generated ``.npy`` -> (path if it is audio, a note)."""
+    from ..api import is_audio_song, sidecar_song
+
+    song = sidecar_song(dance) if dance.suffix.lower() == ".npy" else None
+    if song is None:
         return None, None
-    try:
-        song = json.loads(sidecar.read_text()).get("song")
-    except (OSError, ValueError, AttributeError):
-        return None, f"{sidecar}: not readable JSON, rendering without music"
-    if not song:
-        return None, None
-    path = Path(song)
-    if not path.is_absolute():
-        path = sidecar.parent / path
-    if path.is_file():
-        return path, f"music: {path} (the song named in {sidecar.name})"
-    return None, f"the song in {sidecar.name} ({song}) is not there: rendering without music"
+    sidecar = dance.with_suffix(".json").name
+    if is_audio_song(song):
+        return song, f"music: {song} (the song named in {sidecar})"
+    if song.is_file():
+        return None, f"the song in {sidecar} is music features ({song.name}), not audio: rendering without music (give --music SONG)"
+    return None, f"the song in {sidecar} ({song}) is not there: rendering without music"
 
 
 @command("render")
@@ -92,7 +88,7 @@ def render(
     right_color: Annotated[str, typer.Option("--right-color", help="Right limbs.")] = "#2896ff",
     center_color: Annotated[str, typer.Option("--center-color", help="Spine, neck and head.")] = "#ebebeb",
     background: Annotated[str, typer.Option("--background", help="Background colour.")] = "#101018",
-    line_width: Annotated[Optional[int], typer.Option("--line-width", help="Line width in pixels (default: height / 160).")] = None,
+    line_width: Annotated[Optional[int], typer.Option("--line-width", min=1, help="Line width in pixels (default: height / 160).")] = None,
     follow: Annotated[
         bool,
         typer.Option("--follow", help="Follow the dancer across the floor (default: the whole clip fits in the frame)."),
@@ -119,6 +115,10 @@ def render(
         raise OutputError("--no-video needs --sheet (otherwise there is nothing to write)")
     if not (1 <= fps <= 240):
         raise OutputError(f"--fps must be between 1 and 240, got {fps}")
+    if source_fps is not None and not (0 < source_fps < math.inf):
+        raise OutputError(f"--source-fps must be a number > 0, got {source_fps}")
+    if music_offset is not None and not math.isfinite(music_offset):
+        raise OutputError(f"--music-offset must be a finite number of seconds, got {music_offset}")
     name = _clip_name(dance)
     video = None if no_video else (output or Path.cwd() / f"{name}.mp4")
     if video is not None:

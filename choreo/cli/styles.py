@@ -2,15 +2,18 @@
 
 from __future__ import annotations
 
-import json
+import re
 from pathlib import Path
 from typing import Annotated, List, Optional
 
 import numpy as np
 import typer
 
-from ..errors import ChoreoError
-from ._common import Force, ModelOpt, Quiet, Seed, command, console, out, progress
+from ..errors import ChoreoError, StyleError
+from ._common import Force, ModelOpt, Quiet, Seed, failure_line, command, console, escape, out, progress
+
+
+_STYLE_NAME = re.compile(r"[A-Za-z0-9_][A-Za-z0-9_.-]*")
 
 
 @command("styles")
@@ -67,6 +70,13 @@ def fit_style_command(
     from ..styles import user_style_dir
 
     name = name or (out_path.stem if out_path else Path(coach[0]).stem.split(".")[0])
+    if not _STYLE_NAME.fullmatch(name):
+        raise StyleError(
+            f"--name {name!r}: a style name is letters, digits, '-', '_' and '.', not starting with '.' or '-' "
+            "(it is the file name in your style folder and what --style and --mix take)"
+        )
+    if out_path is not None and out_path.suffix.lower() != ".json":
+        raise StyleError(f"--out {out_path}: a style file must end in .json (that is how --style tells a file from a name)")
     out_path = out_path or user_style_dir() / f"{name}.json"
     check_writable(out_path, force)
     loaded = api.load_model(model)
@@ -75,7 +85,7 @@ def fit_style_command(
         style, failures = api.fit_style(coach, name, loaded, description, progress=lambda d, t: bar.update(task, completed=d, total=t))
     style.save(out_path, force=force)
     for path, reason in failures:
-        console.print(f"[yellow]skipped[/] {path}: {reason}", soft_wrap=True)
+        console.print(f"[yellow]skipped[/] {escape(failure_line(path, reason))}", soft_wrap=True)
     if not quiet:
         console.print(f"[green]wrote[/] {out_path}: style {style.name!r} from {len(style.clips)} clip(s), {style.n_windows} windows")
     if failures:
