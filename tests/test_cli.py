@@ -59,3 +59,29 @@ def test_error_messages_are_printed_literally_not_as_markup(tmp_path):
     result = runner.invoke(app, ["extract", str(name), "-o", str(tmp_path / "out")])
     assert result.exit_code == 1
     assert "song[red]x.wav" in result.output
+
+
+COMMANDS = ("extract", "render", "train", "styles", "fit-style", "sample-style", "inspect-styles", "generate", "evaluate")
+
+
+def test_every_command_help_teaches_with_an_example():
+    for name in COMMANDS:
+        result = runner.invoke(app, [name, "--help"], terminal_width=100)
+        assert result.exit_code == 0, name
+        assert "Examples" in result.output and f"choreo {name} " in result.output.split("Examples", 1)[1], name
+
+
+def test_help_prose_is_reflowed_but_examples_keep_their_lines():
+    from choreo.cli._common import reflow_help
+
+    doc = """Summary line.
+
+    A paragraph wrapped
+    in the source.
+
+    Examples:
+
+      choreo a
+      choreo b
+    """
+    assert reflow_help(doc) == "Summary line.\n\nA paragraph wrapped in the source.\n\nExamples:\n\n  choreo a\n  choreo b"

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import contextlib
 import functools
+import inspect
 import os
 from pathlib import Path
 from typing import Annotated, Callable, Iterator, Optional
@@ -51,7 +52,8 @@ class _Group(TyperGroup):
 app = typer.Typer(
     cls=_Group,
     name="choreo",
-    help="Music-to-dance choreography: give it a song and a dance style, get a new 2D skeleton dance.",
+    help="Music-to-dance choreography: give it a song and a dance style, get a new 2D skeleton dance.\n\n"
+    "Typical use:  choreo generate song.mp3 --style locking --render",
     no_args_is_help=True,
     add_completion=False,
     rich_markup_mode="rich",
@@ -69,10 +71,26 @@ def fail(message: str, code: int = 1) -> typer.Exit:
     return typer.Exit(code)
 
 
+def reflow_help(doc: Optional[str]) -> Optional[str]:
+    """A docstring as command help that wraps to the terminal: the lines of a prose paragraph are joined
+    (typer's rich mode keeps every source line break, so hard-wrapped docstrings come out ragged);
+    paragraphs holding indented lines (examples) keep their lines."""
+    if not doc:
+        return doc
+    paragraphs = inspect.cleandoc(doc).split("\n\n")
+    flowed = []
+    for paragraph in paragraphs:
+        lines = paragraph.splitlines()
+        flowed.append(paragraph if any(line.startswith(" ") for line in lines) else " ".join(line.strip() for line in lines))
+    return "\n\n".join(flowed)
+
+
 def command(*args, **kwargs) -> Callable:
-    """``@app.command`` plus the error boundary."""
+    """``@app.command`` plus the error boundary (and help that wraps to the terminal)."""
 
     def decorate(func: Callable) -> Callable:
+        kwargs.setdefault("help", reflow_help(func.__doc__))
+
         @functools.wraps(func)
         def wrapper(*a, **kw):
             try:

@@ -98,9 +98,14 @@ def render(
 ) -> None:
     """Render a dance as a stick-figure MP4 (left limbs orange, right blue), with the song muxed in sync.
 
+    Writes [bold]<dance>.mp4[/] in the current folder (or -o FILE.mp4); --sheet adds a PNG of 12 frames.
+
     Examples:
-      choreo render song.locking.npy                 # uses the song named in song.locking.json
-      choreo render coach/popping/clip.npz --music song.mp3 -o clip.mp4 --sheet clip.png
+
+      choreo render song.locking.npy          (the song named in song.locking.json is muxed in)
+
+      choreo render clip.npz --music song.mp3 -o clip.mp4 --sheet clip.png
+
       choreo render openpose_out/ --source-fps 25
     """
     from .. import skeleton

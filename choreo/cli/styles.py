@@ -22,8 +22,15 @@ def styles_command(
 ) -> None:
     """List the styles you can name with --style: those shipped with the model and your own.
 
+    Prints a table: name, folder, how many coach windows and clips it was fitted on, description.
     Your own style files live in $CHOREO_STYLE_DIR, else ~/.config/choreo/styles
     (`choreo fit-style` writes there when no --out is given).
+
+    Examples:
+
+      choreo styles
+
+      choreo styles --model runs/mine/model.pt
     """
     from rich.table import Table
 
@@ -57,7 +64,10 @@ def fit_style_command(
     force: Force = False,
     quiet: Quiet = False,
 ) -> None:
-    """Learn a style from coach dances: the Gaussian of how much it favours each prototype move.
+    """Learn a style from coach dances: writes a style [bold].json[/], the Gaussian of how much it favours each prototype move.
+
+    Every clip is cut into the style learner's windows; their attention weights are fitted with a
+    Gaussian. Clips that cannot be read are skipped and listed (exit code 1, the style is still written).
 
     Examples:
 
@@ -102,10 +112,18 @@ def sample_style_command(
     model: ModelOpt = "default",
     force: Force = False,
 ) -> None:
-    """Draw attention weights from a style's Gaussian, and the style embeddings they give.
+    """Draw attention weights from a style's Gaussian, and the style embeddings they give: a table, or JSON with -o.
 
     Each sample is 4 heads x 10 prototype weights (each head sums to 1). Without --out, prints a
     table: per sample, the favourite prototype of each head and its weight.
+
+    Examples:
+
+      choreo sample-style popping -n 3 --seed 0
+
+      choreo sample-style my-style.json -n 100 --spread 0.5 -o samples.json
+
+      choreo sample-style "popping=0.7,locking=0.3" -n 5
     """
     from rich.table import Table
 
@@ -139,15 +157,21 @@ def inspect_styles_command(
     styles: Annotated[Optional[List[str]], typer.Argument(help="Style names or files (default: every style of the model).", show_default=False)] = None,
     out_dir: Annotated[Path, typer.Option("--out-dir", "-o", help="Folder for the PNG figures.")] = Path("."),
     n: Annotated[int, typer.Option("-n", min=2, help="Samples drawn from each style's Gaussian.")] = 300,
-    seed: Seed = 0,
+    seed: Annotated[int, typer.Option("--seed", "-s", min=0, help="Random seed of the samples (same seed, same figures).")] = 0,
     model: ModelOpt = "default",
     force: Force = False,
 ) -> None:
-    """Draw the paper's Fig. 3 and Fig. 4 for your styles, as PNG files.
+    """Draw the paper's Fig. 3 and Fig. 4 for your styles: writes [bold]style-pca.png[/] and [bold]style-attention.png[/].
 
     [bold]style-pca.png[/]: the style embeddings of samples of each style, on their first two principal
     components (do the styles form separate clusters?). [bold]style-attention.png[/]: how much each style
     favours each prototype move, per attention head (mean bar, 5-95 % whisker).
+
+    Examples:
+
+      choreo inspect-styles -o figures/                  (every style of the model)
+
+      choreo inspect-styles popping locking my-style.json -n 500 -o figures/
     """
     from .. import api
     from ..figures import attention_figure, pca_figure, write_png

@@ -19,14 +19,26 @@ def train_command(
     config: Annotated[str, typer.Option("--config", "-c", help="paper (default), tiny, or a JSON file {base, model, train}.")] = "paper",
     epochs: Annotated[Optional[float], typer.Option("--epochs", help="Train this many epochs (an epoch = the train split's worth of windows).")] = None,
     steps: Annotated[Optional[int], typer.Option("--steps", help="Train this many optimiser steps (default: the config's).")] = None,
-    seed: Annotated[int, typer.Option("--seed", "-s", help="Random seed: the same seed and data give the same model.")] = 0,
+    seed: Annotated[int, typer.Option("--seed", "-s", min=0, help="Random seed: the same seed and data give the same model.")] = 0,
     resume: Annotated[bool, typer.Option("--resume", help="Continue the run in RUN_DIR exactly where its checkpoint stopped.")] = False,
     no_contrastive: Annotated[bool, typer.Option("--no-contrastive", help="Ablation: train without the contrastive style loss.")] = False,
     cache: Annotated[Optional[Path], typer.Option("--cache", help="Folder for cached music features (default RUN_DIR/cache).")] = None,
     threads: Annotated[int, typer.Option("--threads", help="Torch threads per process (0 = torch's default).")] = 0,
     quiet: Quiet = False,
 ) -> None:
-    """Train the model: VAE pre-training, then the joint training with rich progress and checkpoints."""
+    """Train a model on coach clips: writes [bold]RUN/model.pt[/] (use it with --model RUN/model.pt), plus checkpoint.pt, train.log, metrics.jsonl.
+
+    First the initial-pose VAE is pre-trained, then the whole model, with a checkpoint every few
+    minutes: an interrupted run continues with --resume. Run it under torchrun for several processes.
+
+    Examples:
+
+      choreo train ../data/coach-v1 -o runs/mine                    (the paper's config)
+
+      choreo train my-styles/ -o runs/quick --config tiny --steps 300
+
+      choreo train ../data/coach-v1 -o runs/mine --resume
+    """
     import dataclasses
 
     from ..config import named_config
