@@ -34,27 +34,14 @@ import numpy as np
 from scipy.ndimage import gaussian_filter1d
 from scipy.signal import find_peaks
 
+from .skeleton import BONES, JOINT_INDEX, MIRROR
+
 FPS = 30
 
-# The 21-joint choreo layout (same order as choreo.skeleton.JOINTS; repeated here so the metrics depend on
-# nothing but numpy): bone list and left/right mirror map for the classifier's augmentation.
-_JOINTS = (
-    "Nose", "Neck", "RShoulder", "RElbow", "RWrist", "LShoulder", "LElbow", "LWrist", "MidHip", "RHip", "RKnee",
-    "RAnkle", "LHip", "LKnee", "LAnkle", "REar", "LEar", "RHand", "LHand", "RToe", "LToe",
-)  # fmt: skip
-_J = {name: i for i, name in enumerate(_JOINTS)}
-BONES: tuple[tuple[int, int], ...] = tuple(
-    (_J[a], _J[b])
-    for a, b in (
-        ("Neck", "Nose"), ("Nose", "REar"), ("Nose", "LEar"),
-        ("Neck", "RShoulder"), ("RShoulder", "RElbow"), ("RElbow", "RWrist"), ("RWrist", "RHand"),
-        ("Neck", "LShoulder"), ("LShoulder", "LElbow"), ("LElbow", "LWrist"), ("LWrist", "LHand"),
-        ("Neck", "MidHip"),
-        ("MidHip", "RHip"), ("RHip", "RKnee"), ("RKnee", "RAnkle"), ("RAnkle", "RToe"),
-        ("MidHip", "LHip"), ("LHip", "LKnee"), ("LKnee", "LAnkle"), ("LAnkle", "LToe"),
-    )
-)  # fmt: skip
-_MIRROR = tuple(_J[n.replace("R", "#").replace("L", "R").replace("#", "L")] if n[0] in "RL" else i for i, n in enumerate(_JOINTS))
+# The 21-joint choreo layout, bone list and left/right mirror map (for the classifier's augmentation):
+# choreo.skeleton's own (numpy only, like everything here).
+_J = JOINT_INDEX
+_MIRROR = MIRROR
 _MIDHIP = _J["MidHip"]
 
 # Bailando smooths the motion curve with a Gaussian of sigma 5 frames at 60 fps = 83 ms; we keep the time.
@@ -638,8 +625,11 @@ def split_windows(poses: np.ndarray, window_s: float = 4.0, hop_s: Optional[floa
 
     A dance shorter than one window gives itself as the only window.
     """
-    size = int(round(window_s * fps))
-    hop = int(round((hop_s or window_s) * fps))
+    return _cut(poses, int(round(window_s * fps)), int(round((hop_s or window_s) * fps)))
+
+
+def _cut(poses: np.ndarray, size: int, hop: int) -> list[np.ndarray]:
+    """Windows of ``size`` frames every ``hop`` frames; a dance of at most ``size`` frames is its only window."""
     if len(poses) <= size:
         return [np.asarray(poses)]
     return [np.asarray(poses[s : s + size]) for s in range(0, len(poses) - size + 1, hop)]
@@ -837,10 +827,7 @@ def dance_metrics(
 
 
 def _segments(dances: Sequence[np.ndarray], length: int) -> list[np.ndarray]:
-    out = []
-    for dance in dances:
-        out += [dance[s : s + length] for s in range(0, len(dance) - length + 1, length)] or [dance]
-    return out
+    return [window for dance in dances for window in _cut(dance, length, length)]
 
 
 def evaluate_dances(
