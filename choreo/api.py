@@ -173,7 +173,7 @@ def fit_style(
         windows.append(w)
         used.append({"name": motion.name, "sha256": _content_hash(path), "windows": int(len(w))})
     if not windows:
-        reason = "; ".join(f"{n}: {r}" for n, r in failures[:3]) or "no coach clips found"
+        reason = "; ".join(r if r.startswith(f"{n}: ") else f"{n}: {r}" for n, r in failures[:3]) or "no coach clips found"
         raise StyleError(f"no usable coach clip for style {name!r} ({reason})")
     all_windows = np.concatenate(windows)
     attention, embeddings = model.style_attention(all_windows)

@@ -295,3 +295,24 @@ def test_cli_fit_style_refuses_names_that_are_not_file_names(untrained, tmp_path
         r = runner.invoke(app, ["fit-style", str(clip), "--model", str(model), "-q", *args])
         assert words in _one_line_error(r), (args, r.output)
     assert not (tmp_path / "evil.json").exists() and not (tmp_path / "styles").exists()
+
+
+def test_cli_sample_style_records_the_seed_it_drew(untrained, tmp_path):
+    model, style, _ = untrained
+    r = runner.invoke(app, ["sample-style", str(style), "-n", "2", "--model", str(model), "-o", str(tmp_path / "s.json")])
+    assert r.exit_code == 0, r.output
+    saved = json.loads((tmp_path / "s.json").read_text())
+    again = runner.invoke(app, ["sample-style", str(style), "-n", "2", "--seed", str(saved["seed"]), "--model", str(model), "-o", str(tmp_path / "t.json")])
+    assert again.exit_code == 0 and isinstance(saved["seed"], int)
+    assert json.loads((tmp_path / "t.json").read_text())["attention"] == saved["attention"]
+
+
+def test_cli_fit_style_of_the_current_folder_is_named_after_it(untrained, tmp_path, monkeypatch):
+    model, _, _ = untrained
+    monkeypatch.setenv("CHOREO_STYLE_DIR", str(tmp_path / "styles"))
+    (tmp_path / "robot").mkdir()
+    np.save(tmp_path / "robot" / "clip.npy", np.random.default_rng(0).normal(size=(60, 21, 2)).astype(np.float32))
+    monkeypatch.chdir(tmp_path / "robot")
+    r = runner.invoke(app, ["fit-style", ".", "--model", str(model), "-q"])
+    assert r.exit_code == 0, r.output
+    assert (tmp_path / "styles" / "robot.json").is_file()

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import re
+import secrets
 from pathlib import Path
 from typing import Annotated, List, Optional
 
@@ -79,7 +80,7 @@ def fit_style_command(
     from ..io_utils import check_writable
     from ..styles import user_style_dir
 
-    name = name or (out_path.stem if out_path else Path(coach[0]).stem.split(".")[0])
+    name = name or (out_path.stem if out_path else Path(coach[0]).resolve().name.split(".")[0])
     if not _STYLE_NAME.fullmatch(name):
         raise StyleError(
             f"--name {name!r}: a style name is letters, digits, '-', '_' and '.', not starting with '.' or '-' "
@@ -132,6 +133,8 @@ def sample_style_command(
 
     if out_path is not None:
         check_writable(out_path, force)
+    if seed is None:  # draw one, so the JSON records how to get these samples again
+        seed = secrets.randbits(31)
     attention, embeddings = api.sample_style(style, n, model=model, seed=seed, spread=spread)
     if out_path is not None:
         save_json(
