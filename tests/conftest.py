@@ -27,10 +27,11 @@ def shared_data() -> Path:
 
 @pytest.fixture(autouse=True, scope="session")
 def _few_threads():
-    # Two cores here: keep torch from oversubscribing when tests run beside other work.
+    # One thread: the models under test are tiny, and on a 2-core machine shared with other work,
+    # a second intra-op thread mostly spins waiting for a busy core (measured: 10-30x slower steps).
     try:
         import torch
 
-        torch.set_num_threads(max(1, min(2, os.cpu_count() or 1)))
+        torch.set_num_threads(1)
     except ImportError:
         pass

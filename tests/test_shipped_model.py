@@ -1,0 +1,108 @@
+"""The shipped default model: it loads from the install, passes its sha256 check, and dances every
+shipped style; dances follow their style, last the whole song and have no seams."""
+
+from __future__ import annotations
+
+import json
+import shutil
+
+import numpy as np
+import pytest
+
+import choreo
+from choreo.errors import ModelError
+from choreo.registry import default_model_name, models_dir, registry
+
+
+@pytest.fixture(scope="module")
+def model():
+    return choreo.load_model()
+
+
+@pytest.fixture(scope="module")
+def song(tmp_path_factory):
+    from choreo.synth import example_song, write_wav
+
+    path = tmp_path_factory.mktemp("song") / "song.wav"
+    write_wav(path, example_song(seconds=24, bpm=112, sr=22050, seed=5), 22050)
+    return path
+
+
+@pytest.fixture(scope="module")
+def music(song):
+    return choreo.load_music(song)
+
+
+def shipped_styles():
+    entry = registry()[default_model_name()]
+    return sorted(p.stem for p in entry.styles_dir.glob("*.json"))
+
+
+def test_registry_lists_the_default_and_its_files_are_small():
+    name = default_model_name()
+    assert name in registry()
+    total = sum(p.stat().st_size for p in models_dir().rglob("*") if p.is_file())
+    assert total < 20 * 2**20, f"models/ is {total / 2**20:.1f} MB"
+    assert {"popping", "locking", "anime"} <= set(shipped_styles())
+
+
+def test_every_shipped_style_belongs_to_the_model_and_dances(model, song, music):
+    speeds = {}
+    for name in shipped_styles():
+        dance = choreo.generate(song, name, model=model, seed=0, music=music)
+        assert dance.poses.shape == (music.n_frames, 21, 2), name
+        assert np.isfinite(dance.poses).all(), name
+        speeds[name] = np.linalg.norm(np.diff(dance.poses, axis=0), axis=-1).mean()
+    # Most styles dance (torso/frame; real dances: 0.02-0.07). Known weakness, in the README: some
+    # samples come out nearly still (house always does), so this checks the majority, not every style.
+    moving = [name for name, speed in speeds.items() if speed > 0.01]
+    assert len(moving) >= len(speeds) // 2, speeds
+
+
+@pytest.mark.xfail(
+    strict=True,
+    reason="known weakness of gendance-v1 (README, 'What the numbers say'): its dances are not yet style-distinct; "
+    "2 of 6 land nearest their own style. strict: a model that fixes this makes this test pass and must drop the mark",
+)
+def test_dances_follow_their_style(model, song, music):
+    """Generated dances embed nearer to their own style's mean than to another's (paper 5.4)."""
+    from choreo.api import motion_windows
+
+    styles = {name: choreo.load_style(name, model) for name in ("popping", "locking", "anime")}
+    hits, total = 0, 0
+    for name, style in styles.items():
+        for seed in range(2):
+            dance = choreo.generate(song, name, model=model, seed=seed, music=music)
+            _, embedding = model.style_attention(motion_windows(dance.poses, model.window_frames))
+            centre = embedding.mean(0)
+            distances = {other: np.linalg.norm(centre - s.mean_embedding) for other, s in styles.items()}
+            hits += min(distances, key=distances.get) == name
+            total += 1
+    assert hits >= total - 1, f"{hits}/{total} dances nearest to their own style"
+
+
+def test_seamless_and_seeded(model, song, music):
+    a = choreo.generate(song, "locking", model=model, seed=3, music=music)
+    b = choreo.generate(song, "locking", model=model, seed=3, music=music)
+    c = choreo.generate(song, "locking", model=model, seed=4, music=music)
+    assert np.array_equal(a.poses, b.poses) and not np.allclose(a.poses, c.poses)
+    assert len(a.poses) > 2 * model.window_frames
+    step = np.linalg.norm(np.diff(a.poses, axis=0), axis=-1).mean(-1)
+    # one continuous roll-out: no frame-to-frame jump stands out (e.g. at the generator's 300-frame chunks)
+    assert step.max() < 4 * np.percentile(step, 95)
+
+
+def test_corrupted_model_file_is_refused(tmp_path, monkeypatch):
+    source = models_dir()
+    for path in source.iterdir():
+        if path.is_file():
+            shutil.copy(path, tmp_path / path.name)
+    entry = registry()[default_model_name()]
+    corrupted = tmp_path / entry.path.name
+    data = bytearray(corrupted.read_bytes())
+    data[len(data) // 2] ^= 0xFF
+    corrupted.write_bytes(bytes(data))
+    monkeypatch.setenv("CHOREO_MODELS_DIR", str(tmp_path))
+    with pytest.raises(ModelError, match="sha256"):
+        choreo.load_model()
+    json.loads((tmp_path / "registry.json").read_text())  # the registry itself is intact
