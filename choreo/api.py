@@ -104,13 +104,13 @@ def _check_seed(seed) -> None:
 
 
 def _content_hash(path: Path) -> str:
+    from .io_utils import update_sha256
+
     digest = hashlib.sha256()
     files = sorted(p for p in path.rglob("*") if p.is_file()) if path.is_dir() else [path]
     for file in files:
         digest.update(file.name.encode())
-        with open(file, "rb") as f:
-            while block := f.read(1 << 20):
-                digest.update(block)
+        update_sha256(digest, file)
     return digest.hexdigest()
 
 

@@ -145,11 +145,9 @@ def _read_motion(path: Path):
 
 
 def _file_hash(path: Path) -> str:
-    digest = hashlib.sha256()
-    with open(path, "rb") as f:
-        for block in iter(lambda: f.read(1 << 20), b""):
-            digest.update(block)
-    return digest.hexdigest()[:20]
+    from .io_utils import sha256_file
+
+    return sha256_file(path)[:20]
 
 
 def load_music_features(path: Path, cache_dir: Optional[Path]):

@@ -14,6 +14,21 @@ import numpy as np
 from .errors import OutputError
 
 
+def update_sha256(digest, path: str | os.PathLike, chunk: int = 1 << 20):
+    """Feed a file's bytes into ``digest`` block by block (bounded memory); returns ``digest``."""
+    with open(path, "rb") as f:
+        while block := f.read(chunk):
+            digest.update(block)
+    return digest
+
+
+def sha256_file(path: str | os.PathLike) -> str:
+    """Hex SHA-256 of a file's bytes: the one hasher behind the registry, style files and caches."""
+    import hashlib
+
+    return update_sha256(hashlib.sha256(), path).hexdigest()
+
+
 def _umask() -> int:
     mask = os.umask(0)
     os.umask(mask)

@@ -13,7 +13,6 @@ fail later with a confusing shape error).
 
 from __future__ import annotations
 
-import hashlib
 import json
 import os
 from dataclasses import dataclass
@@ -21,6 +20,7 @@ from functools import lru_cache
 from pathlib import Path
 
 from .errors import ModelError
+from .io_utils import sha256_file
 
 REGISTRY_FORMAT_VERSION = 1
 
@@ -83,12 +83,8 @@ def available_models() -> list[str]:
     return sorted(registry())
 
 
-def file_sha256(path: str | os.PathLike, chunk: int = 1 << 20) -> str:
-    digest = hashlib.sha256()
-    with open(path, "rb") as f:
-        while block := f.read(chunk):
-            digest.update(block)
-    return digest.hexdigest()
+def file_sha256(path: str | os.PathLike) -> str:
+    return sha256_file(path)
 
 
 @lru_cache(maxsize=8)

@@ -44,7 +44,6 @@ numpy only; the model is never imported here (pass its attention weights and emb
 
 from __future__ import annotations
 
-import hashlib
 import json
 import math
 import os
@@ -715,11 +714,9 @@ def load_style(
 
 def file_sha256(path: str | os.PathLike) -> str:
     """Hex SHA-256 of a file's bytes (for the ``clips`` list of a style)."""
-    digest = hashlib.sha256()
+    from .io_utils import sha256_file
+
     try:
-        with open(path, "rb") as f:
-            for block in iter(lambda: f.read(1 << 20), b""):
-                digest.update(block)
+        return sha256_file(path)
     except OSError as exc:
         raise StyleError(f"{path}: cannot read to hash it ({exc.strerror or exc})") from None
-    return digest.hexdigest()
