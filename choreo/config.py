@@ -68,6 +68,13 @@ class ModelConfig:
     lambda_energy: float = 1.0  # weight of the motion-energy loss: relative error of each joint's mean speed and mean
     # acceleration over the window (not in the paper; phase-free, so uncertainty about timing cannot shrink it to 0)
     vae_kl_weight: float = 0.01  # weight of the KL term next to the per-coordinate L1 reconstruction of the VAE
+    # --- choreo's additions (all off in the paper config; on in ModelConfig.choreo(), the shipped default) ---
+    style_film: bool = False  # FiLM: the style embedding also scales and shifts the output of every LSTM layer,
+    # so the generator cannot ignore it (the paper only concatenates it to the first layer's input)
+    lambda_beat: float = 0.0  # weight of the beat-accent loss: joint speed at the music's beat frames relative to
+    # the window's mean speed (movement "hits" the beat; the pack's own dances are not phase-locked to the beat)
+    lambda_style_consistency: float = 0.0  # weight of Eq. 2 between generated windows (read by the style learner,
+    # whose weights get no gradient from it) and the batch's reference windows: a dance must embed near its style
 
     def __post_init__(self):
         if self.d_model != self.style_gru_units:
@@ -78,6 +85,12 @@ class ModelConfig:
     @classmethod
     def paper(cls) -> "ModelConfig":
         return cls()
+
+    @classmethod
+    def choreo(cls) -> "ModelConfig":
+        """The paper's sizes plus choreo's additions: FiLM style conditioning, beat-accent and
+        style-consistency losses. The shipped default model (see the README for the comparison)."""
+        return cls(style_film=True, lambda_beat=1.0, lambda_style_consistency=0.5)
 
     @classmethod
     def tiny(cls) -> "ModelConfig":
@@ -157,12 +170,12 @@ def tiny_train_config() -> TrainConfig:
 
 
 def from_file(path: str | Path) -> RunConfig:
-    """Read ``{"base": "paper"|"tiny", "model": {...}, "train": {...}}`` (every key optional) from JSON."""
+    """Read ``{"base": "paper"|"choreo"|"tiny", "model": {...}, "train": {...}}`` (every key optional) from JSON."""
     path = Path(path)
     try:
         values = json.loads(path.read_text())
     except FileNotFoundError:
-        raise ChoreoError(f"{path}: config file not found (use --config paper, tiny or a JSON file)") from None
+        raise ChoreoError(f"{path}: config file not found (use --config paper, choreo, tiny or a JSON file)") from None
     except (OSError, json.JSONDecodeError) as exc:
         raise ChoreoError(f"{path}: not a readable JSON config ({exc})") from None
     if not isinstance(values, dict):
@@ -177,11 +190,13 @@ def from_file(path: str | Path) -> RunConfig:
 
 
 def named_config(name: str) -> RunConfig:
-    """``paper`` (the default), ``tiny``, or a path to a JSON file."""
+    """``paper`` (the default), ``choreo`` (paper sizes + choreo's additions), ``tiny``, or a JSON file."""
     if name == "paper":
         return RunConfig(ModelConfig(), TrainConfig())
+    if name == "choreo":
+        return RunConfig(ModelConfig.choreo(), TrainConfig())
     if name == "tiny":
         return RunConfig(ModelConfig.tiny(), tiny_train_config())
     if name.endswith(".json") or Path(name).exists():
         return from_file(name)
-    raise ChoreoError(f"unknown config {name!r}: use paper, tiny or a path to a JSON file")
+    raise ChoreoError(f"unknown config {name!r}: use paper, choreo, tiny or a path to a JSON file")

@@ -24,13 +24,15 @@ from torch import nn
 
 from .config import MUSIC_INPUT_DIM, NUM_AUDIO_FEATURES, NUM_JOINTS, POSE_DIM, ModelConfig
 from .errors import ModelError
-from .nn.generator import DanceGenerator
+from .nn.generator import DanceGenerator, rollout_numpy
 from .nn.music import MusicEncoder
 from .nn.pose_vae import PoseVAE
-from .nn.style import StyleLearner, contrastive_loss
+from .nn.style import StyleLearner, contrastive_loss, contrastive_loss_between
 
 FPS = 30
 FORMAT_VERSION = 1
+# ModelConfig fields newer than the first shipped model: they enter the fingerprint only when not default.
+FIELDS_ADDED_AFTER_V1 = ("style_film", "lambda_beat", "lambda_style_consistency")
 # Channel indices of the music input after the 36 audio features.
 BEAT_CHANNEL, PHASE_SIN, PHASE_COS, HAS_AUDIO, HAS_BEATS = range(NUM_AUDIO_FEATURES, MUSIC_INPUT_DIM)
 
@@ -127,6 +129,25 @@ def motion_energy_loss(predicted: torch.Tensor, target: torch.Tensor, mask: torc
     return losses[0] + losses[1]
 
 
+def beat_accent_loss(poses: torch.Tensor, beats: torch.Tensor) -> torch.Tensor:
+    """Mean joint speed at the music's beat frames relative to the window's mean speed.
+
+    poses (B, T+1, 42) model space (frame 0 = the initial pose, frame t+1 = music frame t); beats (B, T),
+    1 at beat frames. The speed at a beat is the mean of the speeds into and out of its frame. About 1 for
+    motion that ignores the beat, 0 when every beat is a stop: movement that slows on the beat is what the
+    beat-alignment score counts as a dance beat. Windows without beats are left out. Returns a scalar.
+    """
+    batch, frames = beats.shape
+    step = (poses[:, 1:] - poses[:, :-1]).view(batch, frames, -1, 2)
+    speed = torch.sqrt((step * step).sum(-1) + 1e-8).mean(-1)  # (B, T): speed into music frame t
+    at_beat = 0.5 * (speed[:, :-1] + speed[:, 1:])  # (B, T-1): around music frames 0..T-2
+    weights = beats[:, :-1]
+    count = weights.sum(1)
+    ratio = (at_beat * weights).sum(1) / (count.clamp(min=1) * speed.mean(1).clamp(min=1e-4))
+    valid = (count > 0).to(ratio.dtype)
+    return (ratio * valid).sum() / valid.sum().clamp(min=1)
+
+
 # ------------------------------------------------------------------------------------------------ model
 class GenDance(nn.Module):
     def __init__(self, config: ModelConfig | None = None):
@@ -139,7 +160,9 @@ class GenDance(nn.Module):
             MUSIC_INPUT_DIM, config.d_model, config.music_layers, config.music_heads, config.music_ffn,
             config.music_band, config.music_dropout,
         )
-        self.generator = DanceGenerator(config.d_model, config.style_gru_units, POSE_DIM, config.lstm_units, config.lstm_layers)
+        self.generator = DanceGenerator(
+            config.d_model, config.style_gru_units, POSE_DIM, config.lstm_units, config.lstm_layers, film=config.style_film
+        )
         self.pose_vae = PoseVAE(POSE_DIM, config.vae_hidden, config.vae_latent)
         # Data statistics, set once from the training set (choreo.train) and saved with the weights.
         self.register_buffer("music_mean", torch.zeros(NUM_AUDIO_FEATURES))
@@ -173,12 +196,13 @@ class GenDance(nn.Module):
         use_contrastive: bool = True,
         generator: torch.Generator | None = None,
     ) -> dict[str, torch.Tensor]:
-        """Loss terms of Eq. 5 (plus the velocity term) for one batch.
+        """Loss terms of Eq. 5 (plus choreo's velocity, energy, beat and style-consistency terms) for one batch.
 
         batch: ``music`` (B, T, 41) raw music input; ``poses`` (B, T+1, 42) model space, frame 0 is the
         initial pose; ``mask`` (B, T+1, 42) 1 where the joint was measured; ``reference`` (B, Tr, 42) a
         different window of the same style; ``style`` (B,) int style ids.
-        Returns {"loss", "pose", "velocity", "energy", "contrastive"} (scalars).
+        Returns {"loss", "pose", "velocity", "energy", "contrastive", "beat", "consistency"} (scalars; a
+        term whose weight is 0 is computed only when cheap, else reported as 0).
         """
         config = self.config
         poses = self._to_net(batch["poses"])
@@ -202,8 +226,23 @@ class GenDance(nn.Module):
             style_loss = contrastive_loss(style, batch["style"], config.contrastive_margin)
         else:
             style_loss = style.sum() * 0.0
-        loss = pose_loss + config.lambda_velocity * velocity_loss + config.lambda_energy * energy_loss + config.lambda_style * style_loss
-        return {"loss": loss, "pose": pose_loss, "velocity": velocity_loss, "energy": energy_loss, "contrastive": style_loss}
+        beat_loss = beat_accent_loss(full, batch["music"][..., BEAT_CHANNEL])
+        if config.lambda_style_consistency > 0:
+            # The style learner reads the generated window as a critic: its weights get no gradient from it.
+            frozen = {name: p.detach() for name, p in self.style_learner.named_parameters()}
+            _, generated_style = torch.func.functional_call(self.style_learner, frozen, (self._to_net(full),))
+            consistency = contrastive_loss_between(
+                generated_style, style.detach(), batch["style"], batch["style"], config.contrastive_margin
+            )
+        else:
+            consistency = pose_loss.detach() * 0.0
+        loss = (
+            pose_loss + config.lambda_velocity * velocity_loss + config.lambda_energy * energy_loss
+            + config.lambda_style * style_loss + config.lambda_beat * beat_loss
+            + config.lambda_style_consistency * consistency
+        )
+        return {"loss": loss, "pose": pose_loss, "velocity": velocity_loss, "energy": energy_loss,
+                "contrastive": style_loss, "beat": beat_loss, "consistency": consistency}
 
     def vae_loss(self, poses: torch.Tensor, generator: torch.Generator | None = None) -> dict[str, torch.Tensor]:
         """Eq. 3 on single poses (B, 42) model space (computed in the network's standardised space)."""
@@ -222,7 +261,12 @@ class GenDance(nn.Module):
     @property
     def fingerprint(self) -> str:
         """Short stable hash of the config and every weight and buffer (style files name their model by it)."""
-        digest = hashlib.sha256(json.dumps(asdict(self.config), sort_keys=True).encode())
+        config = asdict(self.config)
+        defaults = asdict(ModelConfig())
+        for name in FIELDS_ADDED_AFTER_V1:  # an option added later changes no existing model's fingerprint
+            if config[name] == defaults[name]:
+                del config[name]
+        digest = hashlib.sha256(json.dumps(config, sort_keys=True).encode())
         for name, tensor in sorted(self.state_dict().items()):
             digest.update(name.encode())
             digest.update(tensor.detach().cpu().contiguous().numpy().tobytes())
@@ -286,7 +330,8 @@ class GenDance(nn.Module):
     ) -> np.ndarray:
         """A dance for the whole song: features (T, 36), beat times (s), style embedding (D,),
         init pose (21, 2) model space or None (sampled from the VAE with ``seed``) -> poses (T, 21, 2)
-        model space. One continuous LSTM roll-out: no window boundaries for any T.
+        model space. One continuous LSTM roll-out (``choreo.nn.generator.rollout_numpy``, the same maths as
+        the training forward pass): no window boundaries for any T.
         ``progress(done_frames, total_frames)`` is called now and then if given."""
         was_training = self.training
         self.eval()
@@ -300,17 +345,18 @@ class GenDance(nn.Module):
             init = np.asarray(init_pose, np.float32)
             if init.shape != (NUM_JOINTS, 2) or not np.isfinite(init).all():
                 raise ModelError(f"init pose must be a finite ({NUM_JOINTS}, 2) array, got {init.shape}")
-            previous = self._to_net(torch.from_numpy(init.reshape(1, POSE_DIM)).to(self.device))
-            state = self.generator.initial_state(previous)
+            previous = self._to_net(torch.from_numpy(init.reshape(POSE_DIM)).to(self.device))
+            state = None
             total = music.shape[1]
             out = np.empty((total, POSE_DIM), np.float32)
-            chunk = 300
+            chunk = 900  # the roll-out is one continuous state; chunks only pace the progress callback
             for start in range(0, total, chunk):
-                piece, state = self.generator(music[:, start : start + chunk], style, previous, state=state)
-                previous = piece[:, -1]
-                out[start : start + piece.shape[1]] = self._from_net(piece)[0].cpu().numpy()
+                piece, state = rollout_numpy(self.generator, music[0, start : start + chunk], style[0], previous, state)
+                previous = torch.from_numpy(piece[-1])
+                out[start : start + len(piece)] = piece
                 if progress is not None:
                     progress(min(start + chunk, total), total)
+            out = out * self.pose_std.cpu().numpy() + self.pose_mean.cpu().numpy()
         finally:
             self.train(was_training)
         return out.reshape(total, NUM_JOINTS, 2)

@@ -1,22 +1,26 @@
 #!/usr/bin/env bash
-# Rebuild the shipped default model from the coach pack, exactly as it was built:
-#   1. train the paper config on ../shared/data/coach-v1 (about 45 min on 2 cores, 1 thread),
-#   2. copy the final weights into models/,
-#   3. fit a style file for every style of the pack with `choreo fit-style`,
-#   4. write models/registry.json with the sha256 of the weights.
-# usage: scripts/build_default_model.sh [RUN_DIR] (default /tmp/choreo-default); set SKIP_TRAIN=1 to
-# reuse a finished RUN_DIR.
+# Rebuild a shipped model from the coach pack, exactly as it was built:
+#   1. train CONFIG on ../shared/data/coach-v1 (about 35-55 min on this 2-core machine with 1 thread),
+#   2. copy the final weights to models/NAME.pt,
+#   3. fit a style file for every style of the pack with `choreo fit-style` into models/styles/NAME/,
+#   4. add NAME with the sha256 of the weights to models/registry.json (DEFAULT=1 makes it the default).
+# usage: [NAME=gendance-v2] [CONFIG=choreo] [STEPS=2400] [DEFAULT=1] [SKIP_TRAIN=1] scripts/build_default_model.sh [RUN_DIR]
+#   gendance-v2 (the default): NAME=gendance-v2 CONFIG=choreo
+#   gendance-v1 (the paper's config): NAME=gendance-v1 CONFIG=paper DEFAULT=0
+# SKIP_TRAIN=1 reuses a finished RUN_DIR (default /tmp/choreo-NAME).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 PACK=${CHOREO_PACK:-../shared/data/coach-v1}
-RUN=${1:-/tmp/choreo-default}
-NAME=gendance-v1
+NAME=${NAME:-gendance-v2}
+CONFIG=${CONFIG:-choreo}
 STEPS=${STEPS:-2400}
+DEFAULT=${DEFAULT:-1}
+RUN=${1:-/tmp/choreo-$NAME}
 
 if [ "${SKIP_TRAIN:-0}" != 1 ]; then
-  choreo train "$PACK" -o "$RUN" --config paper --steps "$STEPS" --seed 0 --threads 1
+  choreo train "$PACK" -o "$RUN" --config "$CONFIG" --steps "$STEPS" --seed 0 --threads 1
 fi
-mkdir -p models/styles
+mkdir -p "models/styles/$NAME"
 cp "$RUN/model.pt" "models/$NAME.pt"
 
 describe() {
@@ -37,20 +41,23 @@ describe() {
 for dir in "$PACK"/*/; do
   style=$(basename "$dir")
   [ "$style" = extra ] && continue
-  choreo fit-style "$dir" --name "$style" --out "models/styles/$style.json" --model "models/$NAME.pt" \
+  choreo fit-style "$dir" --name "$style" --out "models/styles/$NAME/$style.json" --model "models/$NAME.pt" \
     --description "$(describe "$style")" --force --quiet
 done
-python3 - "$NAME" <<'PY'
-import hashlib, json, sys
-name = sys.argv[1]
+python3 - "$NAME" "$CONFIG" "$DEFAULT" <<'PY'
+import hashlib, json, os, sys
+name, config, make_default = sys.argv[1], sys.argv[2], sys.argv[3] == "1"
+path = "models/registry.json"
+registry = json.load(open(path)) if os.path.exists(path) else {"format_version": 1, "default": None, "models": {}}
 sha = hashlib.sha256(open(f"models/{name}.pt", "rb").read()).hexdigest()
-registry = {
-    "format_version": 1,
-    "default": name,
-    "models": {name: {"file": f"{name}.pt", "sha256": sha, "styles": "styles",
-                      "description": "GenDance paper config trained on the coach-v1 pack (10 styles, 67 min)"}},
-}
-open("models/registry.json", "w").write(json.dumps(registry, indent=2) + "\n")
-print(f"models/registry.json: {name} sha256 {sha}")
+what = {"paper": "GenDance paper config", "choreo": "GenDance + FiLM style conditioning, beat-accent and style-consistency losses"}
+registry["models"][name] = {"file": f"{name}.pt", "sha256": sha, "styles": f"styles/{name}",
+                            "description": f"{what.get(config, config)}, trained on the coach-v1 pack (10 styles, 67 min)"}
+if make_default or registry.get("default") is None:
+    registry["default"] = name
+tmp = path + ".tmp"
+open(tmp, "w").write(json.dumps(registry, indent=2) + "\n")
+os.replace(tmp, path)
+print(f"{path}: {name} sha256 {sha} (default: {registry['default']})")
 PY
 du -sh models

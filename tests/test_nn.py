@@ -3,6 +3,7 @@ save -> load and the numpy inference API."""
 
 from __future__ import annotations
 
+import dataclasses
 import itertools
 import math
 
@@ -92,22 +93,24 @@ def test_vae_kl_matches_closed_form_and_monte_carlo():
     assert torch.isclose(losses["vae"], losses["vae_l1"] + 0.5 * losses["vae_kl"])
 
 
-def test_chunked_music_encoding_equals_unchunked():
+def test_blockwise_music_encoding_equals_dense_banded_attention():
     torch.manual_seed(1)
     encoder = MusicEncoder(MUSIC_INPUT_DIM, 16, layers=2, heads=2, ffn=16, band=5, dropout=0.0).eval()
     with torch.no_grad():
         for p in encoder.parameters():
             p.add_(torch.randn_like(p) * 0.1)  # non-zero relative biases too
+        for frames in (1, 4, 5, 6, 203):  # shorter than a block, exactly a block, ragged last block
+            music = torch.randn(2, frames, MUSIC_INPUT_DIM)
+            torch.testing.assert_close(encoder(music), encoder(music, dense=True), atol=1e-5, rtol=1e-5)
         music = torch.randn(2, 203, MUSIC_INPUT_DIM)
-        whole = encoder._encode(music)
-        for chunk in (7, 30, 64):
-            torch.testing.assert_close(encoder(music, chunk=chunk), whole, atol=1e-5, rtol=1e-5)
-    # and the output at a frame does not depend on frames further than the receptive field
-    far = music.clone()
-    far[:, 100:] += 5.0
-    with torch.no_grad():
-        changed = encoder._encode(far)
-    torch.testing.assert_close(changed[:, : 100 - encoder.receptive_field], whole[:, : 100 - encoder.receptive_field])
+        whole = encoder(music)
+        # the output at a frame does not depend on frames further than the receptive field
+        far = music.clone()
+        far[:, 100:] += 5.0
+        changed = encoder(far)
+    edge = 100 - encoder.receptive_field
+    torch.testing.assert_close(changed[:, :edge], whole[:, :edge])
+    assert not torch.allclose(changed[:, edge + 1 : 100], whole[:, edge + 1 : 100])
 
 
 def test_rhythm_channels():
@@ -124,9 +127,13 @@ def test_rhythm_channels():
     assert raw.shape == (150, MUSIC_INPUT_DIM) and np.all(raw[:, :36] == 0) and np.all(raw[:, 39] == 0)
 
 
-def test_save_load_identical_and_generate_any_length(tmp_path):
+@pytest.mark.parametrize("film", [False, True], ids=["paper", "film"])
+def test_save_load_identical_and_generate_any_length(tmp_path, film):
     torch.manual_seed(2)
-    model = GenDance(ModelConfig.tiny())
+    model = GenDance(dataclasses.replace(ModelConfig.tiny(), style_film=film))
+    if film:
+        with torch.no_grad():  # FiLM starts at zero; make it matter
+            model.generator.film.weight.normal_(0, 0.3)
     model.set_statistics(np.full(36, 0.5), np.full(36, 2.0), np.full(42, 0.1), np.full(42, 0.7))
     path = save_model(model, tmp_path / "m.pt", extra={"styles": ["a"]})
     loaded = load_model(path)
@@ -174,3 +181,72 @@ def test_motion_energy_loss_is_phase_free_and_punishes_freezing():
     assert motion_energy_loss(target, target, mask).item() == pytest.approx(0.0, abs=1e-6)
     assert motion_energy_loss(shifted, target, mask).item() < 0.05
     assert motion_energy_loss(frozen, target, mask).item() == pytest.approx(2.0, abs=1e-5)
+
+
+def test_beat_accent_loss_is_zero_for_stops_on_the_beat_and_one_for_steady_motion():
+    from choreo.model import beat_accent_loss
+
+    frames = 120
+    beats = torch.zeros(3, frames)
+    beats[:, 10::15] = 1  # a beat every half second from music frame 10
+    beats[2] = 0  # a window without beats is left out
+    t = torch.arange(frames + 1, dtype=torch.float32)
+    phase = (t - 1 - 10) / 15  # pose frame t+1 is music frame t
+    stop_on_beat = (phase - torch.sin(2 * np.pi * phase) / (2 * np.pi))[:, None].expand(frames + 1, 42)  # speed 0 at beats
+    steady = (t / 15)[:, None].expand(frames + 1, 42)
+    poses = torch.stack([stop_on_beat, steady, stop_on_beat])
+    per_window = [beat_accent_loss(poses[i : i + 1], beats[i : i + 1]).item() for i in range(2)]
+    assert per_window[0] < 0.05 and per_window[1] == pytest.approx(1.0, abs=1e-4)
+    assert beat_accent_loss(poses, beats).item() == pytest.approx(np.mean(per_window), abs=1e-5)
+    assert beat_accent_loss(poses[2:], beats[2:]).item() == 0.0
+    # half a beat late: the stops fall between the beats
+    late = torch.roll(beats[:1], 7, dims=1)
+    assert beat_accent_loss(poses[:1], late).item() > 1.5
+
+
+def test_contrastive_loss_between_two_sets_by_hand():
+    from choreo.nn.style import contrastive_loss_between
+
+    a = torch.tensor([[0.0, 0.0], [3.0, 0.0]])
+    b = torch.tensor([[0.0, 1.0], [1.0, 0.0], [10.0, 0.0]])
+    la, lb = torch.tensor([0, 1]), torch.tensor([0, 1, 1])
+    pairs = []
+    for i in range(2):
+        for j in range(3):
+            d = float(torch.dist(a[i], b[j]))
+            pairs.append(0.5 * d * d if la[i] == lb[j] else 0.5 * max(0.0, 2.0 - d) ** 2)
+    assert contrastive_loss_between(a, b, la, lb, 2.0).item() == pytest.approx(np.mean(pairs), abs=1e-6)
+
+
+@pytest.mark.parametrize("film", [False, True], ids=["paper", "film"])
+def test_numpy_rollout_equals_the_torch_forward_pass(film):
+    from choreo.nn.generator import DanceGenerator, rollout_numpy
+
+    torch.manual_seed(3)
+    generator = DanceGenerator(16, 8, 42, 24, 2, film=film).eval()
+    if film:
+        torch.nn.init.normal_(generator.film.weight, std=0.3)
+    music, style, init = torch.randn(1, 150, 16), torch.randn(1, 8), torch.randn(1, 42)
+    with torch.no_grad():
+        expected, (h, c) = generator(music, style, init)
+        first, state = rollout_numpy(generator, music[0, :70], style[0], init[0])
+        second, (h2, c2) = rollout_numpy(generator, music[0, 70:], style[0], torch.from_numpy(first[-1]), state)
+    np.testing.assert_allclose(np.concatenate([first, second]), expected[0].numpy(), atol=2e-5)
+    np.testing.assert_allclose(h2, h[:, 0].numpy(), atol=2e-5)
+    np.testing.assert_allclose(c2, c[:, 0].numpy(), atol=2e-5)
+
+
+def test_film_makes_the_generator_depend_on_style_and_starts_neutral():
+    from choreo.nn.generator import DanceGenerator
+
+    torch.manual_seed(4)
+    generator = DanceGenerator(16, 8, 42, 24, 2, film=True).eval()
+    music, init = torch.randn(1, 20, 16), torch.randn(1, 42)
+    scale, shift = generator.film_parameters(torch.randn(2, 8))
+    assert torch.all(scale == 1) and torch.all(shift == 0)  # zero-initialised: training starts from plain cells
+    torch.nn.init.normal_(generator.film.weight, std=0.3)
+    with torch.no_grad():
+        generator.cells[0].weight_ih[:, 16:24] = 0  # no style at the input: only FiLM carries it
+        a, _ = generator(music, torch.randn(1, 8), init)
+        b, _ = generator(music, torch.randn(1, 8), init)
+    assert (a - b).abs().max() > 1e-3

@@ -7,8 +7,10 @@ training window:
 - Positions as a learned relative bias per head and offset (-band..band) added to the attention logits,
   instead of absolute sinusoidal positions: a 5-minute song never asks for a position the model did not
   see in training, and the encoder is translation-invariant, which makes chunked encoding exact.
-Long inputs are encoded in chunks with ``layers * band`` frames of context each side, which gives the same
-output as one pass over the whole input (tests check this) with memory linear in the length.
+The banded attention is computed blockwise: the frames are cut into blocks of ``band`` frames, and each
+block's queries meet only the keys of its own and its two neighbouring blocks. That is exactly the banded
+attention (tests check it against the dense masked version), in time and memory linear in the length, so a
+whole song is one pass with no chunk seams.
 """
 
 from __future__ import annotations
@@ -27,17 +29,43 @@ class LocalSelfAttention(nn.Module):
         self.relative_bias = nn.Parameter(torch.zeros(heads, 2 * band + 1))
 
     def attention_bias(self, length: int, device) -> torch.Tensor:
-        """(H, T, T) additive bias: the learned relative bias inside the band, -inf outside it."""
+        """(H, T, T) additive bias of the dense version: the learned relative bias inside the band, -inf
+        outside it. Only ``dense_forward`` (the reference the tests compare with) uses it."""
         pos = torch.arange(length, device=device)
         offset = pos[None, :] - pos[:, None]  # key - query
         inside = offset.abs() <= self.band
         bias = self.relative_bias[:, offset.clamp(-self.band, self.band) + self.band]  # (H, T, T)
         return bias.masked_fill(~inside, float("-inf"))
 
-    def forward(self, x: torch.Tensor, bias: torch.Tensor) -> torch.Tensor:
+    def _qkv(self, x: torch.Tensor):
         batch, length, dim = x.shape
-        q, k, v = self.qkv(x).view(batch, length, 3, self.heads, dim // self.heads).permute(2, 0, 3, 1, 4)
+        return self.qkv(x).view(batch, length, 3, self.heads, dim // self.heads).permute(2, 0, 3, 1, 4)  # 3 x (B, H, T, d)
+
+    def dense_forward(self, x: torch.Tensor) -> torch.Tensor:
+        """The same attention with a dense (T, T) mask: O(T^2), the reference for ``forward``."""
+        batch, length, dim = x.shape
+        q, k, v = self._qkv(x)
+        y = F.scaled_dot_product_attention(q, k, v, attn_mask=self.attention_bias(length, x.device), dropout_p=self.dropout if self.training else 0.0)
+        return self.out(y.transpose(1, 2).reshape(batch, length, dim))
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        """(B, T, D) -> (B, T, D), blockwise: blocks of ``band`` queries against 3 blocks of keys."""
+        batch, length, dim = x.shape
+        size = self.band
+        blocks = -(-length // size)
+        pad = blocks * size - length
+        q, k, v = self._qkv(x)
+        q = F.pad(q, (0, 0, 0, pad)).view(batch, self.heads, blocks, size, -1)  # (B, H, nb, bs, d)
+        # keys of block i: frames (i - 1) * bs ... (i + 2) * bs - 1 of the sequence padded by bs in front
+        k, v = (F.pad(t, (0, 0, size, pad + size)).unfold(2, 3 * size, size).transpose(-1, -2) for t in (k, v))
+        query = torch.arange(blocks * size, device=x.device).view(blocks, size, 1)
+        key = (torch.arange(blocks, device=x.device).view(blocks, 1, 1) - 1) * size + torch.arange(3 * size, device=x.device)
+        offset = key - query  # (nb, bs, 3bs)
+        valid = (offset.abs() <= self.band) & (key >= 0) & (key < length)
+        bias = self.relative_bias[:, offset.clamp(-self.band, self.band) + self.band]  # (H, nb, bs, 3bs)
+        bias = bias.masked_fill(~valid, float("-inf"))
         y = F.scaled_dot_product_attention(q, k, v, attn_mask=bias, dropout_p=self.dropout if self.training else 0.0)
+        y = y.reshape(batch, self.heads, blocks * size, -1)[:, :, :length]
         return self.out(y.transpose(1, 2).reshape(batch, length, dim))
 
 
@@ -52,8 +80,9 @@ class EncoderLayer(nn.Module):
         self.ffn = nn.Sequential(nn.Linear(dim, ffn), nn.GELU(), nn.Linear(ffn, dim))
         self.drop = nn.Dropout(dropout)
 
-    def forward(self, x: torch.Tensor, bias: torch.Tensor) -> torch.Tensor:
-        x = x + self.drop(self.attn(self.norm1(x), bias))
+    def forward(self, x: torch.Tensor, dense: bool = False) -> torch.Tensor:
+        attention = self.attn.dense_forward if dense else self.attn
+        x = x + self.drop(attention(self.norm1(x)))
         return x + self.drop(self.ffn(self.norm2(x)))
 
 
@@ -72,23 +101,9 @@ class MusicEncoder(nn.Module):
         """Frames of context each side that can influence one output frame."""
         return self.band * self.num_layers
 
-    def _encode(self, music: torch.Tensor) -> torch.Tensor:
+    def forward(self, music: torch.Tensor, dense: bool = False) -> torch.Tensor:
+        """The whole input in one pass (``dense=True``: the O(T^2) reference of the same maths)."""
         x = self.input(music)
-        length = x.shape[1]
         for layer in self.layers:
-            x = layer(x, layer.attn.attention_bias(length, x.device))
+            x = layer(x, dense)
         return self.norm(x)
-
-    def forward(self, music: torch.Tensor, chunk: int = 1024) -> torch.Tensor:
-        """Whole input at once when it is short; otherwise chunks of ``chunk`` frames with full context."""
-        length = music.shape[1]
-        context = self.receptive_field
-        if length <= chunk + 2 * context:
-            return self._encode(music)
-        outputs = []
-        for start in range(0, length, chunk):
-            stop = min(start + chunk, length)
-            lo, hi = max(0, start - context), min(length, stop + context)
-            encoded = self._encode(music[:, lo:hi])
-            outputs.append(encoded[:, start - lo : start - lo + (stop - start)])
-        return torch.cat(outputs, dim=1)

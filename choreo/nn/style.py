@@ -114,3 +114,15 @@ def contrastive_loss(embeddings: torch.Tensor, labels: torch.Tensor, margin: flo
     different = (labels[i] != labels[j]).to(embeddings.dtype)  # Y
     loss = 0.5 * ((1 - different) * squared + different * F.relu(margin - distance) ** 2)
     return loss.mean()
+
+
+def contrastive_loss_between(
+    embeddings: torch.Tensor, references: torch.Tensor, labels: torch.Tensor, reference_labels: torch.Tensor, margin: float = 2.0
+) -> torch.Tensor:
+    """Eq. 2 averaged over all pairs (i, j) of two sets: embeddings (B, D) with labels (B,) against
+    references (R, D) with reference_labels (R,). Pulls each embedding to the references of its style and
+    pushes it at least ``margin`` away from the others. Returns a scalar."""
+    squared = ((embeddings[:, None] - references[None]) ** 2).sum(-1)  # (B, R)
+    distance = torch.sqrt(squared + 1e-12)
+    different = (labels[:, None] != reference_labels[None]).to(embeddings.dtype)
+    return (0.5 * ((1 - different) * squared + different * F.relu(margin - distance) ** 2)).mean()
