@@ -73,6 +73,8 @@ class ModelConfig:
     # so the generator cannot ignore it (the paper only concatenates it to the first layer's input)
     lambda_beat: float = 0.0  # weight of the beat-accent loss: joint speed at the music's beat frames relative to
     # the window's mean speed (movement "hits" the beat; the pack's own dances are not phase-locked to the beat)
+    beat_accent_target: float = 0.5  # ...counted only above this ratio (real dances: 0.97; 0 = full stops, which an
+    # unbounded loss drives the model to: a third of the frames frozen in a trial run)
     lambda_style_consistency: float = 0.0  # weight of Eq. 2 between generated windows (read by the style learner,
     # whose weights get no gradient from it) and the batch's reference windows: a dance must embed near its style
 

@@ -32,7 +32,7 @@ from .nn.style import StyleLearner, contrastive_loss, contrastive_loss_between
 FPS = 30
 FORMAT_VERSION = 1
 # ModelConfig fields newer than the first shipped model: they enter the fingerprint only when not default.
-FIELDS_ADDED_AFTER_V1 = ("style_film", "lambda_beat", "lambda_style_consistency")
+FIELDS_ADDED_AFTER_V1 = ("style_film", "lambda_beat", "beat_accent_target", "lambda_style_consistency")
 # Channel indices of the music input after the 36 audio features.
 BEAT_CHANNEL, PHASE_SIN, PHASE_COS, HAS_AUDIO, HAS_BEATS = range(NUM_AUDIO_FEATURES, MUSIC_INPUT_DIM)
 
@@ -129,13 +129,15 @@ def motion_energy_loss(predicted: torch.Tensor, target: torch.Tensor, mask: torc
     return losses[0] + losses[1]
 
 
-def beat_accent_loss(poses: torch.Tensor, beats: torch.Tensor) -> torch.Tensor:
-    """Mean joint speed at the music's beat frames relative to the window's mean speed.
+def beat_accent_loss(poses: torch.Tensor, beats: torch.Tensor, target: float = 0.0) -> torch.Tensor:
+    """Mean joint speed at the music's beat frames relative to the window's mean speed, above ``target``.
 
     poses (B, T+1, 42) model space (frame 0 = the initial pose, frame t+1 = music frame t); beats (B, T),
     1 at beat frames. The speed at a beat is the mean of the speeds into and out of its frame. About 1 for
     motion that ignores the beat, 0 when every beat is a stop: movement that slows on the beat is what the
-    beat-alignment score counts as a dance beat. Windows without beats are left out. Returns a scalar.
+    beat-alignment score counts as a dance beat. Each window's ratio counts only above ``target``
+    (max(0, ratio - target)), so a clear accent suffices and full stops earn nothing more. Windows
+    without beats are left out. Returns a scalar.
     """
     batch, frames = beats.shape
     step = (poses[:, 1:] - poses[:, :-1]).view(batch, frames, -1, 2)
@@ -145,7 +147,7 @@ def beat_accent_loss(poses: torch.Tensor, beats: torch.Tensor) -> torch.Tensor:
     count = weights.sum(1)
     ratio = (at_beat * weights).sum(1) / (count.clamp(min=1) * speed.mean(1).clamp(min=1e-4))
     valid = (count > 0).to(ratio.dtype)
-    return (ratio * valid).sum() / valid.sum().clamp(min=1)
+    return (torch.relu(ratio - target) * valid).sum() / valid.sum().clamp(min=1)
 
 
 # ------------------------------------------------------------------------------------------------ model
@@ -226,7 +228,7 @@ class GenDance(nn.Module):
             style_loss = contrastive_loss(style, batch["style"], config.contrastive_margin)
         else:
             style_loss = style.sum() * 0.0
-        beat_loss = beat_accent_loss(full, batch["music"][..., BEAT_CHANNEL])
+        beat_loss = beat_accent_loss(full, batch["music"][..., BEAT_CHANNEL], config.beat_accent_target)
         if config.lambda_style_consistency > 0:
             # The style learner reads the generated window as a critic: its weights get no gradient from it.
             frozen = {name: p.detach() for name, p in self.style_learner.named_parameters()}

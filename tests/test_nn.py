@@ -250,3 +250,13 @@ def test_film_makes_the_generator_depend_on_style_and_starts_neutral():
         a, _ = generator(music, torch.randn(1, 8), init)
         b, _ = generator(music, torch.randn(1, 8), init)
     assert (a - b).abs().max() > 1e-3
+
+
+def test_beat_accent_loss_target_counts_only_the_excess():
+    from choreo.model import beat_accent_loss
+
+    beats = torch.zeros(1, 60)
+    beats[:, 5::15] = 1
+    steady = (torch.arange(61, dtype=torch.float32) / 15)[None, :, None].expand(1, 61, 42)
+    assert beat_accent_loss(steady, beats, target=0.5).item() == pytest.approx(0.5, abs=1e-4)
+    assert beat_accent_loss(steady, beats, target=1.5).item() == 0.0
