@@ -52,3 +52,21 @@ def test_missing_path_and_run_folder(tmp_path, monkeypatch):
         resolve_model(run)
     (run / "model.pt").write_bytes(b"x")
     assert resolve_model(run)[0] == run / "model.pt"
+
+
+def test_every_shipped_file_is_package_data():
+    """A non-editable install copies only what pyproject's package-data globs match: every file of
+    models/ (weights, registry, each model's style files) must match one of them."""
+    import fnmatch
+    import re
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[1]
+    text = (root / "pyproject.toml").read_text()
+    globs = re.findall(r'"([^"]+)"', re.search(r'"choreo\.models"\s*=\s*\[([^\]]*)\]', text.split("[tool.setuptools.package-data]")[1]).group(1))
+    files = [p.relative_to(root / "models").as_posix() for p in (root / "models").rglob("*") if p.is_file() and "__pycache__" not in p.parts]
+    missing = [f for f in files if f != "__init__.py" and not any(fnmatch.fnmatch(f, g) and f.count("/") == g.count("/") for g in globs)]
+    assert files and not missing, f"not installed by `pip install .`: {missing} (globs {globs})"
+    registry = json.loads((root / "models" / "registry.json").read_text())
+    for entry in registry["models"].values():
+        assert (root / "models" / entry["file"]).is_file() and any((root / "models" / entry["styles"]).glob("*.json"))
