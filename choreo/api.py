@@ -216,15 +216,23 @@ class Dance:
         return len(self.poses) / self.fps
 
     def save(self, path: Union[str, os.PathLike], force: bool = False) -> Path:
-        """Write ``path`` (.npy, what ``choreo render`` reads) and ``<stem>.json`` beside it, atomically."""
-        from .io_utils import check_writable, save_json, save_npy
+        """Write ``path`` (.npy, what ``choreo render`` reads) and ``<stem>.json`` beside it, atomically.
+
+        Both are written to temp files first; the .json is renamed into place just before the .npy, so
+        a dance file never exists without its metadata, and an interrupted save leaves neither."""
+        import json
+
+        from .io_utils import atomic_path, check_writable
 
         path = Path(path)
         sidecar = path.with_suffix(".json")
         check_writable(path, force)
         check_writable(sidecar, force)
-        save_npy(path, self.poses.astype(np.float32), force=force)
-        save_json(sidecar, self.metadata, force=force)
+        with atomic_path(path, force) as tmp_dance:
+            with atomic_path(sidecar, force) as tmp_meta:
+                with open(tmp_dance, "wb") as f:
+                    np.save(f, self.poses.astype(np.float32))
+                tmp_meta.write_text(json.dumps(self.metadata, indent=2) + "\n")
         return path
 
 

@@ -316,3 +316,22 @@ def test_cli_fit_style_of_the_current_folder_is_named_after_it(untrained, tmp_pa
     r = runner.invoke(app, ["fit-style", ".", "--model", str(model), "-q"])
     assert r.exit_code == 0, r.output
     assert (tmp_path / "styles" / "robot.json").is_file()
+
+
+def test_interrupted_dance_save_leaves_neither_file(tmp_path, monkeypatch):
+    from choreo.api import Dance
+
+    dance = Dance(np.zeros((5, 21, 2), np.float32), 30, {"style": "x"})
+    real_save = np.save
+
+    def interrupted(*args, **kwargs):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(np, "save", interrupted)
+    with pytest.raises(KeyboardInterrupt):
+        dance.save(tmp_path / "d.npy")
+    assert list(tmp_path.iterdir()) == []  # no dance, no metadata, no temp files
+    monkeypatch.setattr(np, "save", real_save)
+    dance.save(tmp_path / "d.npy")
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["d.json", "d.npy"]
+    assert json.loads((tmp_path / "d.json").read_text()) == {"style": "x"}
