@@ -75,6 +75,9 @@ class ModelConfig:
     # the window's mean speed (movement "hits" the beat; the pack's own dances are not phase-locked to the beat)
     beat_accent_target: float = 0.5  # ...counted only above this ratio (real dances: 0.97; 0 = full stops, which an
     # unbounded loss drives the model to: a third of the frames frozen in a trial run)
+    lambda_spread: float = 0.0  # weight of the pose-spread loss: relative error of each joint's spread (std of its
+    # position over the window) against the target's; phase-free like the energy loss, against the small-amplitude
+    # "average dance" (gendance-v1's joints spread about half as far as real dances')
     lambda_style_consistency: float = 0.0  # weight of Eq. 2 between generated windows (read by the style learner,
     # whose weights get no gradient from it) and the batch's reference windows: a dance must embed near its style
 
@@ -90,9 +93,9 @@ class ModelConfig:
 
     @classmethod
     def choreo(cls) -> "ModelConfig":
-        """The paper's sizes plus choreo's additions: FiLM style conditioning, beat-accent and
-        style-consistency losses. The shipped default model (see the README for the comparison)."""
-        return cls(style_film=True, lambda_beat=1.0, lambda_style_consistency=0.5)
+        """The paper's sizes plus choreo's additions: FiLM style conditioning, beat-accent,
+        pose-spread and style-consistency losses. The shipped default model (see the README for the comparison)."""
+        return cls(style_film=True, lambda_beat=1.0, lambda_spread=1.0, lambda_style_consistency=0.5)
 
     @classmethod
     def tiny(cls) -> "ModelConfig":

@@ -32,7 +32,7 @@ from .nn.style import StyleLearner, contrastive_loss, contrastive_loss_between
 FPS = 30
 FORMAT_VERSION = 1
 # ModelConfig fields newer than the first shipped model: they enter the fingerprint only when not default.
-FIELDS_ADDED_AFTER_V1 = ("style_film", "lambda_beat", "beat_accent_target", "lambda_style_consistency")
+FIELDS_ADDED_AFTER_V1 = ("style_film", "lambda_beat", "beat_accent_target", "lambda_spread", "lambda_style_consistency")
 # Channel indices of the music input after the 36 audio features.
 BEAT_CHANNEL, PHASE_SIN, PHASE_COS, HAS_AUDIO, HAS_BEATS = range(NUM_AUDIO_FEATURES, MUSIC_INPUT_DIM)
 
@@ -129,6 +129,24 @@ def motion_energy_loss(predicted: torch.Tensor, target: torch.Tensor, mask: torc
     return losses[0] + losses[1]
 
 
+def pose_spread_loss(predicted: torch.Tensor, target: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
+    """Relative error of each joint's spread: the RMS distance of its position from its mean over the window.
+
+    predicted, target, mask (B, T+1, 42) model space. Phase-free like :func:`motion_energy_loss`: it asks
+    for movement as large as the real dance's, not the same movement; a dance frozen at any pose scores 1.
+    """
+    joint_mask = mask.view(*mask.shape[:2], 21, 2)[..., 0:1]  # (B, T+1, 21, 1)
+    count = joint_mask.sum(1, keepdim=True).clamp(min=1)
+    spreads = []
+    for poses in (predicted, target):
+        p = poses.view(*poses.shape[:2], 21, 2)
+        centre = (p * joint_mask).sum(1, keepdim=True) / count
+        squared = (((p - centre) ** 2).sum(-1, keepdim=True) * joint_mask).sum(1) / count[:, 0]  # (B, 21, 1)
+        spreads.append(torch.sqrt(squared[..., 0] + 1e-8))
+    valid = (joint_mask.sum(1)[..., 0] > 1).to(predicted.dtype)  # (B, 21)
+    return ((spreads[0] - spreads[1]).abs() * valid).sum() / (spreads[1] * valid).sum().clamp(min=1e-6)
+
+
 def beat_accent_loss(poses: torch.Tensor, beats: torch.Tensor, target: float = 0.0) -> torch.Tensor:
     """Mean joint speed at the music's beat frames relative to the window's mean speed, above ``target``.
 
@@ -198,12 +216,12 @@ class GenDance(nn.Module):
         use_contrastive: bool = True,
         generator: torch.Generator | None = None,
     ) -> dict[str, torch.Tensor]:
-        """Loss terms of Eq. 5 (plus choreo's velocity, energy, beat and style-consistency terms) for one batch.
+        """Loss terms of Eq. 5 (plus choreo's velocity, energy, beat, spread and style-consistency terms) for one batch.
 
         batch: ``music`` (B, T, 41) raw music input; ``poses`` (B, T+1, 42) model space, frame 0 is the
         initial pose; ``mask`` (B, T+1, 42) 1 where the joint was measured; ``reference`` (B, Tr, 42) a
         different window of the same style; ``style`` (B,) int style ids.
-        Returns {"loss", "pose", "velocity", "energy", "contrastive", "beat", "consistency"} (scalars; a
+        Returns {"loss", "pose", "velocity", "energy", "contrastive", "beat", "spread", "consistency"} (scalars; a
         term whose weight is 0 is computed only when cheap, else reported as 0).
         """
         config = self.config
@@ -228,6 +246,7 @@ class GenDance(nn.Module):
             style_loss = contrastive_loss(style, batch["style"], config.contrastive_margin)
         else:
             style_loss = style.sum() * 0.0
+        spread_loss = pose_spread_loss(full, batch["poses"], mask)
         beat_loss = beat_accent_loss(full, batch["music"][..., BEAT_CHANNEL], config.beat_accent_target)
         if config.lambda_style_consistency > 0:
             # The style learner reads the generated window as a critic: its weights get no gradient from it.
@@ -240,11 +259,11 @@ class GenDance(nn.Module):
             consistency = pose_loss.detach() * 0.0
         loss = (
             pose_loss + config.lambda_velocity * velocity_loss + config.lambda_energy * energy_loss
-            + config.lambda_style * style_loss + config.lambda_beat * beat_loss
+            + config.lambda_style * style_loss + config.lambda_beat * beat_loss + config.lambda_spread * spread_loss
             + config.lambda_style_consistency * consistency
         )
         return {"loss": loss, "pose": pose_loss, "velocity": velocity_loss, "energy": energy_loss,
-                "contrastive": style_loss, "beat": beat_loss, "consistency": consistency}
+                "contrastive": style_loss, "beat": beat_loss, "spread": spread_loss, "consistency": consistency}
 
     def vae_loss(self, poses: torch.Tensor, generator: torch.Generator | None = None) -> dict[str, torch.Tensor]:
         """Eq. 3 on single poses (B, 42) model space (computed in the network's standardised space)."""

@@ -260,3 +260,17 @@ def test_beat_accent_loss_target_counts_only_the_excess():
     steady = (torch.arange(61, dtype=torch.float32) / 15)[None, :, None].expand(1, 61, 42)
     assert beat_accent_loss(steady, beats, target=0.5).item() == pytest.approx(0.5, abs=1e-4)
     assert beat_accent_loss(steady, beats, target=1.5).item() == 0.0
+
+
+def test_pose_spread_loss_is_phase_free_and_punishes_small_movement():
+    from choreo.model import pose_spread_loss
+
+    t = torch.arange(61, dtype=torch.float32)[None, :, None] / 30
+    target = torch.sin(2 * np.pi * t).expand(2, 61, 42).contiguous()
+    mask = torch.ones(2, 61, 42)
+    shifted = torch.sin(2 * np.pi * (t + 0.3)).expand(2, 61, 42).contiguous()
+    assert pose_spread_loss(target, target, mask).item() == pytest.approx(0.0, abs=1e-6)
+    assert pose_spread_loss(shifted, target, mask).item() < 0.05  # the same size of movement, out of phase
+    assert pose_spread_loss(0.5 * target, target, mask).item() == pytest.approx(0.5, abs=1e-4)  # half as large
+    frozen = target[:, :1].expand(2, 61, 42) + 3.0
+    assert pose_spread_loss(frozen, target, mask).item() == pytest.approx(1.0, abs=1e-3)
