@@ -23,7 +23,7 @@ from typing import Callable, Iterable, Optional, Sequence, Union
 import numpy as np
 
 from . import __version__
-from .errors import ChoreoError, MotionError, StyleError
+from .errors import ChoreoError, MotionError, OutputError, StyleError
 
 Progress = Optional[Callable[[int, int], None]]
 StyleSpec = Union[str, os.PathLike, "Style", Sequence[tuple[str, float]]]  # noqa: F821
@@ -218,13 +218,15 @@ class Dance:
     def save(self, path: Union[str, os.PathLike], force: bool = False) -> Path:
         """Write ``path`` (.npy, what ``choreo render`` reads) and ``<stem>.json`` beside it, atomically.
 
-        Both are written to temp files first; the .json is renamed into place just before the .npy, so
-        a dance file never exists without its metadata, and an interrupted save leaves neither."""
+        Both are written to temp files first and the .json is renamed into place just before the .npy:
+        an interrupted write leaves neither, and a dance file never appears without its metadata."""
         import json
 
         from .io_utils import atomic_path, check_writable
 
         path = Path(path)
+        if path.suffix.lower() == ".json":
+            raise OutputError(f"{path}: a dance is written as .npy (its metadata goes to the .json beside it)")
         sidecar = path.with_suffix(".json")
         check_writable(path, force)
         check_writable(sidecar, force)

@@ -78,8 +78,8 @@ class ModelConfig:
     lambda_spread: float = 0.0  # weight of the pose-spread loss: relative error of each joint's spread (std of its
     # position over the window) against the target's; phase-free like the energy loss, against the small-amplitude
     # "average dance" (gendance-v1's joints spread about half as far as real dances')
-    lambda_style_consistency: float = 0.0  # weight of Eq. 2 between generated windows (read by the style learner,
-    # whose weights get no gradient from it) and the batch's reference windows: a dance must embed near its style
+    lambda_style_consistency: float = 0.0  # weight of Eq. 2 between generated windows (read by the style learner as
+    # a critic: no gradient flows into its weights through that reading) and the batch's reference embeddings
 
     def __post_init__(self):
         if self.d_model != self.style_gru_units:

@@ -31,8 +31,9 @@ from .nn.style import StyleLearner, contrastive_loss, contrastive_loss_between
 
 FPS = 30
 FORMAT_VERSION = 1
-# ModelConfig fields newer than the first shipped model: they enter the fingerprint only when not default.
-FIELDS_ADDED_AFTER_V1 = ("style_film", "lambda_beat", "beat_accent_target", "lambda_spread", "lambda_style_consistency")
+# ModelConfig fields newer than the first shipped model, with the value at which each changes nothing: at
+# that value a field stays out of the fingerprint, so adding an option never orphans existing style files.
+INERT_NEW_FIELDS = {"style_film": False, "lambda_beat": 0.0, "lambda_spread": 0.0, "lambda_style_consistency": 0.0}
 # Channel indices of the music input after the 36 audio features.
 BEAT_CHANNEL, PHASE_SIN, PHASE_COS, HAS_AUDIO, HAS_BEATS = range(NUM_AUDIO_FEATURES, MUSIC_INPUT_DIM)
 
@@ -283,10 +284,11 @@ class GenDance(nn.Module):
     def fingerprint(self) -> str:
         """Short stable hash of the config and every weight and buffer (style files name their model by it)."""
         config = asdict(self.config)
-        defaults = asdict(ModelConfig())
-        for name in FIELDS_ADDED_AFTER_V1:  # an option added later changes no existing model's fingerprint
-            if config[name] == defaults[name]:
+        for name, inert in INERT_NEW_FIELDS.items():
+            if config[name] == inert:
                 del config[name]
+        if config.get("lambda_beat", 0.0) == 0.0:
+            del config["beat_accent_target"]  # no beat loss, no effect
         digest = hashlib.sha256(json.dumps(config, sort_keys=True).encode())
         for name, tensor in sorted(self.state_dict().items()):
             digest.update(name.encode())

@@ -50,7 +50,7 @@ name, config, make_default = sys.argv[1], sys.argv[2], sys.argv[3] == "1"
 path = "models/registry.json"
 registry = json.load(open(path)) if os.path.exists(path) else {"format_version": 1, "default": None, "models": {}}
 sha = hashlib.sha256(open(f"models/{name}.pt", "rb").read()).hexdigest()
-what = {"paper": "GenDance paper config", "choreo": "GenDance + FiLM style conditioning, beat-accent and style-consistency losses"}
+what = {"paper": "GenDance paper config", "choreo": "GenDance + FiLM style conditioning, beat-accent, pose-spread and style-consistency losses"}
 registry["models"][name] = {"file": f"{name}.pt", "sha256": sha, "styles": f"styles/{name}",
                             "description": f"{what.get(config, config)}, trained on the coach-v1 pack (10 styles, 67 min)"}
 if make_default or registry.get("default") is None:

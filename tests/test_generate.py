@@ -335,3 +335,12 @@ def test_interrupted_dance_save_leaves_neither_file(tmp_path, monkeypatch):
     dance.save(tmp_path / "d.npy")
     assert sorted(p.name for p in tmp_path.iterdir()) == ["d.json", "d.npy"]
     assert json.loads((tmp_path / "d.json").read_text()) == {"style": "x"}
+
+
+def test_dance_save_refuses_a_json_dance_path(tmp_path):
+    from choreo.api import Dance
+    from choreo.errors import OutputError
+
+    with pytest.raises(OutputError, match="written as .npy"):
+        Dance(np.zeros((5, 21, 2), np.float32), 30, {}).save(tmp_path / "d.json")
+    assert list(tmp_path.iterdir()) == []

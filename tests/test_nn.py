@@ -99,6 +99,7 @@ def test_blockwise_music_encoding_equals_dense_banded_attention():
     with torch.no_grad():
         for p in encoder.parameters():
             p.add_(torch.randn_like(p) * 0.1)  # non-zero relative biases too
+        assert encoder(torch.randn(2, 0, MUSIC_INPUT_DIM)).shape == (2, 0, 16)
         for frames in (1, 4, 5, 6, 203):  # shorter than a block, exactly a block, ragged last block
             music = torch.randn(2, frames, MUSIC_INPUT_DIM)
             torch.testing.assert_close(encoder(music), encoder(music, dense=True), atol=1e-5, rtol=1e-5)

@@ -51,11 +51,13 @@ class LocalSelfAttention(nn.Module):
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         """(B, T, D) -> (B, T, D), blockwise: blocks of ``band`` queries against 3 blocks of keys."""
         batch, length, dim = x.shape
+        if length == 0:
+            return self.out(x)
         size = self.band
         blocks = -(-length // size)
         pad = blocks * size - length
         q, k, v = self._qkv(x)
-        q = F.pad(q, (0, 0, 0, pad)).view(batch, self.heads, blocks, size, -1)  # (B, H, nb, bs, d)
+        q = F.pad(q, (0, 0, 0, pad)).view(batch, self.heads, blocks, size, dim // self.heads)  # (B, H, nb, bs, d)
         # keys of block i: frames (i - 1) * bs ... (i + 2) * bs - 1 of the sequence padded by bs in front
         k, v = (F.pad(t, (0, 0, size, pad + size)).unfold(2, 3 * size, size).transpose(-1, -2) for t in (k, v))
         query = torch.arange(blocks * size, device=x.device).view(blocks, size, 1)
@@ -65,7 +67,7 @@ class LocalSelfAttention(nn.Module):
         bias = self.relative_bias[:, offset.clamp(-self.band, self.band) + self.band]  # (H, nb, bs, 3bs)
         bias = bias.masked_fill(~valid, float("-inf"))
         y = F.scaled_dot_product_attention(q, k, v, attn_mask=bias, dropout_p=self.dropout if self.training else 0.0)
-        y = y.reshape(batch, self.heads, blocks * size, -1)[:, :, :length]
+        y = y.reshape(batch, self.heads, blocks * size, dim // self.heads)[:, :, :length]
         return self.out(y.transpose(1, 2).reshape(batch, length, dim))
 
 
