@@ -164,7 +164,9 @@ def beat_accent_loss(poses: torch.Tensor, beats: torch.Tensor, target: float = 0
     at_beat = 0.5 * (speed[:, :-1] + speed[:, 1:])  # (B, T-1): around music frames 0..T-2
     weights = beats[:, :-1]
     count = weights.sum(1)
-    ratio = (at_beat * weights).sum(1) / (count.clamp(min=1) * speed.mean(1).clamp(min=1e-4))
+    # The window's mean speed is a fixed yardstick (detached): moving faster between the beats, e.g. by
+    # shaking the head, must not lower the loss; only slowing down on the beat does.
+    ratio = (at_beat * weights).sum(1) / (count.clamp(min=1) * speed.mean(1).detach().clamp(min=1e-4))
     valid = (count > 0).to(ratio.dtype)
     return (torch.relu(ratio - target) * valid).sum() / valid.sum().clamp(min=1)
 
