@@ -85,3 +85,28 @@ def test_quick_run_writes_tables_json_and_pictures(tiny_setup, capsys):
         script.main(argv)
     assert exc.value.code == 1
     assert "already exists" in capsys.readouterr().err
+
+
+def test_compare_models_tables_from_results_files(tiny_setup, tmp_path, capsys):
+    """benchmarks/compare_models.py: the README's comparison table from two results.json files."""
+    root, _ = tiny_setup
+    results = json.loads((root / "out" / "results.json").read_text()) if (root / "out" / "results.json").exists() else None
+    if results is None:
+        pytest.skip("needs the quick run of the test above")
+    spec = importlib.util.spec_from_file_location("compare_models", SCRIPT.parent / "compare_models.py")
+    compare = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(compare)
+    other = json.loads(json.dumps(results))
+    other["held_out"]["choreo"]["summary"]["fid_k"] = 123.25
+    (tmp_path / "a.json").write_text(json.dumps(results))
+    (tmp_path / "b.json").write_text(json.dumps(other))
+    compare.main([f"one={tmp_path / 'a.json'}", f"two={tmp_path / 'b.json'}"])
+    printed = capsys.readouterr().out
+    rows = [line for line in printed.splitlines() if line.startswith("| **")]
+    assert [r.split(" | ")[0] for r in rows] == ["| **one**", "| **two**"]
+    assert "123.2" in rows[1] and "123.2" not in rows[0]
+    assert printed.count("(met)") + printed.count("(missed)") == 2 * len(results["targets"])
+    other["held_out_songs"] = []
+    (tmp_path / "b.json").write_text(json.dumps(other))
+    with pytest.raises(SystemExit, match="other held-out songs"):
+        compare.main([f"one={tmp_path / 'a.json'}", f"two={tmp_path / 'b.json'}"])
