@@ -77,7 +77,7 @@ class ModelConfig:
     # unbounded loss drives the model to: a third of the frames frozen in a trial run)
     lambda_spread: float = 0.0  # weight of the pose-spread loss: relative error of each joint's spread (std of its
     # position over the window) against the target's; phase-free like the energy loss, against the small-amplitude
-    # "average dance" (gendance-v1's joints spread about half as far as real dances')
+    # "average dance" of small movements around a mean pose (gendance-v1's)
     lambda_style_consistency: float = 0.0  # weight of Eq. 2 between generated windows (read by the style learner as
     # a critic: no gradient flows into its weights through that reading) and the batch's reference embeddings
 

@@ -54,18 +54,15 @@ def test_every_shipped_style_belongs_to_the_model_and_dances(model, song, music)
         assert np.isfinite(dance.poses).all(), name
         speeds[name] = np.linalg.norm(np.diff(dance.poses, axis=0), axis=-1).mean()
     # Most styles dance (torso/frame; real dances: 0.02-0.07). Known weakness, in the README: some
-    # samples come out nearly still (house always does), so this checks the majority, not every style.
+    # samples come out nearly still (krump at 2 of 3 seeds on the example song), so this checks the
+    # majority, not every style.
     moving = [name for name, speed in speeds.items() if speed > 0.01]
     assert len(moving) >= len(speeds) // 2, speeds
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="known weakness of gendance-v1 (README, 'What the numbers say'): its dances are not yet style-distinct; "
-    "2 of 6 land nearest their own style. strict: a model that fixes this makes this test pass and must drop the mark",
-)
 def test_dances_follow_their_style(model, song, music):
-    """Generated dances embed nearer to their own style's mean than to another's (paper 5.4)."""
+    """Generated dances embed nearer to their own style's mean than to another's (paper 5.4).
+    (gendance-v1, the paper's recipe, failed this: 2 of 6; see the README.)"""
     from choreo.api import motion_windows
 
     styles = {name: choreo.load_style(name, model) for name in ("popping", "locking", "anime")}

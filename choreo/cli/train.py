@@ -16,7 +16,7 @@ from ._common import Quiet, command, console, out
 def train_command(
     data: Annotated[Path, typer.Argument(help="Training data: the coach pack (with manifest.json) or DATA/<style>/<clip>.<motion> folders.")],
     run_dir: Annotated[Path, typer.Option("--out", "-o", help="Run folder: checkpoint.pt, model.pt, train.log, metrics.jsonl.")],
-    config: Annotated[str, typer.Option("--config", "-c", help="paper (default: the paper's model), choreo (paper sizes + FiLM style conditioning, beat-accent, pose-spread and style-consistency losses), tiny, or a JSON file {base, model, train}.")] = "paper",
+    config: Annotated[str, typer.Option("--config", "-c", help="choreo (default: the recipe of the shipped gendance-v2: the paper's sizes + FiLM style conditioning, beat-accent, pose-spread and style-consistency losses), paper (the paper's recipe, gendance-v1), tiny, or a JSON file {base, model, train}.")] = "choreo",
     epochs: Annotated[Optional[float], typer.Option("--epochs", help="Train this many epochs (an epoch = the train split's worth of windows).")] = None,
     steps: Annotated[Optional[int], typer.Option("--steps", help="Train this many optimiser steps (default: the config's).")] = None,
     seed: Annotated[int, typer.Option("--seed", "-s", min=0, help="Random seed: the same seed and data give the same model.")] = 0,
@@ -33,7 +33,9 @@ def train_command(
 
     Examples:
 
-      choreo train ../data/coach-v1 -o runs/mine                    (the paper's config)
+      choreo train ../data/coach-v1 -o runs/mine                    (the shipped model's recipe)
+
+      choreo train ../data/coach-v1 -o runs/paper --config paper    (the paper's recipe)
 
       choreo train my-styles/ -o runs/quick --config tiny --steps 300
 
