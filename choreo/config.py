@@ -175,7 +175,8 @@ def tiny_train_config() -> TrainConfig:
 
 
 def from_file(path: str | Path) -> RunConfig:
-    """Read ``{"base": "paper"|"choreo"|"tiny", "model": {...}, "train": {...}}`` (every key optional) from JSON."""
+    """Read ``{"base": "choreo"|"paper"|"tiny", "model": {...}, "train": {...}}`` (every key optional; base
+    defaults to choreo, the recipe of the shipped default model) from JSON."""
     path = Path(path)
     try:
         values = json.loads(path.read_text())
@@ -188,7 +189,7 @@ def from_file(path: str | Path) -> RunConfig:
     unknown = sorted(set(values) - {"base", "model", "train"})
     if unknown:
         raise ChoreoError(f"{path}: unknown config key(s) {', '.join(unknown)} (known: base, model, train)")
-    base = named_config(values.get("base", "paper"))
+    base = named_config(values.get("base", "choreo"))
     model = _from_dict(ModelConfig, {**asdict(base.model), **values.get("model", {})}, str(path))
     train = _from_dict(TrainConfig, {**asdict(base.train), **values.get("train", {})}, str(path))
     return RunConfig(model, train)

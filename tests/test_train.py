@@ -129,3 +129,16 @@ def test_bad_train_options_and_unusable_data_leave_no_run_folder(tmp_path):
         lines = [line for line in result.output.splitlines() if line.strip()]
         assert result.exit_code == 1 and len(lines) == 1 and words in lines[0], (args, result.output)
         assert not (tmp_path / "new").exists(), args
+
+
+def test_named_configs_and_the_json_base_default(tmp_path):
+    from choreo.config import ModelConfig, from_file, named_config
+
+    assert named_config("choreo").model == ModelConfig.choreo() and named_config("paper").model == ModelConfig()
+    assert ModelConfig.choreo().style_film and not ModelConfig().style_film
+    path = tmp_path / "c.json"
+    path.write_text(json.dumps({"train": {"steps": 7}}))
+    run = from_file(path)
+    assert run.model == ModelConfig.choreo() and run.train.steps == 7  # base defaults to the shipped recipe
+    path.write_text(json.dumps({"base": "paper", "model": {"lambda_beat": 0.5}}))
+    assert from_file(path).model.lambda_beat == 0.5 and not from_file(path).model.style_film
