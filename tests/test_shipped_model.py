@@ -60,6 +60,18 @@ def test_every_shipped_style_belongs_to_the_model_and_dances(model, song, music)
     assert len(moving) >= len(speeds) // 2, speeds
 
 
+@pytest.mark.parametrize("name", sorted(registry()))
+def test_every_shipped_model_loads_by_name_with_its_own_styles(name, song, music):
+    entry = registry()[name]
+    model = choreo.load_model(name)
+    styles = sorted(p.stem for p in entry.styles_dir.glob("*.json"))
+    assert {"popping", "locking", "anime"} <= set(styles)
+    for style in styles:  # each style file belongs to this model (a file of another model is refused)
+        assert choreo.load_style(style, model).model_fingerprint == model.fingerprint, (name, style)
+    dance = choreo.generate(song, "popping", model=model, seed=0, music=music)
+    assert dance.poses.shape == (music.n_frames, 21, 2) and dance.metadata["model"] == name
+
+
 def test_dances_follow_their_style(model, song, music):
     """Generated dances embed nearer to their own style's mean than to another's (paper 5.4).
     (gendance-v1, the paper's recipe, failed this: 2 of 6; see the README.)"""
