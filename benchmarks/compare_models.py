@@ -82,7 +82,10 @@ def main(argv=None) -> None:
             named.append((name, json.loads(Path(path).read_text())))
         except (OSError, ValueError) as exc:
             raise SystemExit(f"{path}: not a readable results.json ({exc})") from None
-    print(tables(named))
+    try:
+        print(tables(named))
+    except (KeyError, TypeError, IndexError, ValueError) as exc:
+        raise SystemExit(f"not the results.json of benchmarks/evaluate_model.py: no {exc} in it") from None
 
 
 if __name__ == "__main__":

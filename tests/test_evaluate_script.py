@@ -110,3 +110,14 @@ def test_compare_models_tables_from_results_files(tiny_setup, tmp_path, capsys):
     (tmp_path / "b.json").write_text(json.dumps(other))
     with pytest.raises(SystemExit, match="other held-out songs"):
         compare.main([f"one={tmp_path / 'a.json'}", f"two={tmp_path / 'b.json'}"])
+
+
+def test_compare_models_refuses_a_file_that_is_not_results_json(tmp_path):
+    spec = importlib.util.spec_from_file_location("compare_models", SCRIPT.parent / "compare_models.py")
+    compare = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(compare)
+    (tmp_path / "other.json").write_text("{}")
+    with pytest.raises(SystemExit, match="not the results.json"):
+        compare.main([f"x={tmp_path / 'other.json'}"])
+    with pytest.raises(SystemExit, match="not a readable results.json"):
+        compare.main([f"x={tmp_path / 'missing.json'}"])
