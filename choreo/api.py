@@ -220,21 +220,14 @@ class Dance:
 
         Both are written to temp files first and the .json is renamed into place just before the .npy:
         an interrupted write leaves neither, and a dance file never appears without its metadata."""
-        import json
-
-        from .io_utils import atomic_path, check_writable
+        from .io_utils import atomic_paths, write_json, write_npy
 
         path = Path(path)
         if path.suffix.lower() == ".json":
             raise OutputError(f"{path}: a dance is written as .npy (its metadata goes to the .json beside it)")
-        sidecar = path.with_suffix(".json")
-        check_writable(path, force)
-        check_writable(sidecar, force)
-        with atomic_path(path, force) as tmp_dance:
-            with atomic_path(sidecar, force) as tmp_meta:
-                with open(tmp_dance, "wb") as f:
-                    np.save(f, self.poses.astype(np.float32))
-                tmp_meta.write_text(json.dumps(self.metadata, indent=2) + "\n")
+        with atomic_paths([path.with_suffix(".json"), path], force) as (tmp_meta, tmp_dance):
+            write_npy(tmp_dance, self.poses.astype(np.float32))
+            write_json(tmp_meta, self.metadata)
         return path
 
 

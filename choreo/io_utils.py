@@ -86,10 +86,28 @@ def atomic_path(path: str | os.PathLike, force: bool = False) -> Iterator[Path]:
         raise
 
 
+@contextlib.contextmanager
+def atomic_paths(paths: list[str | os.PathLike], force: bool = False) -> Iterator[list[Path]]:
+    """:func:`atomic_path` for files that belong together: yields one temp path per path; on success
+    they are renamed in the given order (put the file that marks "finished" last); any failure leaves
+    none of them and no temp file behind."""
+    with contextlib.ExitStack() as stack:
+        temps = [stack.enter_context(atomic_path(p, force)) for p in reversed(paths)]  # exits run LIFO
+        yield temps[::-1]
+
+
+def write_npy(path: Path, array: np.ndarray) -> None:
+    with open(path, "wb") as f:
+        np.save(f, array)
+
+
+def write_json(path: Path, obj: Any) -> None:
+    path.write_text(json.dumps(obj, indent=2, sort_keys=False) + "\n")
+
+
 def save_npy(path: str | os.PathLike, array: np.ndarray, force: bool = False) -> Path:
     with atomic_path(path, force) as tmp:
-        with open(tmp, "wb") as f:
-            np.save(f, array)
+        write_npy(tmp, array)
     return Path(path)
 
 
@@ -102,7 +120,7 @@ def save_npz(path: str | os.PathLike, force: bool = False, **arrays: Any) -> Pat
 
 def save_json(path: str | os.PathLike, obj: Any, force: bool = False) -> Path:
     with atomic_path(path, force) as tmp:
-        tmp.write_text(json.dumps(obj, indent=2, sort_keys=False) + "\n")
+        write_json(tmp, obj)
     return Path(path)
 
 
