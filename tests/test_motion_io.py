@@ -288,7 +288,9 @@ def test_find_motion_inputs_on_the_pack(shared_data):
     found = find_motion_inputs(coach)
     assert found == sorted(found)
     assert coach / "extra/openpose/video2bvh-idol-cxk" in found
-    assert len([p for p in found if p.suffix == ".npz"]) == 58
+    manifest = json.loads((coach / "manifest.json").read_text())
+    clip_files = {coach / clip["file"] for clip in manifest["clips"]}
+    assert {p for p in found if p.suffix == ".npz"} == clip_files  # every clip of the manifest, and only those
     assert len([p for p in found if p.suffix == ".bvh"]) == 5
     assert not any(p.suffix in (".json", ".mp3") for p in found)  # manifest and songs are not clips
     assert find_motion_inputs(coach / "extra/openpose/video2bvh-idol-cxk") == [coach / "extra/openpose/video2bvh-idol-cxk"]
