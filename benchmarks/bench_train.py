@@ -17,7 +17,8 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from choreo.config import MUSIC_INPUT_DIM, ModelConfig, TrainConfig
+from choreo.config import ModelConfig, TrainConfig
+from choreo.constants import MUSIC_INPUT_DIM
 from choreo.model import GenDance
 from choreo.train import pretrain_vae, teacher_forcing
 

@@ -80,10 +80,11 @@ from typing import Callable, Iterator, Optional
 
 import numpy as np
 
+from .conditioning import beat_frames
+from .constants import FPS
 from .errors import AudioError
 from .io_utils import load_numpy, save_npz
 
-FPS = 30  # music and dance frames per second
 SAMPLE_RATE = 15360  # Hz; SAMPLE_RATE / HOP_LENGTH == FPS exactly, and HOP_LENGTH is a power of two
 HOP_LENGTH = 512  # samples per frame
 N_FFT = 1024  # analysis window of the STFT, RMS and YIN (66.7 ms)
@@ -501,14 +502,11 @@ class MusicFeatures:
 def beat_channel(beat_times: np.ndarray, n_frames: int, fps: int = FPS) -> np.ndarray:
     """One-hot beat channel ``(n_frames,)`` float32: 1 at the frame nearest each beat time (seconds).
 
-    Beat times are rounded half up to frames (``floor(t * fps + 1/2)``); beats outside the clip are dropped.
+    Frames come from :func:`choreo.conditioning.beat_frames` (rounded half up), the one rounding that
+    the rhythm channels use too; beats outside the clip are dropped.
     """
     channel = np.zeros(int(n_frames), dtype=np.float32)
-    times = np.asarray(beat_times, dtype=np.float64).reshape(-1)
-    times = times[np.isfinite(times)]
-    frames = np.floor(times * fps + 0.5).astype(np.int64)
-    frames = frames[(frames >= 0) & (frames < n_frames)]
-    channel[frames] = 1.0
+    channel[beat_frames(beat_times, int(n_frames), fps)] = 1.0
     return channel
 
 

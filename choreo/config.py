@@ -16,14 +16,6 @@ from typing import Any
 
 from .errors import ChoreoError
 
-NUM_JOINTS = 21
-POSE_DIM = 2 * NUM_JOINTS  # 42: (x, y) of the 21 choreo joints, flattened joint-major
-NUM_AUDIO_FEATURES = 36  # choreo.audio.NUM_FEATURES
-# Derived rhythm channels appended to the 36 audio features (choreo.model.music_input):
-# beat one-hot, sin and cos of the beat phase, has_audio flag, has_beats flag.
-NUM_RHYTHM_CHANNELS = 5
-MUSIC_INPUT_DIM = NUM_AUDIO_FEATURES + NUM_RHYTHM_CHANNELS  # 41
-
 
 def _from_dict(cls, values: dict[str, Any], source: str):
     names = {f.name for f in dataclasses.fields(cls)}

@@ -31,9 +31,10 @@ from typing import Callable, Optional
 import numpy as np
 
 from . import skeleton
-from .config import MUSIC_INPUT_DIM, NUM_AUDIO_FEATURES, POSE_DIM, TrainConfig
+from .conditioning import raw_music_input, regular_beats
+from .config import TrainConfig
+from .constants import FPS, HAS_AUDIO, MUSIC_INPUT_DIM, NUM_AUDIO_FEATURES, POSE_DIM
 from .errors import ChoreoError, DataError
-from .model import FPS, raw_music_input, regular_beats
 
 AUDIO_EXTENSIONS = (".wav", ".flac", ".mp3", ".ogg", ".m4a", ".aac", ".opus")
 ALIGN_SEGMENTS = 6  # parts of a clip whose slow phases must agree before an offset is corrected
@@ -419,7 +420,7 @@ class TrainingData:
     # ------------------------------------------------------------------------------------ statistics
     def statistics(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """(music_mean (36,), music_std (36,), pose_mean (42,), pose_std (42,)) over the train split."""
-        audio = [c.music[: c.train_end][c.music[: c.train_end, NUM_AUDIO_FEATURES + 3] > 0, :NUM_AUDIO_FEATURES] for c in self.clips]
+        audio = [c.music[: c.train_end][c.music[: c.train_end, HAS_AUDIO] > 0, :NUM_AUDIO_FEATURES] for c in self.clips]
         audio = [a for a in audio if len(a)]
         if audio:
             stacked = np.concatenate(audio)

@@ -22,153 +22,20 @@ import numpy as np
 import torch
 from torch import nn
 
-from .config import MUSIC_INPUT_DIM, NUM_AUDIO_FEATURES, NUM_JOINTS, POSE_DIM, ModelConfig
+from .conditioning import raw_music_input
+from .config import ModelConfig
+from .constants import BEAT_CHANNEL, HAS_AUDIO, MUSIC_INPUT_DIM, NUM_AUDIO_FEATURES, NUM_JOINTS, POSE_DIM
 from .errors import ModelError
+from .losses import beat_accent_loss, motion_energy_loss, pose_spread_loss
 from .nn.generator import DanceGenerator, rollout_numpy
 from .nn.music import MusicEncoder
 from .nn.pose_vae import PoseVAE
 from .nn.style import StyleLearner, contrastive_loss, contrastive_loss_between
 
-FPS = 30
 FORMAT_VERSION = 1
 # ModelConfig fields newer than the first shipped model, with the value at which each changes nothing: at
 # that value a field stays out of the fingerprint, so adding an option never orphans existing style files.
 INERT_NEW_FIELDS = {"style_film": False, "lambda_beat": 0.0, "lambda_spread": 0.0, "lambda_style_consistency": 0.0}
-# Channel indices of the music input after the 36 audio features.
-BEAT_CHANNEL, PHASE_SIN, PHASE_COS, HAS_AUDIO, HAS_BEATS = range(NUM_AUDIO_FEATURES, MUSIC_INPUT_DIM)
-
-
-# ----------------------------------------------------------------------------------------------- rhythm
-def regular_beats(beat_times: np.ndarray) -> tuple[np.ndarray, float]:
-    """Sorted beats with skipped beats filled in (a gap of ~k periods gets k-1 evenly spaced beats).
-
-    Returns (beats (B',), median period in s). Needs at least 2 beats.
-    """
-    beats = np.unique(np.asarray(beat_times, dtype=np.float64))
-    beats = beats[np.isfinite(beats)]
-    if len(beats) < 2:
-        return beats, 0.0
-    period = float(np.median(np.diff(beats)))
-    filled = [beats[:1]]
-    for a, b in zip(beats[:-1], beats[1:]):
-        k = max(1, int(round((b - a) / period)))
-        filled.append(a + (b - a) * np.arange(1, k + 1) / k)
-    return np.concatenate(filled), period
-
-
-def rhythm_channels(beat_times: np.ndarray | None, n_frames: int, fps: float = FPS) -> np.ndarray:
-    """Beat times (s from frame 0) -> (T, 4): beat one-hot, sin(2 pi phase), cos(2 pi phase), has_beats.
-
-    The phase goes 0 -> 1 between consecutive beats and is extrapolated with the median period for one
-    period before the first and after the last beat; outside that, and with fewer than 2 beats, all 0.
-    """
-    out = np.zeros((n_frames, 4), np.float32)
-    if beat_times is None or n_frames == 0:
-        return out
-    beats, period = regular_beats(beat_times)
-    if len(beats) < 2 or period <= 0:
-        return out
-    times = np.arange(n_frames) / fps
-    index = np.searchsorted(beats, times, side="right") - 1  # the beat at or before t
-    phase = np.empty(n_frames)
-    before, after = index < 0, index >= len(beats) - 1
-    inside = ~before & ~after
-    k = index[inside]
-    phase[inside] = (times[inside] - beats[k]) / (beats[k + 1] - beats[k])
-    phase[before] = np.mod((times[before] - beats[0]) / period, 1.0)
-    phase[after] = np.mod((times[after] - beats[-1]) / period, 1.0)
-    covered = (times >= beats[0] - period) & (times <= beats[-1] + period)
-    frames = np.round(beats * fps).astype(np.int64)
-    frames = frames[(frames >= 0) & (frames < n_frames)]
-    out[frames, 0] = 1.0
-    out[:, 1] = np.where(covered, np.sin(2 * np.pi * phase), 0.0)
-    out[:, 2] = np.where(covered, np.cos(2 * np.pi * phase), 0.0)
-    out[:, 3] = covered
-    return out
-
-
-def raw_music_input(
-    features: np.ndarray | None, beat_times: np.ndarray | None, n_frames: int, audio_mask: np.ndarray | None = None
-) -> np.ndarray:
-    """The un-normalised music input (T, 41): 36 audio features (0 where absent), beat one-hot, phase sin/cos,
-    has_audio, has_beats. ``features`` (T, 36) or None, ``audio_mask`` (T,) bool (default: all True if
-    features are given), ``beat_times`` in s from frame 0 or None."""
-    out = np.zeros((n_frames, MUSIC_INPUT_DIM), np.float32)
-    if features is not None:
-        features = np.asarray(features, np.float32)
-        if features.shape != (n_frames, NUM_AUDIO_FEATURES):
-            raise ModelError(f"music features must be ({n_frames}, {NUM_AUDIO_FEATURES}), got {features.shape}")
-        mask = np.ones(n_frames, bool) if audio_mask is None else np.asarray(audio_mask, bool)
-        out[:, :NUM_AUDIO_FEATURES] = np.where(mask[:, None], np.nan_to_num(features), 0.0)
-        out[:, HAS_AUDIO] = mask
-    rhythm = rhythm_channels(beat_times, n_frames)
-    out[:, BEAT_CHANNEL] = rhythm[:, 0]
-    out[:, PHASE_SIN] = rhythm[:, 1]
-    out[:, PHASE_COS] = rhythm[:, 2]
-    out[:, HAS_BEATS] = rhythm[:, 3]
-    return out
-
-
-def motion_energy_loss(predicted: torch.Tensor, target: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
-    """Relative error of each joint's mean speed and mean acceleration over the window.
-
-    predicted, target, mask (B, T+1, 42) model space (frame 0 = the shared initial pose). Phase-free: a
-    dance that moves as much as the real one but not in step scores 0, a frozen one scores ~2, so
-    uncertainty about timing (which pulls an L1 loss towards a still mean pose) cannot shrink it.
-    """
-    joint_mask = mask.view(*mask.shape[:2], 21, 2)[..., 0]  # (B, T+1, 21)
-    losses = []
-    for order in (1, 2):
-        p, t, m = predicted.view(*predicted.shape[:2], 21, 2), target.view(*target.shape[:2], 21, 2), joint_mask
-        for _ in range(order):
-            p, t, m = p[:, 1:] - p[:, :-1], t[:, 1:] - t[:, :-1], m[:, 1:] * m[:, :-1]
-        count = m.sum(1).clamp(min=1)
-        energy_p = (p.norm(dim=-1) * m).sum(1) / count  # (B, 21)
-        energy_t = (t.norm(dim=-1) * m).sum(1) / count
-        valid = (m.sum(1) > 0).to(p.dtype)
-        losses.append(((energy_p - energy_t).abs() * valid).sum() / (energy_t * valid).sum().clamp(min=1e-6))
-    return losses[0] + losses[1]
-
-
-def pose_spread_loss(predicted: torch.Tensor, target: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
-    """Relative error of each joint's spread: the RMS distance of its position from its mean over the window.
-
-    predicted, target, mask (B, T+1, 42) model space. Phase-free like :func:`motion_energy_loss`: it asks
-    for movement as large as the real dance's, not the same movement; a dance frozen at any pose scores 1.
-    """
-    joint_mask = mask.view(*mask.shape[:2], 21, 2)[..., 0:1]  # (B, T+1, 21, 1)
-    count = joint_mask.sum(1, keepdim=True).clamp(min=1)
-    spreads = []
-    for poses in (predicted, target):
-        p = poses.view(*poses.shape[:2], 21, 2)
-        centre = (p * joint_mask).sum(1, keepdim=True) / count
-        squared = (((p - centre) ** 2).sum(-1, keepdim=True) * joint_mask).sum(1) / count[:, 0]  # (B, 21, 1)
-        spreads.append(torch.sqrt(squared[..., 0] + 1e-8))
-    valid = (joint_mask.sum(1)[..., 0] > 1).to(predicted.dtype)  # (B, 21)
-    return ((spreads[0] - spreads[1]).abs() * valid).sum() / (spreads[1] * valid).sum().clamp(min=1e-6)
-
-
-def beat_accent_loss(poses: torch.Tensor, beats: torch.Tensor, target: float = 0.0) -> torch.Tensor:
-    """Mean joint speed at the music's beat frames relative to the window's mean speed, above ``target``.
-
-    poses (B, T+1, 42) model space (frame 0 = the initial pose, frame t+1 = music frame t); beats (B, T),
-    1 at beat frames. The speed at a beat is the mean of the speeds into and out of its frame. About 1 for
-    motion that ignores the beat, 0 when every beat is a stop: movement that slows on the beat is what the
-    beat-alignment score counts as a dance beat. Each window's ratio counts only above ``target``
-    (max(0, ratio - target)), so a clear accent suffices and full stops earn nothing more. Windows
-    without beats are left out. Returns a scalar.
-    """
-    batch, frames = beats.shape
-    step = (poses[:, 1:] - poses[:, :-1]).view(batch, frames, -1, 2)
-    speed = torch.sqrt((step * step).sum(-1) + 1e-8).mean(-1)  # (B, T): speed into music frame t
-    at_beat = 0.5 * (speed[:, :-1] + speed[:, 1:])  # (B, T-1): around music frames 0..T-2
-    weights = beats[:, :-1]
-    count = weights.sum(1)
-    # The window's mean speed is a fixed yardstick (detached): moving faster between the beats, e.g. by
-    # shaking the head, must not lower the loss; only slowing down on the beat does.
-    ratio = (at_beat * weights).sum(1) / (count.clamp(min=1) * speed.mean(1).detach().clamp(min=1e-4))
-    valid = (count > 0).to(ratio.dtype)
-    return (torch.relu(ratio - target) * valid).sum() / valid.sum().clamp(min=1)
 
 
 # ------------------------------------------------------------------------------------------------ model

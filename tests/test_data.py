@@ -8,10 +8,11 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from choreo.config import MUSIC_INPUT_DIM, TrainConfig
+from choreo.config import TrainConfig
+from choreo.constants import MUSIC_INPUT_DIM
 from choreo.data import TrainingData, beat_phases, check_alignment, motion_beats, split_point
 from choreo.errors import DataError
-from choreo.model import HAS_AUDIO, HAS_BEATS
+from choreo.constants import HAS_AUDIO, HAS_BEATS
 
 CONFIG = TrainConfig(window=48, yaw_degrees=(-30.0, 0.0, 30.0))
 

@@ -11,9 +11,11 @@ import numpy as np
 import pytest
 import torch
 
-from choreo.config import MUSIC_INPUT_DIM, ModelConfig
+from choreo.config import ModelConfig
+from choreo.constants import MUSIC_INPUT_DIM
 from choreo.errors import ModelError
-from choreo.model import GenDance, load_model, raw_music_input, rhythm_channels, save_model
+from choreo.conditioning import raw_music_input, rhythm_channels
+from choreo.model import GenDance, load_model, save_model
 from choreo.nn.music import MusicEncoder
 from choreo.nn.pose_vae import PoseVAE, kl_to_standard_normal
 from choreo.nn.style import contrastive_loss
@@ -172,7 +174,7 @@ def test_load_model_refuses_bad_files(tmp_path):
 
 
 def test_motion_energy_loss_is_phase_free_and_punishes_freezing():
-    from choreo.model import motion_energy_loss
+    from choreo.losses import motion_energy_loss
 
     t = torch.arange(61, dtype=torch.float32)[None, :, None] / 30
     target = torch.sin(2 * np.pi * 2 * t).expand(2, 61, 42).contiguous()
@@ -185,7 +187,7 @@ def test_motion_energy_loss_is_phase_free_and_punishes_freezing():
 
 
 def test_beat_accent_loss_is_zero_for_stops_on_the_beat_and_one_for_steady_motion():
-    from choreo.model import beat_accent_loss
+    from choreo.losses import beat_accent_loss
 
     frames = 120
     beats = torch.zeros(3, frames)
@@ -254,7 +256,7 @@ def test_film_makes_the_generator_depend_on_style_and_starts_neutral():
 
 
 def test_beat_accent_loss_target_counts_only_the_excess():
-    from choreo.model import beat_accent_loss
+    from choreo.losses import beat_accent_loss
 
     beats = torch.zeros(1, 60)
     beats[:, 5::15] = 1
@@ -264,7 +266,7 @@ def test_beat_accent_loss_target_counts_only_the_excess():
 
 
 def test_pose_spread_loss_is_phase_free_and_punishes_small_movement():
-    from choreo.model import pose_spread_loss
+    from choreo.losses import pose_spread_loss
 
     t = torch.arange(61, dtype=torch.float32)[None, :, None] / 30
     target = torch.sin(2 * np.pi * t).expand(2, 61, 42).contiguous()
