@@ -313,6 +313,7 @@ class TrainingData:
         cache_dir: str | Path | None = None,
         min_frames: int | None = None,
         progress: Optional[Callable[[int, int, str], None]] = None,
+        exclude_styles: tuple[str, ...] = (),
     ):
         self.config = config = config or TrainConfig()
         self.data_dir = Path(data_dir)
@@ -323,7 +324,8 @@ class TrainingData:
         window = config.window
         # a clip must hold one window (+ its initial pose) and one reference window in its train split
         self.min_frames = min_frames if min_frames is not None else window + 1
-        sources = list_sources(self.data_dir)
+        sources = [s for s in list_sources(self.data_dir) if s.style not in set(exclude_styles)]
+        self.excluded_styles = tuple(sorted(set(exclude_styles)))
         self.styles = sorted({s.style for s in sources})
         self.clips: list[Clip] = []
         for i, source in enumerate(sources):

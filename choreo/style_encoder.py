@@ -208,7 +208,7 @@ def train_style_encoder(
         optimizer.step()
         schedule.step()
         if on_step is not None:
-            on_step(step, {"contrastive": float(loss), "seconds": time.time() - started})
+            on_step(step, {"contrastive": float(loss.detach()), "seconds": time.time() - started})
     encoder.eval()
     encoder.refresh()
     return encoder
