@@ -1,0 +1,414 @@
+"""Training of the tokens family: stage 1 the VQ-VAE tokenizer, stage 2 the token prior (tokenizer frozen).
+
+    python -m choreo.generators.tokens.train DATA RUN_DIR --encoder ENC.pt [--tiny] [--minutes M] [--cache DIR]
+
+Both stages train on style-balanced, augmented TRAIN-split windows of ``choreo.data.TrainingData`` (the
+test split is only evaluated). Each stage stops at its step cap or its share of the wall-time budget,
+whichever comes first (the learning rate follows a cosine over that progress), checkpoints itself to
+``RUN_DIR/<stage>-stage.pt`` every few minutes and resumes from it when run again; the finished model
+is ``RUN_DIR/model.pt`` (a checkpoint of format v2, family ``tokens``). The style encoder stays frozen:
+the style embedding of a training window is the encoder's embedding of a reference window of its style
+(a bank of augmented reference windows per style, embedded once), so at generation a style file's
+sample (same encoder) means the same thing.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+import time
+from dataclasses import asdict, dataclass, replace
+from pathlib import Path
+from typing import Callable, Optional
+
+import numpy as np
+import torch
+import torch.nn.functional as F
+
+from ...config import TrainConfig
+from ...constants import HAS_AUDIO, NUM_AUDIO_FEATURES, POSE_DIM
+from ...errors import ChoreoError
+from ...io_utils import atomic_path
+from ...style_encoder import StyleEncoder
+from ..base import save_generator
+from .family import POSE_BANK, TokensConfig, TokensGenerator
+
+
+# augmentation of the shared sampler, without its x/y shift: a token should not spend its bits on where
+# the (root-centred) figure stands; mirror, camera yaw and a little scale remain
+DATA_CONFIG = TrainConfig(shift_jitter=0.0, scale_jitter=0.03)
+
+
+@dataclass(frozen=True)
+class TokensTrainConfig:
+    """How the two stages are trained."""
+
+    minutes: float = 40.0  # wall-time budget of both stages together (None-like: <= 0 means no time limit)
+    tokenizer_share: float = 0.33  # share of the budget for stage 1 (the rest: stage 2)
+    tok_steps: int = 100_000  # step cap of stage 1
+    tok_batch: int = 64  # windows per step
+    tok_window: int = 64  # frames per window (a multiple of the downsampling factor)
+    tok_lr: float = 1e-3  # AdamW peak learning rate of stage 1
+    prior_steps: int = 100_000  # step cap of stage 2
+    prior_batch: int = 32  # sequences per step
+    prior_tokens: int = 64  # tokens per training sequence (> context: the sliding band is trained as generated)
+    prior_lr: float = 5e-4  # AdamW peak learning rate of stage 2
+    label_smoothing: float = 0.05  # of the token cross-entropy
+    weight_decay: float = 0.01
+    warmup_steps: int = 100
+    embed_bank: int = 256  # augmented reference windows per style, embedded once by the frozen encoder
+    checkpoint_minutes: float = 3.0  # write the stage checkpoint at least this often
+    log_every: int = 50  # steps between log lines
+    eval_every: int = 500  # steps between held-out (test-split) evaluations
+    seed: int = 0
+
+    @classmethod
+    def tiny(cls) -> "TokensTrainConfig":
+        return cls(minutes=0.0, tok_steps=40, tok_batch=16, tok_window=32, prior_steps=40, prior_batch=8, prior_tokens=12,
+                   warmup_steps=5, embed_bank=8, log_every=10, eval_every=1000)  # fmt: skip
+
+
+# ------------------------------------------------------------------------------------------ helpers
+def _progress(step: int, steps: int, elapsed: float, budget_s: float) -> float:
+    p = step / max(1, steps)
+    if budget_s > 0:
+        p = max(p, elapsed / budget_s)
+    return min(1.0, p)
+
+
+def _lr(peak: float, step: int, warmup: int, progress: float) -> float:
+    warm = min(1.0, (step + 1) / max(1, warmup))
+    return peak * warm * (0.02 + 0.98 * 0.5 * (1 + math.cos(math.pi * progress)))
+
+
+def _save(obj: dict, path: Path) -> None:
+    with atomic_path(path, force=True) as tmp:
+        torch.save(obj, tmp)
+
+
+def _load_stage(path: Path) -> Optional[dict]:
+    if not path.is_file():
+        return None
+    return torch.load(path, map_location="cpu", weights_only=True)
+
+
+def style_bank(data, encoder: StyleEncoder, per_style: int, seed: int) -> list[torch.Tensor]:
+    """Per style id, (per_style, D) embeddings of augmented train-split reference windows of that style."""
+    rng = np.random.default_rng([seed, 7])
+    found: dict[int, list[np.ndarray]] = {i: [] for i in range(len(data.styles))}
+    window = encoder.window_frames
+    while min(len(v) for v in found.values()) < per_style:
+        batch = data.sample_batch(rng, 64, window=2, reference_window=window)
+        emb = encoder.embed(batch["reference"].reshape(len(batch["reference"]), window, 21, 2))
+        for s, e in zip(batch["style"], emb):
+            if len(found[int(s)]) < per_style:
+                found[int(s)].append(e)
+        # styles with tiny sampling probability: draw them directly
+        for i, v in found.items():
+            if len(v) < per_style and data.style_probs[i] < 0.02:
+                clips = data.by_style[data.styles[i]]
+                refs = []
+                for _ in range(16):
+                    clip = clips[int(rng.integers(len(clips)))]
+                    start = data._start(clip, window, "train", rng)
+                    refs.append(data._cut(clip, start, window, rng, True))
+                v.extend(encoder.embed(np.stack(refs).reshape(-1, window, 21, 2))[: per_style - len(v)])
+    return [torch.from_numpy(np.stack(found[i])) for i in range(len(data.styles))]
+
+
+def pose_bank(data, n: int, seed: int) -> torch.Tensor:
+    """(n, 42) front-view train-split poses, style-balanced (style uniform, then clip by length, then frame)."""
+    rng = np.random.default_rng([seed, 11])
+    out = []
+    for _ in range(n):
+        clips = data.by_style[data.styles[int(rng.integers(len(data.styles)))]]
+        lengths = np.array([c.train_end for c in clips], float)
+        clip = clips[int(rng.choice(len(clips), p=lengths / lengths.sum()))]
+        out.append(clip.poses[0.0][int(rng.integers(clip.train_end))])
+    return torch.from_numpy(np.stack(out).astype(np.float32))
+
+
+def prepare_music(raw: np.ndarray, rng: np.random.Generator, config: TokensConfig, augment: bool) -> torch.Tensor:
+    """Raw music windows (B, T, 41) -> the same with conditioning dropout applied (see TokensConfig)."""
+    raw = raw.copy()
+    if augment:
+        for b in range(len(raw)):
+            if raw[b, :, HAS_AUDIO].any() and rng.random() < config.audio_drop:
+                raw[b, :, :NUM_AUDIO_FEATURES] = 0.0
+                raw[b, :, HAS_AUDIO] = 0.0
+            if rng.random() < config.music_drop:
+                raw[b] = 0.0
+    return torch.from_numpy(raw)
+
+
+# ------------------------------------------------------------------------------------------ stage 1
+@torch.no_grad()
+def tokenizer_eval(tokenizer, data, window: int = 64, max_windows: int = 400) -> dict:
+    """Mean per-joint position error (model units, torso ~ 1) of decode(encode(x)) on test-split windows
+    (front view, no augmentation), beside two constant-pose baselines: the window's own mean pose and the
+    train-split mean pose."""
+    items = data.windows("test", window, window)[:max_windows]
+    if not items:
+        return {}
+    x = torch.from_numpy(np.stack([c.poses[0.0][s : s + window] for c, s in items]))
+    was = tokenizer.training
+    tokenizer.eval()
+    ids = tokenizer.encode(x)
+    y = tokenizer.decode(ids)[:, :window]
+    tokenizer.train(was)
+
+    def err(pred: torch.Tensor) -> float:
+        return float((pred - x).view(len(x), window, 21, 2).norm(dim=-1).mean())
+
+    used = int(torch.unique(ids).numel())
+    return {
+        "recon_error": err(y),
+        "window_mean_pose_error": err(x.mean(1, keepdim=True).expand_as(x)),
+        "train_mean_pose_error": err(tokenizer.pose_mean.expand_as(x)),
+        "codes_used": used,
+        "windows": len(items),
+    }
+
+
+def train_tokenizer(generator: TokensGenerator, data, cfg: TokensTrainConfig, run_dir: Path, budget_s: float, log: Callable[[str], None]) -> dict:
+    tok, config = generator.tokenizer, generator.config
+    path = run_dir / "tokenizer-stage.pt"
+    optimizer = torch.optim.AdamW([p for p in tok.parameters()], lr=cfg.tok_lr, weight_decay=0.0)
+    step, elapsed = 0, 0.0
+    saved = _load_stage(path)
+    if saved is not None:
+        tok.load_state_dict(saved["model"])
+        optimizer.load_state_dict(saved["optimizer"])
+        step, elapsed = int(saved["step"]), float(saved["elapsed"])
+        if saved.get("done"):
+            log(f"tokenizer: finished stage found in {path} ({step} steps), skipped")
+            return dict(saved.get("eval") or {})
+        log(f"tokenizer: resumed at step {step} ({elapsed:.0f} s)")
+    tok.train()
+    generator_t = torch.Generator().manual_seed(cfg.seed)
+    started, last_save = time.time() - elapsed, time.time()
+    while True:
+        elapsed = time.time() - started
+        progress = _progress(step, cfg.tok_steps, elapsed, budget_s)
+        if progress >= 1.0:
+            break
+        for group in optimizer.param_groups:
+            group["lr"] = _lr(cfg.tok_lr, step, cfg.warmup_steps, progress)
+        rng = np.random.default_rng([cfg.seed, 1, step])
+        batch = data.sample_batch(rng, cfg.tok_batch, window=cfg.tok_window - 1, reference_window=2)
+        poses = torch.from_numpy(batch["poses"])
+        recon, target, commit, info = tok(poses, generator_t)
+        l_pose = (recon - target).abs().mean()
+        l_vel = (recon.diff(dim=1) - target.diff(dim=1)).abs().mean()
+        loss = l_pose + config.velocity_weight * l_vel + config.commitment * commit
+        optimizer.zero_grad(set_to_none=True)
+        loss.backward()
+        torch.nn.utils.clip_grad_norm_(tok.parameters(), 1.0)
+        optimizer.step()
+        if step % cfg.log_every == 0:
+            log(f"tokenizer step {step:6d}  pose {float(l_pose.detach()):.4f}  vel {float(l_vel.detach()):.4f}  commit {float(commit.detach()):.4f}  "
+                f"perplexity {info['perplexity']:.0f}  restarted {info['restarted']}  {elapsed:.0f} s")  # fmt: skip
+        if step % cfg.eval_every == 0 and step:
+            log(f"tokenizer eval step {step}: {tokenizer_eval(tok, data)}")
+        step += 1
+        if time.time() - last_save > cfg.checkpoint_minutes * 60:
+            _save({"model": tok.state_dict(), "optimizer": optimizer.state_dict(), "step": step, "elapsed": time.time() - started, "done": False}, path)
+            last_save = time.time()
+    tok.eval()
+    result = tokenizer_eval(tok, data)
+    result.update(steps=step, seconds=round(time.time() - started, 1))
+    log(f"tokenizer done: {result}")
+    _save({"model": tok.state_dict(), "optimizer": optimizer.state_dict(), "step": step, "elapsed": time.time() - started, "done": True, "eval": result}, path)
+    return result
+
+
+# ------------------------------------------------------------------------------------------ stage 2
+def _prior_batch(generator: TokensGenerator, data, cfg: TokensTrainConfig, bank, rng, augment: bool, batch=None):
+    """(prev tokens (B, S), targets (B, S), music steps (B, S, d), style vectors (B, d))."""
+    config, prior = generator.config, generator.prior
+    f, s = config.factor, cfg.prior_tokens
+    frames = f * (s + 1)
+    if batch is None:
+        batch = data.sample_batch(rng, cfg.prior_batch, window=frames, reference_window=2)
+    poses = torch.from_numpy(batch["poses"][:, 1:])  # (B, frames, 42), aligned with music
+    tokens = generator.tokenizer.encode(poses)  # (B, S + 1, G)
+    music = prior.normalize_music(prepare_music(batch["music"][:, f:], rng, config, augment))
+    steps = prior.music_steps(music)
+    style = torch.stack([bank[int(k)][int(rng.integers(len(bank[int(k)])))] for k in batch["style"]])
+    drop = torch.from_numpy(rng.random(len(style)) < config.style_drop) if augment else None
+    return tokens[:, :-1], tokens[:, 1:], steps, prior.style_vector(style, len(style), drop)
+
+
+def _eval_batch(data, cfg: TokensTrainConfig, factor: int, max_windows: int = 64) -> Optional[dict]:
+    frames = factor * (cfg.prior_tokens + 1)
+    items = data.windows("test", frames + 1, frames + 1)
+    if not items:
+        return None
+    rng = np.random.default_rng(123)
+    items = [items[i] for i in sorted(rng.choice(len(items), min(max_windows, len(items)), replace=False))]
+    return {
+        "poses": np.stack([c.poses[0.0][s : s + frames + 1] for c, s in items]),
+        "music": np.stack([c.music[s + 1 : s + frames + 1] for c, s in items]),
+        "style": np.array([c.style_id for c, _ in items]),
+    }
+
+
+@torch.no_grad()
+def prior_eval(generator: TokensGenerator, data, cfg: TokensTrainConfig, bank, eval_batch) -> dict:
+    """Token cross-entropy and accuracy on fixed test-split sequences, with the style and with the null style."""
+    if eval_batch is None:
+        return {}
+    prior = generator.prior
+    was = prior.training
+    prior.eval()
+    rng = np.random.default_rng(5)
+    prev, target, steps, style = _prior_batch(generator, data, cfg, bank, rng, False, eval_batch)
+    out = {}
+    for name, vec in (("styled", style), ("null", prior.style_vector(None, len(style)))):
+        logits = prior(prev, steps, vec, target)
+        out[f"ce_{name}"] = float(F.cross_entropy(logits.reshape(-1, prior.num_codes), target.reshape(-1)))
+        out[f"acc_{name}"] = float((logits.argmax(-1) == target).float().mean())
+    prior.train(was)
+    return out
+
+
+def train_prior(generator: TokensGenerator, data, cfg: TokensTrainConfig, run_dir: Path, budget_s: float, bank, log: Callable[[str], None]) -> dict:
+    prior = generator.prior
+    path = run_dir / "prior-stage.pt"
+    decay = [p for n, p in prior.named_parameters() if p.dim() >= 2 and "embedding" not in n]
+    rest = [p for n, p in prior.named_parameters() if not (p.dim() >= 2 and "embedding" not in n)]
+    optimizer = torch.optim.AdamW([{"params": decay, "weight_decay": cfg.weight_decay}, {"params": rest, "weight_decay": 0.0}], lr=cfg.prior_lr, betas=(0.9, 0.95))
+    step, elapsed = 0, 0.0
+    saved = _load_stage(path)
+    if saved is not None:
+        prior.load_state_dict(saved["model"])
+        optimizer.load_state_dict(saved["optimizer"])
+        step, elapsed = int(saved["step"]), float(saved["elapsed"])
+        if saved.get("done"):
+            log(f"prior: finished stage found in {path} ({step} steps), skipped")
+            return dict(saved.get("eval") or {})
+        log(f"prior: resumed at step {step} ({elapsed:.0f} s)")
+    generator.tokenizer.eval()
+    eval_batch = _eval_batch(data, cfg, generator.config.factor)
+    prior.train()
+    started, last_save = time.time() - elapsed, time.time()
+    while True:
+        elapsed = time.time() - started
+        progress = _progress(step, cfg.prior_steps, elapsed, budget_s)
+        if progress >= 1.0:
+            break
+        for group in optimizer.param_groups:
+            group["lr"] = _lr(cfg.prior_lr, step, cfg.warmup_steps, progress)
+        rng = np.random.default_rng([cfg.seed, 2, step])
+        prev, target, steps, style = _prior_batch(generator, data, cfg, bank, rng, True)
+        logits = prior(prev, steps, style, target)
+        loss = F.cross_entropy(logits.reshape(-1, prior.num_codes), target.reshape(-1), label_smoothing=cfg.label_smoothing)
+        optimizer.zero_grad(set_to_none=True)
+        loss.backward()
+        torch.nn.utils.clip_grad_norm_(prior.parameters(), 1.0)
+        optimizer.step()
+        if step % cfg.log_every == 0:
+            acc = float((logits.argmax(-1) == target).float().mean())
+            log(f"prior step {step:6d}  ce {float(loss.detach()):.4f}  acc {acc:.3f}  lr {optimizer.param_groups[0]['lr']:.2e}  {elapsed:.0f} s")
+        if step % cfg.eval_every == 0 and step:
+            log(f"prior eval step {step}: {prior_eval(generator, data, cfg, bank, eval_batch)}")
+        step += 1
+        if time.time() - last_save > cfg.checkpoint_minutes * 60:
+            _save({"model": prior.state_dict(), "optimizer": optimizer.state_dict(), "step": step, "elapsed": time.time() - started, "done": False}, path)
+            last_save = time.time()
+    prior.eval()
+    result = prior_eval(generator, data, cfg, bank, eval_batch)
+    result.update(steps=step, seconds=round(time.time() - started, 1))
+    log(f"prior done: {result}")
+    _save({"model": prior.state_dict(), "optimizer": optimizer.state_dict(), "step": step, "elapsed": time.time() - started, "done": True, "eval": result}, path)
+    return result
+
+
+# ------------------------------------------------------------------------------------------ both
+def train_tokens(
+    data_dir,
+    run_dir,
+    encoder_path,
+    config: TokensConfig | None = None,
+    train_config: TokensTrainConfig | None = None,
+    cache_dir=None,
+    data=None,
+    log: Callable[[str], None] = print,
+) -> TokensGenerator:
+    """Both stages (resuming finished or interrupted ones from ``run_dir``) -> the generator, also saved
+    as ``run_dir/model.pt``. ``data`` may pass an already loaded ``TrainingData`` of ``data_dir``."""
+    from ...data import TrainingData
+
+    config = config or TokensConfig()
+    cfg = train_config or TokensTrainConfig()
+    run_dir = Path(run_dir)
+    run_dir.mkdir(parents=True, exist_ok=True)
+    torch.manual_seed(cfg.seed)
+    encoder_path = Path(encoder_path)
+    if not encoder_path.is_file():
+        raise ChoreoError(f"{encoder_path}: style encoder file not found (train one with scripts/train_encoder.py)")
+    encoder = StyleEncoder.from_payload(torch.load(encoder_path, map_location="cpu", weights_only=True), str(encoder_path))
+    for p in encoder.parameters():
+        p.requires_grad_(False)
+    started = time.time()
+    if data is None:
+        data = TrainingData(data_dir, DATA_CONFIG, cache_dir=cache_dir)
+    log(f"data: {data.summary()} ({time.time() - started:.0f} s)")
+    generator = TokensGenerator(config, encoder)
+    music_mean, music_std, pose_mean, pose_std = data.statistics()
+    with torch.no_grad():
+        generator.tokenizer.pose_mean.copy_(torch.from_numpy(pose_mean))
+        generator.tokenizer.pose_std.copy_(torch.from_numpy(pose_std))
+        generator.prior.music_mean.copy_(torch.from_numpy(music_mean))
+        generator.prior.music_std.copy_(torch.from_numpy(music_std))
+    # the checkpoint stores float16: train from float32 weights, round once at the end
+    generator.pose_bank = pose_bank(data, POSE_BANK, cfg.seed)
+    budget = cfg.minutes * 60.0
+    tok_eval = train_tokenizer(generator, data, cfg, run_dir, budget * cfg.tokenizer_share, log)
+    bank = style_bank(data, encoder, cfg.embed_bank, cfg.seed)
+    log(f"style bank: {cfg.embed_bank} embeddings per style ({time.time() - started:.0f} s)")
+    prior_budget = max(0.0, budget - (time.time() - started)) if budget > 0 else 0.0
+    if budget > 0 and prior_budget < 60:
+        prior_budget = 60.0
+    prior_eval_result = train_prior(generator, data, cfg, run_dir, prior_budget, bank, log)
+    generator.round_weights()
+    generator.extra = {
+        "styles": list(data.styles),
+        "encoder": str(encoder_path),
+        "encoder_fingerprint": encoder.fingerprint,
+        "tokenizer_eval": tok_eval,
+        "prior_eval": prior_eval_result,
+        "train_config": asdict(cfg),
+        "train_minutes": round((time.time() - started) / 60, 1),
+    }
+    save_generator(generator, run_dir / "model.pt", force=True)
+    log(f"wrote {run_dir / 'model.pt'} ({(run_dir / 'model.pt').stat().st_size / 1e6:.2f} MB, {time.time() - started:.0f} s in all)")
+    return generator
+
+
+def main(argv=None) -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("data")
+    parser.add_argument("run_dir")
+    parser.add_argument("--encoder", required=True, help="style encoder file (scripts/train_encoder.py)")
+    parser.add_argument("--tiny", action="store_true", help="tiny sizes and a few steps (smoke test)")
+    parser.add_argument("--minutes", type=float, default=None, help="wall-time budget of both stages")
+    parser.add_argument("--cache", default=None, help="music feature cache folder")
+    parser.add_argument("--seed", type=int, default=0)
+    args = parser.parse_args(argv)
+    torch.set_num_threads(1)
+    config = TokensConfig.tiny() if args.tiny else TokensConfig()
+    cfg = TokensTrainConfig.tiny() if args.tiny else TokensTrainConfig()
+    cfg = replace(cfg, seed=args.seed)
+    if args.minutes is not None:
+        cfg = replace(cfg, minutes=args.minutes)
+    try:
+        train_tokens(args.data, args.run_dir, args.encoder, config, cfg, cache_dir=args.cache, log=lambda m: print(m, flush=True))
+    except ChoreoError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        raise SystemExit(1) from None
+
+
+if __name__ == "__main__":
+    main()
