@@ -167,7 +167,7 @@ class TokensGenerator:
         base = music_steps[0][:, None, :] + style_rows[None]  # (N, R, d)
         caches = prior.new_cache(r)
         rotations = rope_matrices(torch.arange(min(n, 4096)), prior.d // config.heads)
-        generator = torch.Generator().manual_seed(int(seed))
+        rng = np.random.default_rng(int(seed))
         groups = config.groups
         out = torch.empty(n, groups, dtype=torch.long)
         prev = first.clone()
@@ -175,23 +175,28 @@ class TokensGenerator:
         offset = 0
         current = torch.zeros(r, groups, dtype=torch.long)
 
-        def pick(logits: torch.Tensor) -> int:  # (R, K) -> a sample of the guided logits
-            logits = logits[1] + strength * (logits[0] - logits[1]) if r == 2 else logits[0]
-            logits = logits / max(config.temperature, 1e-4)
-            if k:
-                values, index = torch.topk(logits, k)
-                return int(index[torch.multinomial(torch.softmax(values, -1), 1, generator=generator)])
-            return int(torch.multinomial(torch.softmax(logits, -1), 1, generator=generator))
+        inv_temperature = 1.0 / max(config.temperature, 1e-4)
 
+        def pick(logits: torch.Tensor) -> int:  # (R, K) -> a sample of the guided logits (numpy: fewer overheads)
+            both = logits.numpy()
+            guided = both[1] + strength * (both[0] - both[1]) if r == 2 else both[0]
+            index = np.argpartition(guided, -k)[-k:] if k else np.arange(len(guided))
+            weights = np.exp((guided[index] - guided[index].max()) * inv_temperature)
+            cumulative = np.cumsum(weights)
+            j = min(int(np.searchsorted(cumulative, rng.random() * cumulative[-1], side="right")), len(index) - 1)
+            return int(index[j])
+
+        tensors = [block.tensors() for block in prior.blocks]
+        embedding, offsets = prior.token_embedding.weight, prior.group_offset
         for t in range(n):
-            x = (prior.embed_tokens(prev)[None] + base[t])[:, None]  # (R, 1, d)
+            x = (embedding[prev + offsets].sum(0) + base[t])[:, None]  # (R, 1, d)
             slot, filled = t % prior.context, min(t + 1, prior.context)
             if t >= len(rotations):  # long songs: the next tables (relative attention: only differences matter)
                 rotations = rope_matrices(torch.arange(t, min(n, t + 4096)), prior.d // config.heads)
                 offset = t
             rotation = rotations[t - offset]
-            for block, cache in zip(prior.blocks, caches):
-                x = block.step(x, rotation, cache, slot, filled)
+            for block, cache, weights in zip(prior.blocks, caches, tensors):
+                x = block.step(x, rotation, cache, slot, filled, weights)
             h = prior.ln_f(x[:, 0])  # (R, d)
             for g in range(groups):
                 current[:, g] = pick(prior.group_logits(h, current, g))

@@ -85,17 +85,23 @@ class Block(nn.Module):
         att = F.scaled_dot_product_attention(q, k, v, attn_mask=mask, dropout_p=self.dropout if self.training else 0.0)
         return self._finish(x, att)
 
-    def step(self, x: torch.Tensor, rotation: torch.Tensor, cache: torch.Tensor, slot: int, filled: int) -> torch.Tensor:
+    def tensors(self) -> tuple:
+        """The weights :meth:`step` reads, fetched once (attribute look-ups on modules are not free)."""
+        return (self.ln1.weight, self.ln1.bias, self.qkv.weight, self.qkv.bias, self.proj.weight, self.proj.bias,
+                self.ln2.weight, self.ln2.bias, self.fc1.weight, self.fc1.bias, self.fc2.weight, self.fc2.bias)  # fmt: skip
+
+    def step(self, x: torch.Tensor, rotation: torch.Tensor, cache: torch.Tensor, slot: int, filled: int, tensors: tuple | None = None) -> torch.Tensor:
         """One token x (B, 1, d) at a position whose rotary map is ``rotation`` (3, dh, dh) (q, k rotated,
         v identity: :func:`rope_matrices`); ``cache`` (B, 2, H, L, dh) is written at ``slot`` and the
         first ``filled`` slots are attended to. The same maths as :meth:`forward`, fewer tensor ops."""
-        b, _, d = x.shape
-        qkv = self.qkv(F.layer_norm(x, (d,), self.ln1.weight, self.ln1.bias)).view(b, 3, self.heads, 1, self.head_dim)
-        qkv = qkv @ rotation[None, :, None]  # (B, 3, H, 1, dh)
+        ln1w, ln1b, qkvw, qkvb, projw, projb, ln2w, ln2b, fc1w, fc1b, fc2w, fc2b = tensors or self.tensors()
+        b, _, d = x.shape  # functional calls: a module call costs more than these tiny products
+        qkv = F.linear(F.layer_norm(x, (d,), ln1w, ln1b), qkvw, qkvb)
+        qkv = qkv.view(b, 3, self.heads, 1, self.head_dim) @ rotation[None, :, None]  # (B, 3, H, 1, dh)
         cache[:, :, :, slot : slot + 1] = qkv[:, 1:]
         att = F.scaled_dot_product_attention(qkv[:, 0], cache[:, 0, :, :filled], cache[:, 1, :, :filled])  # (B, H, 1, dh)
-        x = x + self.proj(att.view(b, 1, d))
-        return x + self.fc2(F.gelu(self.fc1(F.layer_norm(x, (d,), self.ln2.weight, self.ln2.bias))))
+        x = x + F.linear(att.view(b, 1, d), projw, projb)
+        return x + F.linear(F.gelu(F.linear(F.layer_norm(x, (d,), ln2w, ln2b), fc1w, fc1b)), fc2w, fc2b)
 
 
 class TokenPrior(nn.Module):
