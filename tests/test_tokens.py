@@ -194,3 +194,12 @@ def test_training_resumes_finished_stages(trained, pack, pack_dir):
     music, emb = _music(60), np.zeros(32, np.float32)
     assert np.array_equal(again.generate(music, emb, seed=2), generator.generate(music, emb, seed=2))
     assert load_generator(run / "model.pt").extra["styles"] == list(pack.styles)
+
+
+def test_start_pose_of_the_nearest_style(trained, pack):
+    generator, _, _ = trained
+    assert len(generator.style_centroids) == len(pack.styles) and len(generator.pose_style) == len(generator.pose_bank)
+    for style in (0, len(pack.styles) - 1):
+        pose = generator.sample_init_pose(np.random.default_rng(0), generator.style_centroids[style].numpy())
+        rows = np.flatnonzero((generator.pose_bank.numpy() == pose.reshape(1, -1)).all(1))
+        assert len(rows) and (generator.pose_style.numpy()[rows] == style).all()

@@ -101,7 +101,9 @@ class TokensGenerator:
             config.num_codes, config.factor, style_encoder.embedding_dim, config.d_model, config.layers, config.heads,
             config.ffn_mult, config.context, config.dropout, config.music_lookahead, config.groups,
         )
-        self.pose_bank = torch.zeros(1, POSE_DIM)
+        self.pose_bank = torch.zeros(1, POSE_DIM)  # (P, 42) real train-split poses to start from
+        self.pose_style = torch.zeros(1, dtype=torch.long)  # (P,) style index of each bank pose
+        self.style_centroids = torch.zeros(0, style_encoder.embedding_dim)  # (S, D) mean reference embedding per style
         self.round_weights()
         self.tokenizer.eval()
         self.prior.eval()
@@ -111,6 +113,7 @@ class TokensGenerator:
         _round_fp16(self.tokenizer)
         _round_fp16(self.prior)
         self.pose_bank = self.pose_bank.half().float()
+        self.style_centroids = self.style_centroids.half().float()
 
     # ------------------------------------------------------------------------------------ delegates
     @property
@@ -128,10 +131,17 @@ class TokensGenerator:
         return self.style_encoder.embed_from_attention(attention)
 
     # ------------------------------------------------------------------------------------ generation
-    def sample_init_pose(self, rng: np.random.Generator | int | None = None) -> np.ndarray:
-        """A real train-split pose (21, 2) from the pose bank kept in the checkpoint."""
+    def sample_init_pose(self, rng: np.random.Generator | int | None = None, style_embedding: Optional[np.ndarray] = None) -> np.ndarray:
+        """A real train-split pose (21, 2) from the pose bank kept in the checkpoint; with ``style_embedding``,
+        one of the training style whose mean reference embedding is nearest to it."""
         rng = rng if isinstance(rng, np.random.Generator) else np.random.default_rng(0 if rng is None else int(rng))
-        return self.pose_bank[int(rng.integers(len(self.pose_bank)))].numpy().reshape(NUM_JOINTS, 2).astype(np.float32)
+        candidates = np.arange(len(self.pose_bank))
+        if style_embedding is not None and len(self.style_centroids):
+            embedding = checked_embedding(style_embedding, self.style_encoder.embedding_dim)
+            nearest = int(((self.style_centroids.numpy() - embedding) ** 2).sum(-1).argmin())
+            own = np.flatnonzero(self.pose_style.numpy() == nearest)
+            candidates = own if len(own) else candidates
+        return self.pose_bank[int(candidates[rng.integers(len(candidates))])].numpy().reshape(NUM_JOINTS, 2).astype(np.float32)
 
     def _first_token(self, init_pose: np.ndarray) -> torch.Tensor:
         """The token ids (G,) of a still init pose (held for 4 tokens' worth of frames; the middle step is taken)."""
@@ -207,17 +217,18 @@ class TokensGenerator:
         return out
 
     @torch.inference_mode()
-    def generate(self, music, style_embedding: np.ndarray, *, seed: int, init_pose: Optional[np.ndarray] = None, progress=None, style_strength: float = 1.0) -> np.ndarray:
+    def generate(self, music, style_embedding: np.ndarray, *, seed: Optional[int] = None, init_pose: Optional[np.ndarray] = None, progress=None, style_strength: float = 1.0) -> np.ndarray:
         """A dance for the whole song: poses (T, 21, 2) float32 model space (see the module docstring)."""
         n_frames = check_length(music)
         if n_frames < 1:
             raise ModelError("music has no frames: nothing to dance to")
         strength = check_strength(style_strength)
         embedding = checked_embedding(style_embedding, self.style_encoder.embedding_dim)
+        seed = 0 if seed is None else seed
         if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)):
             raise ModelError(f"seed must be a whole number, got {seed!r}")
         if init_pose is None:
-            init_pose = self.sample_init_pose(np.random.default_rng(int(seed)))
+            init_pose = self.sample_init_pose(np.random.default_rng(int(seed)), embedding)
         init = np.asarray(init_pose, np.float32)
         if init.shape != (NUM_JOINTS, 2) or not np.isfinite(init).all():
             raise ModelError(f"init pose must be a finite ({NUM_JOINTS}, 2) array, got shape {init.shape}")
@@ -233,6 +244,8 @@ class TokensGenerator:
         state = {f"tokenizer.{k}": v.detach().cpu().clone() for k, v in self.tokenizer.state_dict().items()}
         state.update({f"prior.{k}": v.detach().cpu().clone() for k, v in self.prior.state_dict().items()})
         state["pose_bank"] = self.pose_bank.clone()
+        state["pose_style"] = self.pose_style.clone()
+        state["style_centroids"] = self.style_centroids.clone()
         state = {k: (v.half() if v.is_floating_point() else v) for k, v in state.items()}
         return {
             "format_version": CHECKPOINT_FORMAT_VERSION,
@@ -253,6 +266,8 @@ class TokensGenerator:
             generator.tokenizer.load_state_dict({k[10:]: v for k, v in state.items() if k.startswith("tokenizer.")})
             generator.prior.load_state_dict({k[6:]: v for k, v in state.items() if k.startswith("prior.")})
             generator.pose_bank = state["pose_bank"]
+            generator.pose_style = state.get("pose_style", torch.zeros(len(generator.pose_bank), dtype=torch.long))
+            generator.style_centroids = state.get("style_centroids", torch.zeros(0, encoder.embedding_dim))
         except (KeyError, TypeError, RuntimeError, AttributeError) as exc:
             raise ModelError(f"{source}: tokens checkpoint does not match its config ({str(exc).splitlines()[0]})") from None
         return generator

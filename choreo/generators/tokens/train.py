@@ -117,16 +117,25 @@ def style_bank(data, encoder: StyleEncoder, per_style: int, seed: int) -> list[t
     return [torch.from_numpy(np.stack(found[i])) for i in range(len(data.styles))]
 
 
-def pose_bank(data, n: int, seed: int) -> torch.Tensor:
-    """(n, 42) front-view train-split poses, style-balanced (style uniform, then clip by length, then frame)."""
+def pose_bank(data, n: int, seed: int) -> tuple[torch.Tensor, torch.Tensor]:
+    """(n, 42) front-view train-split poses, style-balanced (style uniform, then clip by length, then frame),
+    and the style index of each (n,)."""
     rng = np.random.default_rng([seed, 11])
-    out = []
+    out, styles = [], []
     for _ in range(n):
-        clips = data.by_style[data.styles[int(rng.integers(len(data.styles)))]]
+        style = int(rng.integers(len(data.styles)))
+        clips = data.by_style[data.styles[style]]
         lengths = np.array([c.train_end for c in clips], float)
         clip = clips[int(rng.choice(len(clips), p=lengths / lengths.sum()))]
         out.append(clip.poses[0.0][int(rng.integers(clip.train_end))])
-    return torch.from_numpy(np.stack(out).astype(np.float32))
+        styles.append(style)
+    return torch.from_numpy(np.stack(out).astype(np.float32)), torch.tensor(styles, dtype=torch.long)
+
+
+def attach_start_poses(generator: TokensGenerator, data, bank: list[torch.Tensor], seed: int) -> None:
+    """The pose bank (with its styles) and each style's mean reference embedding, for sample_init_pose."""
+    generator.pose_bank, generator.pose_style = pose_bank(data, POSE_BANK, seed)
+    generator.style_centroids = torch.stack([b.mean(0) for b in bank])
 
 
 def prepare_music(raw: np.ndarray, rng: np.random.Generator, config: TokensConfig, augment: bool) -> torch.Tensor:
@@ -363,7 +372,6 @@ def train_tokens(
         generator.prior.music_mean.copy_(torch.from_numpy(music_mean))
         generator.prior.music_std.copy_(torch.from_numpy(music_std))
     # the checkpoint stores float16: train from float32 weights, round once at the end
-    generator.pose_bank = pose_bank(data, POSE_BANK, cfg.seed)
     budget = cfg.minutes * 60.0
     tok_eval = train_tokenizer(generator, data, cfg, run_dir, budget * cfg.tokenizer_share, log)
     bank = style_bank(data, encoder, cfg.embed_bank, cfg.seed)
@@ -372,6 +380,7 @@ def train_tokens(
     if budget > 0 and prior_budget < 60:
         prior_budget = 60.0
     prior_eval_result = train_prior(generator, data, cfg, run_dir, prior_budget, bank, log)
+    attach_start_poses(generator, data, bank, cfg.seed)
     generator.round_weights()
     generator.extra = {
         "styles": list(data.styles),
