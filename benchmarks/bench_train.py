@@ -19,7 +19,7 @@ import torch
 
 from choreo.config import ModelConfig, TrainConfig
 from choreo.constants import MUSIC_INPUT_DIM
-from choreo.model import GenDance
+from choreo.generators.gendance import GenDance
 from choreo.train import pretrain_vae, teacher_forcing
 
 

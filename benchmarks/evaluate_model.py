@@ -206,8 +206,8 @@ def generate_unstyled(model, style: Style, music: MusicFeatures, seed: int) -> n
     rng = np.random.default_rng(seed)
     style.sample(1, rng)  # the draw api.generate spends on the style; keeps the initial pose identical
     pose0 = model.sample_init_pose(rng)
-    zeros = np.zeros(model.config.style_gru_units, np.float32)
-    return model.generate(music.features, music.beat_times, zeros, init_pose=pose0, seed=seed)
+    zeros = np.zeros(model.style_encoder.embedding_dim, np.float32)
+    return model.generate(music, zeros, init_pose=pose0, seed=seed)
 
 
 def segments(dances: Sequence[np.ndarray], length: int) -> list[np.ndarray]:

@@ -42,11 +42,11 @@ def load_model(name_or_path: Union[str, os.PathLike] = "default"):
     The checkpoint is loaded with ``torch.load(weights_only=True)`` and rebuilt from the config stored
     inside it; a shipped file whose sha256 does not match the registry is refused.
     """
-    from .model import load_model as _load
+    from .generators import load_generator
     from .registry import resolve_model
 
     path, entry = resolve_model(name_or_path)
-    model = _load(path)
+    model = load_generator(path)
     model.choreo_source = entry.name if entry else str(path)
     model.choreo_styles_dir = entry.styles_dir if entry else Path(path).parent / "styles"
     return model
@@ -54,6 +54,11 @@ def load_model(name_or_path: Union[str, os.PathLike] = "default"):
 
 def _as_model(model):
     return load_model(model) if isinstance(model, (str, os.PathLike)) else model
+
+
+def accepted_fingerprints(model) -> frozenset:
+    """The style-file fingerprints a model reads: its style encoder's (and legacy ones, where it has them)."""
+    return frozenset(getattr(model, "style_fingerprints", None) or {model.fingerprint})
 
 
 # --------------------------------------------------------------------------------------------- styles
@@ -87,9 +92,9 @@ def load_style(spec: StyleSpec, model=None):
         path = resolve_style(text, style_dirs(model))
         style = Style.load(path)
         if model is not None:
-            check_model(style, model.fingerprint, path)
+            check_model(style, accepted_fingerprints(model), path)
     if model is not None and not isinstance(spec, (str, os.PathLike)):
-        check_model(style, model.fingerprint)
+        check_model(style, accepted_fingerprints(model))
     return style
 
 
@@ -309,6 +314,7 @@ def generate(
     spread: float = 1.0,
     init_pose=None,
     music=None,
+    style_strength: float = 1.0,
 ) -> Dance:
     """A new dance for the whole ``song`` in ``style``.
 
@@ -317,6 +323,8 @@ def generate(
     continuously, from an initial pose (a pose-VAE sample unless ``init_pose`` is given).
     Same ``seed``, same dance; without one a fresh seed is drawn and recorded in the metadata.
     ``music`` may pass pre-extracted MusicFeatures (then ``song`` only names it).
+    ``style_strength`` S: 0 ignores the style, 1 is the default, > 1 asks for more of it (what it does
+    exactly is the model family's: guidance for the motion-graph family, a scaled embedding for GenDance).
     """
     _check_seed(seed)
     if not isinstance(spread, (int, float, np.number)) or spread < 0 or not np.isfinite(spread):
@@ -330,7 +338,13 @@ def generate(
     attention = style_obj.sample(1, rng, spread=spread)  # (1, H, P)
     embedding = model.embed_from_attention(attention)[0]
     pose0 = _init_pose(init_pose, model, rng)
-    poses = model.generate(music.features, music.beat_times, embedding, init_pose=pose0, seed=seed)
+    from .generators.base import check_strength
+
+    try:
+        style_strength = check_strength(style_strength)
+    except ChoreoError as exc:
+        raise StyleError(str(exc)) from None
+    poses = model.generate(music, embedding, seed=seed, init_pose=pose0, style_strength=style_strength)
     metadata = {
         "format_version": DANCE_FORMAT_VERSION,
         "choreo_version": __version__,
@@ -339,9 +353,11 @@ def generate(
         "style_name": style_obj.name,
         "attention": np.asarray(attention[0]).round(6).tolist(),
         "spread": spread,
+        "style_strength": style_strength,
         "seed": int(seed),
         "init_pose": _init_pose_label(init_pose),
         "model": getattr(model, "choreo_source", "?"),
+        "model_family": getattr(model, "family", "?"),
         "model_fingerprint": model.fingerprint,
         "fps": 30.0,
         "frames": int(len(poses)),

@@ -95,3 +95,15 @@ def raw_music_input(
     out[:, PHASE_COS] = rhythm[:, 2]
     out[:, HAS_BEATS] = rhythm[:, 3]
     return out
+
+
+class MusicInput:
+    """What a generator reads of a song: ``features`` (T, 36) audio features (``choreo.audio``) and
+    ``beat_times`` (B,) seconds from frame 0. ``choreo.audio.MusicFeatures`` has the same two fields."""
+
+    def __init__(self, features: np.ndarray, beat_times: np.ndarray | None = None):
+        self.features = np.asarray(features, np.float32)
+        self.beat_times = np.zeros(0) if beat_times is None else np.asarray(beat_times, np.float64)
+
+    def __repr__(self) -> str:
+        return f"MusicInput({len(self.features)} frames, {len(self.beat_times)} beats)"

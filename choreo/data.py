@@ -5,7 +5,7 @@ A training directory is either the coach pack (``manifest.json`` naming each cli
 ``<clip>.<audio>`` of the same stem (offset 0).
 
 Every clip is read once, turned into model space (3D clips once per augmentation yaw, before projection),
-and its music input (T, 41) is built frame-aligned with its poses (choreo.model.raw_music_input):
+and its music input (T, 41) is built frame-aligned with its poses (choreo.conditioning.raw_music_input):
 audio features where the clip has audio, rhythm channels from beat times where it has beats, zeros
 otherwise. Extracted music features are cached by file hash.
 
@@ -74,7 +74,7 @@ class Clip:
     style_id: int
     poses: dict  # yaw (deg) -> (T, 42) float32 model space, NaN-filled; 2D clips only have yaw 0.0
     mask: np.ndarray  # (T, 42) float32: 1 where the joint was measured (loss weight), 0 filled/estimated
-    music: np.ndarray  # (T, 41) float32 raw music input (choreo.model.raw_music_input)
+    music: np.ndarray  # (T, 41) float32 raw music input (choreo.conditioning.raw_music_input)
     features: Optional[np.ndarray]  # (T, 36) audio features aligned to the frames (None without audio)
     beat_times: Optional[np.ndarray]  # beat times in s from frame 0 (None without beats)
     audio_path: Optional[Path]

@@ -487,9 +487,14 @@ def fit_style(
     )
 
 
-def check_model(style: Style, fingerprint: str, path: str | os.PathLike | None = None) -> None:
-    """Refuse a style fitted with another model (its attention weights mean nothing to this one)."""
-    if style.model_fingerprint != fingerprint:
+def check_model(style: Style, fingerprint, path: str | os.PathLike | None = None) -> None:
+    """Refuse a style fitted with another style encoder (its attention weights mean nothing to this one).
+
+    ``fingerprint``: the encoder's fingerprint, or a collection of the fingerprints a model accepts
+    (``Generator.style_fingerprints``: the encoder's and, for GenDance, its legacy whole-model one)."""
+    accepted = {fingerprint} if isinstance(fingerprint, str) else set(fingerprint)
+    if style.model_fingerprint not in accepted:
+        fingerprint = fingerprint if isinstance(fingerprint, str) else sorted(accepted)[0]
         where = str(path) if path is not None else f"style '{style.name}'"
         raise StyleError(
             f"{where}: style '{style.name}' belongs to another model (fingerprint {style.model_fingerprint[:12]}, "

@@ -1,7 +1,7 @@
 """Training: initial-pose VAE pre-training, then the joint training of Eq. 5; checkpoints and exact resume.
 
 ``train(data_dir, run_dir, ...)`` is the library entry point; ``choreo train`` and
-``torchrun --nproc-per-node N -m choreo.train DATA -o RUN_DIR`` call it. Under torchrun the model is
+``torchrun --nproc-per-node N -m choreo.cli train DATA -o RUN_DIR`` call it. Under torchrun the model is
 wrapped in DistributedDataParallel (gloo on CPU, nccl on GPU); every rank draws its own windows (its
 random stream is seeded by (seed, step, rank): a disjoint random shard of the window population, like a
 DistributedSampler over an infinite shuffled window list); only rank 0 writes logs and checkpoints.
@@ -29,9 +29,10 @@ from .config import ModelConfig, TrainConfig
 from .data import TrainingData
 from .errors import ChoreoError, DataError, ModelError, OutputError
 from .io_utils import atomic_path
-from .model import GenDance, model_payload
+from .generators.base import save_generator
+from .generators.gendance import GenDance
 
-CHECKPOINT_VERSION = 1
+CHECKPOINT_VERSION = 2  # 2: the model inside is a format-2 generator payload (choreo.generators.base)
 CHECKPOINT = "checkpoint.pt"
 FINAL_MODEL = "model.pt"
 LOG_FILE = "train.log"
@@ -100,12 +101,12 @@ def _configs_differ(a: dict, b: dict) -> list[str]:
 
 
 def save_checkpoint(path: Path, model: GenDance, optimizer, state: dict) -> None:
-    payload = model_payload(model, {})
+    payload = model.payload({})
     payload.update(
         checkpoint_version=CHECKPOINT_VERSION,
         train_config=state["train_config"],
         optimizer=optimizer.state_dict(),
-        state={k: v for k, v in state.items() if k != "train_config"},
+        train_state={k: v for k, v in state.items() if k != "train_config"},
         rng={"torch": torch.get_rng_state(), "numpy": json.dumps(np.random.get_state()[1].tolist())},
     )
     with atomic_path(path, force=True) as tmp:
@@ -221,7 +222,7 @@ def train(
         differ = [k for k in _configs_differ(saved_train, json.loads(json.dumps(asdict(train_config)))) if k not in ignore]
         if differ:
             raise ModelError(f"{checkpoint_path}: checkpoint has another train config (differs in {', '.join(differ)}); resume with the same --config")
-        seed = int(payload["state"]["seed"])
+        seed = int(payload["train_state"]["seed"])
     elif checkpoint_path.exists() or (run_dir / FINAL_MODEL).exists():
         raise OutputError(f"{run_dir}: already holds a training run (use --resume to continue it, or another -o)")
     created_run_dir = None  # the outermost folder this call creates, removed again if the data is unusable
@@ -254,13 +255,13 @@ def train(
     for a in data.alignments:
         log.line(f"alignment {json.dumps(a.to_dict())}")
     emit("data", {"summary": summary, "skipped": data.skipped, "warnings": data.warnings, "alignments": data.alignments, "seconds": time.time() - started})
-    if payload is not None and payload["state"].get("styles") != data.styles:
+    if payload is not None and payload["train_state"].get("styles") != data.styles:
         raise DataError(f"{data_dir}: styles {data.styles} differ from the checkpoint's {payload['state'].get('styles')}")
 
     window = train_config.window
     steps_per_epoch = max(1, math.ceil(summary["train_frames"] / window / (train_config.batch_size * dist.world)))
     if payload is not None and steps is None and epochs is None:
-        total = int(payload["state"]["total_steps"])
+        total = int(payload["train_state"]["total_steps"])
     elif steps is not None:
         total = int(steps)
     elif epochs is not None:
@@ -277,10 +278,10 @@ def train(
     )
     history: list[dict] = []
     if payload is not None:
-        model.load_state_dict(payload["model_state_dict"])
+        model.load_state_dict(payload["state"])
         optimizer.load_state_dict(payload["optimizer"])
-        step = int(payload["state"]["step"])
-        history = list(payload["state"].get("history", []))
+        step = int(payload["train_state"]["step"])
+        history = list(payload["train_state"].get("history", []))
         torch.set_rng_state(payload["rng"]["torch"])
         log.line(f"resumed from step {step} of {total}")
     else:
@@ -313,7 +314,7 @@ def train(
         "seed": seed, "step": step, "total_steps": total, "styles": data.styles, "history": history,
         "train_config": json.loads(json.dumps(asdict(train_config))), "data": summary,
         "alignments": [a.to_dict() for a in data.alignments], "world_size": dist.world,
-        "train_seconds": float(payload["state"].get("train_seconds", 0.0)) if payload else 0.0,
+        "train_seconds": float(payload["train_state"].get("train_seconds", 0.0)) if payload else 0.0,
     }
 
     def checkpoint(reason: str):
@@ -386,10 +387,9 @@ def train(
     checkpoint("end of run" if step >= total else f"stopped at step {step}")
     final = None
     if step >= total and dist.is_main:
-        from .model import save_model
-
         final = run_dir / FINAL_MODEL
-        save_model(model, final, extra={
+        model.refresh()
+        save_generator(model, final, extra={
             "styles": data.styles, "seed": seed, "steps": step, "train_config": state["train_config"], "data_dir": str(data_dir),
             "data": summary, "alignments": state["alignments"], "world_size": dist.world, "train_seconds": round(state["train_seconds"], 1),
             "final_losses": history[-1] if history else {},
@@ -401,16 +401,3 @@ def train(
               "checkpoint": str(checkpoint_path), "data": summary, "train_seconds": state["train_seconds"]}
     emit("done", result)
     return result
-
-
-def main(argv: list[str] | None = None) -> None:
-    """``python -m choreo.train DATA -o RUN_DIR ...`` (what torchrun runs): the ``choreo train`` command."""
-    import sys
-
-    from .cli import app
-
-    app(["train", *(sys.argv[1:] if argv is None else argv)], prog_name="choreo train")
-
-
-if __name__ == "__main__":
-    main()

@@ -200,7 +200,8 @@ def untrained(tmp_path_factory):
 
     import choreo
     from choreo.config import ModelConfig
-    from choreo.model import GenDance, save_model
+    from choreo.generators import save_generator as save_model
+    from choreo.generators.gendance import GenDance
     from choreo.styles import fit_style
     from choreo.synth import example_song, write_wav
 

@@ -14,8 +14,9 @@ import torch
 from choreo.config import ModelConfig
 from choreo.constants import MUSIC_INPUT_DIM
 from choreo.errors import ModelError
-from choreo.conditioning import raw_music_input, rhythm_channels
-from choreo.model import GenDance, load_model, save_model
+from choreo.conditioning import MusicInput, raw_music_input, rhythm_channels
+from choreo.generators import load_generator as load_model, save_generator as save_model
+from choreo.generators.gendance import GenDance
 from choreo.nn.music import MusicEncoder
 from choreo.nn.pose_vae import PoseVAE, kl_to_standard_normal
 from choreo.nn.style import contrastive_loss
@@ -148,11 +149,11 @@ def test_save_load_identical_and_generate_any_length(tmp_path, film):
     attention2, embedding2 = loaded.style_attention(windows)
     np.testing.assert_array_equal(attention, attention2)
     np.testing.assert_array_equal(embedding, embedding2)
-    dance = model.generate(features, np.arange(0, 13, 0.5), embedding[0], seed=3)
+    dance = model.generate(MusicInput(features, np.arange(0, 13, 0.5)), embedding[0], seed=3)
     assert dance.shape == (400, 21, 2) and dance.dtype == np.float32 and np.isfinite(dance).all()
-    np.testing.assert_array_equal(dance, loaded.generate(features, np.arange(0, 13, 0.5), embedding[0], seed=3))
+    np.testing.assert_array_equal(dance, loaded.generate(MusicInput(features, np.arange(0, 13, 0.5)), embedding[0], seed=3))
     np.testing.assert_array_equal(model.sample_init_pose(5), loaded.sample_init_pose(5))
-    assert model.generate(features[:1], None, embedding[0], seed=0).shape == (1, 21, 2)
+    assert model.generate(MusicInput(features[:1]), embedding[0], seed=0).shape == (1, 21, 2)
 
 
 def test_load_model_refuses_bad_files(tmp_path):

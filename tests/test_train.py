@@ -17,7 +17,8 @@ from choreo.cli import app
 from choreo.config import ModelConfig, tiny_train_config
 from choreo.data import TrainingData
 from choreo.errors import ModelError, OutputError
-from choreo.model import GenDance, load_model
+from choreo.generators import load_generator as load_model
+from choreo.generators.gendance import GenDance
 from choreo.train import train
 
 TINY = ModelConfig.tiny()
@@ -102,7 +103,7 @@ def test_torchrun_two_processes_write_one_checkpoint(layout, tmp_path):
     env = {**os.environ, "OMP_NUM_THREADS": "1"}
     command = [
         sys.executable, "-m", "torch.distributed.run", "--nproc-per-node", "2", "--master-port", "29517",
-        "-m", "choreo.train", str(layout), "-o", str(tmp_path / "ddp"), "--config", str(config), "--steps", "3", "--quiet",
+        "-m", "choreo.cli", "train", str(layout), "-o", str(tmp_path / "ddp"), "--config", str(config), "--steps", "3", "--quiet",
     ]
     result = subprocess.run(command, capture_output=True, text=True, env=env, timeout=240)
     assert result.returncode == 0, result.stderr[-3000:]

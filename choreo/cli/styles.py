@@ -10,6 +10,7 @@ from typing import Annotated, List, Optional
 import numpy as np
 import typer
 
+from ..api import accepted_fingerprints
 from ..errors import ChoreoError, StyleError
 from ._common import Force, ModelOpt, Quiet, Seed, failure_line, command, console, escape, out, progress
 
@@ -49,7 +50,7 @@ def styles_command(
             except ChoreoError as exc:
                 table.add_row(name, str(folder), "-", "-", f"[red]unreadable: {exc}[/]")
                 continue
-            other = style.model_fingerprint != loaded.fingerprint
+            other = style.model_fingerprint not in accepted_fingerprints(loaded)
             description = ("[yellow](for another model)[/] " if other else "") + (style.description or "")
             table.add_row(name, str(folder), str(style.n_windows), str(len(style.clips)), description)
     out.print(table)

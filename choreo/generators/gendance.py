@@ -1,14 +1,14 @@
-"""GenDance: the style learner, music encoder, dance generator and initial-pose VAE in one module.
+"""The paper's family: GenDance (style learner, music encoder, autoregressive LSTM, initial-pose VAE).
 
-Training calls ``forward(batch)`` for the loss terms; the rest of choreo uses the numpy inference API:
-``music_input``, ``style_attention``, ``embed_from_attention``, ``sample_init_pose``, ``generate``,
-``window_frames``, ``fingerprint``; files go through ``save_model`` / ``load_model``.
+Training calls ``forward(batch)`` for the loss terms (``choreo.train`` runs it); inference is the
+family's :meth:`GenDance.generate` (the ``choreo.generators.base.Generator`` interface), one continuous
+numpy LSTM roll-out over the whole song. The style encoder is the model's own style learner, trained
+jointly (:attr:`GenDance.style_encoder`).
 
-Music input per frame (41 channels): the 36 audio features z-scored with the training set's statistics
-(stored in the model) and set to 0 where there is no audio, then 5 rhythm channels derived from beat times:
-beat one-hot, sin and cos of the beat phase (0 -> 1 between consecutive beats), has_audio, has_beats.
-Clips that only have beat times (mocap without its music) still teach rhythm; clips with neither teach
-style and poses with an all-zero music input.
+Music input per frame (41 channels, ``choreo.conditioning``): the 36 audio features z-scored with the
+training set's statistics (stored in the model) and set to 0 where there is no audio, then 5 rhythm
+channels derived from beat times. Clips that only have beat times (mocap without its music) still teach
+rhythm; clips with neither teach style and poses with an all-zero music input.
 """
 
 from __future__ import annotations
@@ -16,30 +16,33 @@ from __future__ import annotations
 import hashlib
 import json
 from dataclasses import asdict
-from pathlib import Path
 
 import numpy as np
 import torch
 from torch import nn
 
-from .conditioning import raw_music_input
-from .config import ModelConfig
-from .constants import BEAT_CHANNEL, HAS_AUDIO, MUSIC_INPUT_DIM, NUM_AUDIO_FEATURES, NUM_JOINTS, POSE_DIM
-from .errors import ModelError
-from .losses import beat_accent_loss, motion_energy_loss, pose_spread_loss
-from .nn.generator import DanceGenerator, rollout_numpy
-from .nn.music import MusicEncoder
-from .nn.pose_vae import PoseVAE
-from .nn.style import StyleLearner, contrastive_loss, contrastive_loss_between
+from ..conditioning import raw_music_input
+from ..config import ModelConfig
+from ..constants import BEAT_CHANNEL, HAS_AUDIO, MUSIC_INPUT_DIM, NUM_AUDIO_FEATURES, NUM_JOINTS, POSE_DIM
+from ..errors import ModelError
+from ..losses import beat_accent_loss, motion_energy_loss, pose_spread_loss
+from ..nn.generator import DanceGenerator, rollout_numpy
+from ..nn.music import MusicEncoder
+from ..nn.pose_vae import PoseVAE
+from ..nn.style import StyleLearner, contrastive_loss, contrastive_loss_between
+from ..style_encoder import EncoderConfig, StyleEncoder
+from .base import CHECKPOINT_FORMAT_VERSION, check_length, check_strength, checked_embedding, register_family
 
-FORMAT_VERSION = 1
 # ModelConfig fields newer than the first shipped model, with the value at which each changes nothing: at
 # that value a field stays out of the fingerprint, so adding an option never orphans existing style files.
 INERT_NEW_FIELDS = {"style_film": False, "lambda_beat": 0.0, "lambda_spread": 0.0, "lambda_style_consistency": 0.0}
 
 
 # ------------------------------------------------------------------------------------------------ model
+@register_family
 class GenDance(nn.Module):
+    family = "gendance"
+
     def __init__(self, config: ModelConfig | None = None):
         super().__init__()
         self.config = config = config or ModelConfig()
@@ -59,9 +62,13 @@ class GenDance(nn.Module):
         self.register_buffer("music_std", torch.ones(NUM_AUDIO_FEATURES))
         self.register_buffer("pose_mean", torch.zeros(POSE_DIM))
         self.register_buffer("pose_std", torch.ones(POSE_DIM))
+        self.extra: dict = {}
+        self._encoder: StyleEncoder | None = None
+        self._legacy_fingerprint: str | None = None
 
     # -------------------------------------------------------------------------------- normalisation
     def set_statistics(self, music_mean, music_std, pose_mean, pose_std) -> None:
+        self.refresh()
         for name, value in (("music_mean", music_mean), ("music_std", music_std), ("pose_mean", pose_mean), ("pose_std", pose_std)):
             getattr(self, name).copy_(torch.as_tensor(np.asarray(value, np.float32)))
 
@@ -141,6 +148,16 @@ class GenDance(nn.Module):
 
     # ------------------------------------------------------------------------------------ inference
     @property
+    def style_encoder(self) -> StyleEncoder:
+        """The model's style learner and pose statistics as a :class:`StyleEncoder` (weights shared)."""
+        if self._encoder is None:
+            c = self.config
+            config = EncoderConfig(tuple(c.style_conv_channels), c.style_gru_units, c.num_prototypes, c.num_heads, c.style_window)
+            encoder = StyleEncoder.from_learner(self.style_learner, config, self.pose_mean, self.pose_std)
+            object.__setattr__(self, "_encoder", encoder)  # a view, not a submodule: not in state_dict()
+        return self._encoder
+
+    @property
     def window_frames(self) -> int:
         """Frames of one reference window for the style learner."""
         return self.config.style_window
@@ -151,18 +168,37 @@ class GenDance(nn.Module):
 
     @property
     def fingerprint(self) -> str:
-        """Short stable hash of the config and every weight and buffer (style files name their model by it)."""
-        config = asdict(self.config)
-        for name, inert in INERT_NEW_FIELDS.items():
-            if config[name] == inert:
-                del config[name]
-        if config.get("lambda_beat", 0.0) == 0.0:
-            del config["beat_accent_target"]  # no beat loss, no effect
-        digest = hashlib.sha256(json.dumps(config, sort_keys=True).encode())
-        for name, tensor in sorted(self.state_dict().items()):
-            digest.update(name.encode())
-            digest.update(tensor.detach().cpu().contiguous().numpy().tobytes())
-        return digest.hexdigest()[:16]
+        """The style encoder's fingerprint: style files fitted with it name it."""
+        return self.style_encoder.fingerprint
+
+    @property
+    def style_fingerprints(self) -> frozenset[str]:
+        """Fingerprints a style file of this model may carry: the encoder's, or (files fitted before style
+        encoders were artifacts of their own) the whole model's, :attr:`legacy_fingerprint`."""
+        return frozenset({self.fingerprint, self.legacy_fingerprint})
+
+    @property
+    def legacy_fingerprint(self) -> str:
+        """Short stable hash of the config and every weight and buffer: how style files named their model
+        before the style encoder had a fingerprint of its own (computed once per loaded model)."""
+        if self._legacy_fingerprint is None:
+            config = asdict(self.config)
+            for name, inert in INERT_NEW_FIELDS.items():
+                if config[name] == inert:
+                    del config[name]
+            if config.get("lambda_beat", 0.0) == 0.0:
+                del config["beat_accent_target"]  # no beat loss, no effect
+            digest = hashlib.sha256(json.dumps(config, sort_keys=True).encode())
+            for name, tensor in sorted(self.state_dict().items()):
+                digest.update(name.encode())
+                digest.update(tensor.detach().cpu().contiguous().numpy().tobytes())
+            self._legacy_fingerprint = digest.hexdigest()[:16]
+        return self._legacy_fingerprint
+
+    def refresh(self) -> None:
+        """Forget cached fingerprints (after the weights changed, e.g. in training)."""
+        self._legacy_fingerprint = None
+        object.__setattr__(self, "_encoder", None)  # rebuilt with the current pose statistics
 
     def music_input(self, features: np.ndarray, beat_times: np.ndarray | None) -> torch.Tensor:
         """Music features (T, 36) from choreo.audio + beat times (s) -> normalised music input (T, 41)."""
@@ -172,34 +208,13 @@ class GenDance(nn.Module):
         raw = raw_music_input(features, beat_times, len(features))
         return self.normalize_music(torch.from_numpy(raw).to(self.device))
 
-    def _pose_windows(self, windows: np.ndarray) -> torch.Tensor:
-        windows = np.asarray(windows, np.float32)
-        if windows.ndim != 4 or windows.shape[2:] != (NUM_JOINTS, 2) or windows.shape[1] < 2:
-            raise ModelError(f"style windows must have shape (N, T, {NUM_JOINTS}, 2) with T >= 2, got {windows.shape}")
-        if not np.isfinite(windows).all():
-            raise ModelError("style windows contain NaN or inf: fill missing joints first")
-        return torch.from_numpy(windows.reshape(len(windows), windows.shape[1], POSE_DIM)).to(self.device)
-
-    @torch.no_grad()
     def style_attention(self, windows: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Reference windows (N, T, 21, 2) model space -> (attention (N, H, P), embeddings (N, D)), numpy."""
-        was_training = self.training
-        self.eval()
-        try:
-            attention, embedding = self.style_learner(self._to_net(self._pose_windows(windows)))
-        finally:
-            self.train(was_training)
-        return attention.cpu().numpy(), embedding.cpu().numpy()
+        return self.style_encoder.style_attention(windows)
 
-    @torch.no_grad()
     def embed_from_attention(self, attention: np.ndarray) -> np.ndarray:
         """Attention weights (N, H, P) -> style embeddings (N, D): the exact map of the forward pass."""
-        attention = np.asarray(attention, np.float32)
-        config = self.config
-        if attention.ndim != 3 or attention.shape[1:] != (config.num_heads, config.num_prototypes):
-            raise ModelError(f"attention must have shape (N, {config.num_heads}, {config.num_prototypes}), got {attention.shape}")
-        embedding = self.style_learner.embed_from_attention(torch.from_numpy(attention).to(self.device))
-        return embedding.cpu().numpy()
+        return self.style_encoder.embed_from_attention(attention)
 
     @torch.no_grad()
     def sample_init_pose(self, rng: int | np.random.Generator | None = None) -> np.ndarray:
@@ -213,25 +228,27 @@ class GenDance(nn.Module):
     @torch.no_grad()
     def generate(
         self,
-        features: np.ndarray,
-        beat_times: np.ndarray | None,
+        music,
         style_embedding: np.ndarray,
-        init_pose: np.ndarray | None = None,
+        *,
         seed: int | None = None,
+        init_pose: np.ndarray | None = None,
         progress=None,
+        style_strength: float = 1.0,
     ) -> np.ndarray:
-        """A dance for the whole song: features (T, 36), beat times (s), style embedding (D,),
-        init pose (21, 2) model space or None (sampled from the VAE with ``seed``) -> poses (T, 21, 2)
-        model space. One continuous LSTM roll-out (``choreo.nn.generator.rollout_numpy``, the same maths as
-        the training forward pass): no window boundaries for any T.
+        """A dance for the whole song: ``music`` (``.features`` (T, 36), ``.beat_times`` s), style
+        embedding (D,), init pose (21, 2) model space or None (sampled from the VAE with ``seed``) ->
+        poses (T, 21, 2) model space. One continuous LSTM roll-out (``choreo.nn.generator.rollout_numpy``,
+        the same maths as the training forward pass): no window boundaries for any T.
+        ``style_strength`` scales the embedding (0: no style embedding, as in the paper's ablation).
         ``progress(done_frames, total_frames)`` is called now and then if given."""
+        total = check_length(music)
+        embedding = checked_embedding(style_embedding, self.config.style_gru_units) * check_strength(style_strength)
         was_training = self.training
         self.eval()
         try:
-            music = self.music_encoder(self.music_input(features, beat_times)[None])  # (1, T, D)
-            style = torch.as_tensor(np.asarray(style_embedding, np.float32)).reshape(1, -1).to(self.device)
-            if style.shape[1] != self.config.style_gru_units:
-                raise ModelError(f"style embedding must have {self.config.style_gru_units} values, got {style.shape[1]}")
+            encoded = self.music_encoder(self.music_input(music.features, music.beat_times)[None])  # (1, T, D)
+            style = torch.from_numpy(embedding).to(self.device)
             if init_pose is None:
                 init_pose = self.sample_init_pose(seed)
             init = np.asarray(init_pose, np.float32)
@@ -239,11 +256,10 @@ class GenDance(nn.Module):
                 raise ModelError(f"init pose must be a finite ({NUM_JOINTS}, 2) array, got {init.shape}")
             previous = self._to_net(torch.from_numpy(init.reshape(POSE_DIM)).to(self.device))
             state = None
-            total = music.shape[1]
             out = np.empty((total, POSE_DIM), np.float32)
             chunk = 900  # the roll-out is one continuous state; chunks only pace the progress callback
             for start in range(0, total, chunk):
-                piece, state = rollout_numpy(self.generator, music[0, start : start + chunk], style[0], previous, state)
+                piece, state = rollout_numpy(self.generator, encoded[0, start : start + chunk], style, previous, state)
                 previous = torch.from_numpy(piece[-1])
                 out[start : start + len(piece)] = piece
                 if progress is not None:
@@ -253,52 +269,30 @@ class GenDance(nn.Module):
             self.train(was_training)
         return out.reshape(total, NUM_JOINTS, 2)
 
+    # ------------------------------------------------------------------------------------ files
+    def payload(self, extra: dict | None = None) -> dict:
+        """The checkpoint dict (``choreo.generators.base``): family, config, weights, encoder, extra."""
+        return {
+            "format_version": CHECKPOINT_FORMAT_VERSION,
+            "family": self.family,
+            "config": asdict(self.config),
+            "state": {k: v.detach().cpu() for k, v in self.state_dict().items()},
+            "extra": dict(self.extra if extra is None else extra),
+        }
 
-# ------------------------------------------------------------------------------------------------ files
-def model_payload(model: GenDance, extra: dict | None = None) -> dict:
-    return {
-        "format_version": FORMAT_VERSION,
-        "config": asdict(model.config),
-        "model_state_dict": {k: v.detach().cpu() for k, v in model.state_dict().items()},
-        "extra": dict(extra or {}),
-    }
-
-
-def save_model(model: GenDance, path: str | Path, extra: dict | None = None, force: bool = False) -> Path:
-    """Write ``{"format_version", "config", "model_state_dict", "extra"}`` atomically (torch.save)."""
-    from .io_utils import atomic_path
-
-    with atomic_path(path, force) as tmp:
-        torch.save(model_payload(model, extra), tmp)
-    return Path(path)
-
-
-def model_from_payload(payload, source: str) -> GenDance:
-    if not isinstance(payload, dict) or "model_state_dict" not in payload or "config" not in payload:
-        raise ModelError(f"{source}: not a choreo model file (no config / model_state_dict inside)")
-    version = payload.get("format_version")
-    if version != FORMAT_VERSION:
-        raise ModelError(f"{source}: model format version {version}, this choreo reads version {FORMAT_VERSION} (retrain or update choreo)")
-    try:
-        config = ModelConfig.from_dict(dict(payload["config"]), source)
-        model = GenDance(config)
-        model.load_state_dict(payload["model_state_dict"])
-    except (RuntimeError, TypeError, ValueError, KeyError) as exc:
-        raise ModelError(f"{source}: weights do not match the config stored in the file ({str(exc).splitlines()[0]})") from None
-    except Exception as exc:  # ChoreoError from the config
-        raise ModelError(f"{source}: bad model config ({exc})") from None
-    model.extra = dict(payload.get("extra") or {})
-    model.eval()
-    return model
-
-
-def load_model(path: str | Path, map_location: str = "cpu") -> GenDance:
-    """Load a file written by ``save_model`` (``weights_only=True``: no code is unpickled)."""
-    path = Path(path)
-    if not path.is_file():
-        raise ModelError(f"{path}: model file not found")
-    try:
-        payload = torch.load(path, map_location=map_location, weights_only=True)
-    except Exception as exc:  # noqa: BLE001 - truncated, not a zip, not torch, unsafe pickle...
-        raise ModelError(f"{path}: corrupt or not a choreo model file ({type(exc).__name__})") from None
-    return model_from_payload(payload, str(path))
+    @classmethod
+    def from_payload(cls, payload: dict, source: str) -> "GenDance":
+        """Format 2 (``state``) or the format-1 files shipped before families (``model_state_dict``)."""
+        state = payload.get("state", payload.get("model_state_dict"))
+        if state is None or "config" not in payload:
+            raise ModelError(f"{source}: not a choreo model file (no config / weights inside)")
+        try:
+            config = ModelConfig.from_dict(dict(payload["config"]), source)
+            model = cls(config)
+            model.load_state_dict(state)
+        except (RuntimeError, TypeError, ValueError, KeyError) as exc:
+            raise ModelError(f"{source}: weights do not match the config stored in the file ({str(exc).splitlines()[0]})") from None
+        except Exception as exc:  # ChoreoError from the config
+            raise ModelError(f"{source}: bad model config ({exc})") from None
+        model.eval()
+        return model

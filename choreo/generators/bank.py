@@ -1,0 +1,140 @@
+"""A bank of real coach motion that retrieval-style families draw from (the baseline, the motion graph).
+
+The bank keeps the TRAIN split of every clip (model space, the front view), its style, a beat grid
+for it and, per style-learner window, the style encoder's embedding of that window. It is stored
+inside the family's checkpoint as float16 tensors, so a shipped model needs no data at run time.
+
+Beat grid of a clip: the music's beats where the clip has them (audio or beat times, with skipped
+beats filled in); otherwise a regular grid at the dance's own dominant period, phased on its motion
+beats (the moments it slows down), so that clips without music teach timing as well as poses.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import torch
+
+from ..conditioning import regular_beats
+from ..constants import FPS, NUM_JOINTS
+from ..errors import ModelError
+
+
+def motion_beat_grid(poses: np.ndarray, fps: float = FPS) -> np.ndarray:
+    """A regular beat grid (s) for a dance without music: its dominant movement period, with the phase
+    where its motion beats (speed minima) cluster. poses (T, 21, 2) -> beat times (B,)."""
+    from ..metrics import dominant_period, motion_beats
+
+    n = len(poses)
+    period = dominant_period(poses, fps, min_bpm=60, max_bpm=180)
+    if not np.isfinite(period) or period <= 0:
+        period = 0.5
+    while period > 1.0:  # a beat, not a bar: 60-180 BPM
+        period /= 2
+    events = np.asarray(motion_beats(poses, fps), float)
+    phase = 0.0
+    if len(events):
+        angles = 2 * np.pi * events / period
+        phase = float(np.angle(np.exp(1j * angles).mean()) / (2 * np.pi) * period) % period
+    return np.arange(phase, n / fps, period)
+
+
+@dataclass
+class ClipBank:
+    """Real motion to draw from. ``poses`` (N, 21, 2) float32 concatenated clips; clip k is
+    ``poses[starts[k]:starts[k + 1]]`` of style ``styles[style_of[k]]``; ``beats[k]`` its beat times (s
+    from its frame 0); ``window_embeddings[k]`` (W_k, D) the encoder's embedding of its windows of
+    ``window`` frames at ``hop`` frames, window j starting at frame j * hop."""
+
+    poses: np.ndarray
+    starts: np.ndarray
+    style_of: np.ndarray
+    styles: list[str]
+    names: list[str]
+    beats: list[np.ndarray]
+    window_embeddings: list[np.ndarray]
+    window: int
+    hop: int
+
+    @property
+    def n_clips(self) -> int:
+        return len(self.names)
+
+    def clip(self, k: int) -> np.ndarray:
+        return self.poses[self.starts[k] : self.starts[k + 1]]
+
+    def style_centroids(self) -> np.ndarray:
+        """Mean window embedding per style (S, D)."""
+        return np.stack([
+            np.concatenate([e for e, s in zip(self.window_embeddings, self.style_of) if s == i]).mean(0)
+            for i in range(len(self.styles))
+        ])
+
+    # ------------------------------------------------------------------------------------ building
+    @classmethod
+    def from_data(cls, data, encoder, hop: int = 15, max_style_frames: int | None = None) -> "ClipBank":
+        """From a :class:`choreo.data.TrainingData`: every clip's train split (front view).
+
+        ``max_style_frames`` caps the frames kept per style (longest clips first, each cut to its share),
+        which bounds the size of a shipped bank; None keeps everything."""
+        poses, starts, style_of, names, beats, embeddings = [], [0], [], [], [], []
+        budget = {}
+        if max_style_frames:
+            for style, clips in data.by_style.items():
+                total = sum(c.train_end for c in clips)
+                budget[style] = min(1.0, max_style_frames / max(1, total))
+        window = encoder.window_frames
+        for clip in data.clips:
+            keep = int(clip.train_end * budget.get(clip.style, 1.0))
+            if keep < window + 1:
+                continue
+            p = clip.poses[0.0][:keep].reshape(keep, NUM_JOINTS, 2).astype(np.float32)
+            if clip.beat_times is not None and len(clip.beat_times) >= 2:
+                grid, _ = regular_beats(np.asarray(clip.beat_times))
+                grid = grid[(grid >= 0) & (grid < keep / FPS)]
+            else:
+                grid = motion_beat_grid(p)
+            wins = np.stack([p[s : s + window] for s in range(0, keep - window + 1, hop)])
+            poses.append(p)
+            starts.append(starts[-1] + keep)
+            style_of.append(data.styles.index(clip.style))
+            names.append(clip.name)
+            beats.append(np.asarray(grid, np.float32))
+            embeddings.append(encoder.embed(wins).astype(np.float32))
+        if not poses:
+            raise ModelError("no clip long enough for a style window: nothing to put in the bank")
+        return cls(np.concatenate(poses), np.asarray(starts, np.int64), np.asarray(style_of, np.int64), list(data.styles),
+                   names, beats, embeddings, window, hop)
+
+    # ------------------------------------------------------------------------------------ files
+    def state(self) -> dict:
+        """Tensors and plain values for a checkpoint (poses and embeddings in float16)."""
+        return {
+            "poses": torch.from_numpy(self.poses.astype(np.float16)),
+            "starts": torch.from_numpy(self.starts),
+            "style_of": torch.from_numpy(self.style_of),
+            "beats": [torch.from_numpy(b.astype(np.float32)) for b in self.beats],
+            "window_embeddings": [torch.from_numpy(e.astype(np.float16)) for e in self.window_embeddings],
+            "styles": list(self.styles),
+            "names": list(self.names),
+            "window": int(self.window),
+            "hop": int(self.hop),
+        }
+
+    @classmethod
+    def from_state(cls, state: dict, source: str) -> "ClipBank":
+        try:
+            return cls(
+                poses=state["poses"].float().numpy(),
+                starts=state["starts"].numpy().astype(np.int64),
+                style_of=state["style_of"].numpy().astype(np.int64),
+                styles=list(state["styles"]),
+                names=list(state["names"]),
+                beats=[b.numpy().astype(np.float64) for b in state["beats"]],
+                window_embeddings=[e.float().numpy() for e in state["window_embeddings"]],
+                window=int(state["window"]),
+                hop=int(state["hop"]),
+            )
+        except (KeyError, AttributeError, TypeError) as exc:
+            raise ModelError(f"{source}: the motion bank in this file is incomplete ({exc})") from None
