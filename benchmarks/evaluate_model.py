@@ -150,7 +150,7 @@ def window_embeddings(model, dances: Sequence[np.ndarray]) -> tuple[np.ndarray, 
     (attention (N, H, P), embeddings (N, D)); dances shorter than one window give nothing."""
     windows = [motion_windows(np.asarray(d, np.float32), model.window_frames) for d in dances]
     windows = [w for w in windows if len(w)]
-    heads, protos, dim = model.config.num_heads, model.config.num_prototypes, model.config.style_gru_units
+    (heads, protos), dim = model.style_encoder.attention_shape, model.style_encoder.embedding_dim
     if not windows:
         return np.zeros((0, heads, protos)), np.zeros((0, dim))
     stacked = np.concatenate(windows)

@@ -31,6 +31,8 @@ StyleSpec = Union[str, os.PathLike, "Style", Sequence[tuple[str, float]]]  # noq
 DANCE_FORMAT_VERSION = 1
 MUSIC_SUFFIX = ".music.npz"
 MAX_SAMPLES = 100_000  # most style samples drawn in one call (1e8 would need tens of GB)
+FROZEN_SPEED = 0.05  # torso lengths per second: a mean joint speed below this is standing still
+FROZEN_WARNING = 0.10  # `choreo generate` warns when a dance stands still for more than this share
 
 
 # --------------------------------------------------------------------------------------------- models
@@ -246,10 +248,11 @@ def load_music(song: Union[str, os.PathLike]):
     return extract_music(song)
 
 
-def _init_pose(init_pose, model, rng: np.random.Generator) -> np.ndarray:
-    """None/"random" -> a sample of the pose VAE; else :func:`read_init_pose`."""
+def _init_pose(init_pose, model, rng: np.random.Generator, style_embedding: Optional[np.ndarray] = None) -> np.ndarray:
+    """None/"random" -> the model's own sample (of the style, for families that can: the motion graph
+    starts on a move of the style; GenDance's pose VAE knows no style); else :func:`read_init_pose`."""
     if init_pose is None or (isinstance(init_pose, str) and init_pose == "random"):
-        return model.sample_init_pose(rng)
+        return model.sample_init_pose(rng, style_embedding=style_embedding)
     return read_init_pose(init_pose)
 
 
@@ -326,6 +329,8 @@ def generate(
     ``style_strength`` S: 0 ignores the style, 1 is the default, > 1 asks for more of it (what it does
     exactly is the model family's: guidance for the motion-graph family, a scaled embedding for GenDance).
     """
+    from .metrics import frozen_share
+
     _check_seed(seed)
     if not isinstance(spread, (int, float, np.number)) or spread < 0 or not np.isfinite(spread):
         raise StyleError(f"--spread must be a finite number >= 0, got {spread}")
@@ -337,7 +342,7 @@ def generate(
     rng = np.random.default_rng(seed)
     attention = style_obj.sample(1, rng, spread=spread)  # (1, H, P)
     embedding = model.embed_from_attention(attention)[0]
-    pose0 = _init_pose(init_pose, model, rng)
+    pose0 = _init_pose(init_pose, model, rng, embedding)
     from .generators.base import check_strength
 
     try:
@@ -361,7 +366,8 @@ def generate(
         "model_fingerprint": model.fingerprint,
         "fps": 30.0,
         "frames": int(len(poses)),
-        "tempo_bpm": float(music.tempo),
+        "tempo_bpm": float(getattr(music, "tempo", float("nan"))),
+        "frozen_share": round(float(frozen_share(poses, FROZEN_SPEED)), 4),
     }
     return Dance(poses=np.asarray(poses, dtype=np.float32), metadata=metadata)
 

@@ -35,6 +35,7 @@ def generate_command(
     style: Annotated[Optional[str], typer.Option("--style", "-S", help="A style name (see `choreo styles`) or a style .json file.")] = None,
     mix: Annotated[Optional[str], typer.Option("--mix", help='Blend styles in attention-weight space, e.g. "popping=0.7,locking=0.3".')] = None,
     spread: Annotated[float, typer.Option("--spread", help="How far from the style's mean to sample: 0 = the mean, 1 = as varied as the coach clips.")] = 1.0,
+    style_strength: Annotated[float, typer.Option("--style-strength", help="How much the style steers the dance: 0 = ignore it, 1 = default, > 1 = more of it (recorded in the .json).")] = 1.0,
     seed: Seed = None,
     init_pose: Annotated[Optional[str], typer.Option("--init-pose", help="'random' (a pose-VAE sample) or a dance/pose file whose first frame starts the dance.")] = None,
     render: Annotated[bool, typer.Option("--render", "-r", help="Also render each dance to a stick-figure MP4 with the song.")] = False,
@@ -55,6 +56,8 @@ def generate_command(
       choreo generate *.wav --style popping --seed 7 -o dances/
 
       choreo generate song.wav --mix "popping=0.7,locking=0.3" --spread 0.5
+
+      choreo generate song.wav --style krump --style-strength 2
     """
     from .. import api
 
@@ -62,6 +65,8 @@ def generate_command(
         raise ChoreoError("give exactly one of --style NAME|FILE or --mix \"a=0.7,b=0.3\" (see `choreo styles`)")
     if not (0 <= spread < math.inf):
         raise ChoreoError(f"--spread must be a finite number >= 0, got {spread}")
+    if not (0 <= style_strength < math.inf):
+        raise ChoreoError(f"--style-strength must be a finite number >= 0, got {style_strength}")
     spec = style if style is not None else mix
     if mix is not None:
         from ..styles import parse_mix
@@ -91,8 +96,12 @@ def generate_command(
         for song, npy, mp4 in plan:
             bar.update(task, description=f"{song.name}")
             try:
-                dance = api.generate(song, spec, model=loaded, seed=seed, spread=spread, init_pose=init_pose)
+                dance = api.generate(song, spec, model=loaded, seed=seed, spread=spread, init_pose=init_pose, style_strength=style_strength)
                 dance.save(npy, force=force)
+                still = dance.metadata.get("frozen_share", 0.0)
+                if still > api.FROZEN_WARNING and not quiet:
+                    console.print(f"[yellow]warning:[/] {npy.name} stands still for {still:.0%} of the song "
+                                  "(try another --seed, a higher --spread, or another model)")
                 if mp4 is not None:
                     music = None if song.name.endswith(".music.npz") else song
                     api.render(dance.poses, mp4, music=music, force=force)

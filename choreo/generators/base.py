@@ -59,8 +59,8 @@ class Generator(Protocol):
         ``style_strength`` 0 ignores the style embedding, 1 is the default, > 1 asks for more of it.
         The same arguments give the same dance."""
 
-    def sample_init_pose(self, rng: np.random.Generator | int | None = None) -> np.ndarray:
-        """A pose (21, 2) model space that a dance may start from."""
+    def sample_init_pose(self, rng: np.random.Generator | int | None = None, style_embedding: Optional[np.ndarray] = None) -> np.ndarray:
+        """A pose (21, 2) model space that a dance may start from (of the style, where the family can)."""
 
     def payload(self, extra: dict | None = None) -> dict:
         """The checkpoint dict (see the module docstring)."""

@@ -71,7 +71,8 @@ class BaselineGenerator:
     def embed_from_attention(self, attention):
         return self.style_encoder.embed_from_attention(attention)
 
-    def sample_init_pose(self, rng=None) -> np.ndarray:
+    def sample_init_pose(self, rng=None, style_embedding=None) -> np.ndarray:
+        """A random pose of the bank (21, 2); the baseline ignores the style here."""
         rng = rng if isinstance(rng, np.random.Generator) else np.random.default_rng(rng)
         return self.bank.poses[int(rng.integers(len(self.bank.poses)))].copy()
 

@@ -217,8 +217,9 @@ class GenDance(nn.Module):
         return self.style_encoder.embed_from_attention(attention)
 
     @torch.no_grad()
-    def sample_init_pose(self, rng: int | np.random.Generator | None = None) -> np.ndarray:
-        """One initial pose (21, 2) model space from the VAE; the same seed gives the same pose."""
+    def sample_init_pose(self, rng: int | np.random.Generator | None = None, style_embedding: np.ndarray | None = None) -> np.ndarray:
+        """One initial pose (21, 2) model space from the VAE; the same seed gives the same pose. The VAE
+        knows no style: ``style_embedding`` is ignored (the interface offers it to families that can)."""
         seed = int(rng.integers(2**63 - 1)) if isinstance(rng, np.random.Generator) else (0 if rng is None else int(rng))
         generator = torch.Generator().manual_seed(seed)
         latent = torch.randn(1, self.config.vae_latent, generator=generator).to(self.device)

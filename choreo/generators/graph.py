@@ -1,0 +1,289 @@
+"""The motion-graph family: real coach moves, chosen by the style embedding, re-timed to the song's beats.
+
+After ChoreoMaster (Chen et al., SIGGRAPH 2021), with the paper's style knowledge as the selector:
+
+1. **Moves.** Every clip of the bank (``bank.ClipBank``: train-split motion, its beat grid, the style
+   encoder's embedding of each window) is cut at its beats into moves of 1, 2 and 4 beats, and each
+   move also exists mirrored. Moves whose body barely moves are dropped, so no dance stands still.
+2. **Choice.** The song's beat grid is walked two beats at a time. For each step, every move gets a
+   score: how near the style embedding of its window is to the requested style embedding (scaled by
+   ``style_strength``: 0 ignores the style, > 1 is more of it), how well its first pose continues the
+   last pose danced, how well its energy matches the music's loudness at that point, a penalty for
+   simply playing on the source clip, and one for a tempo far from the song's. The move is sampled
+   from the softmax of the scores with the dance's seed: the same seed gives the same dance, and a
+   new seed or a new Gaussian sample of the style gives a new one.
+3. **Timing.** The move is time-warped so that its beats land on the song's beats, and joined to the
+   previous move with an offset blend (no jump). Clips without music have a beat grid from their own
+   movement (``bank.motion_beat_grid``), so they dance to the song like the others.
+
+Nothing is learnt beyond the style encoder: the model is the bank, stored in float16.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+
+import numpy as np
+
+from ..audio import ONSET, RMS
+from ..conditioning import regular_beats
+from ..constants import FPS, NUM_JOINTS
+from ..errors import ModelError
+from ..skeleton import MIRROR
+from ..style_encoder import StyleEncoder
+from .bank import ClipBank
+from .base import CHECKPOINT_FORMAT_VERSION, check_length, check_strength, checked_embedding, register_family
+from .baseline import blend_join
+
+
+@dataclass(frozen=True)
+class GraphConfig:
+    """How moves are cut and chosen (see the module docstring)."""
+
+    move_beats: tuple[int, ...] = (1, 2, 4)  # lengths of the moves cut from each clip, in its beats
+    step_beats: int = 2  # song beats danced per choice
+    bank_hop: int = 15  # frames between the bank's style windows
+    max_style_seconds: float = 180.0  # train-split seconds kept per style (bounds the shipped size)
+    min_move_speed: float = 0.25  # moves slower than this mean joint speed (torso/s) are dropped
+    style_weight: float = 6.0  # score per unit of style distance (over its median), times style_strength
+    transition_weight: float = 4.0  # score per unit of pose distance at the join (over its median)
+    energy_weight: float = 1.5  # score per unit of |music energy rank - move energy rank|
+    successor_penalty: float = 1.5  # score taken from the move that simply continues the source clip
+    tempo_range: tuple[float, float] = (0.7, 1.45)  # accepted move duration / song step duration
+    blend_frames: int = 6  # frames over which a join's offset fades out
+    default_bpm: float = 110.0  # beat grid for music without beats
+
+    @classmethod
+    def tiny(cls) -> "GraphConfig":
+        return cls(max_style_seconds=30.0)
+
+
+def song_beat_grid(beat_times: np.ndarray, n_frames: int, default_bpm: float) -> np.ndarray:
+    """Beats (s) covering the whole song: the music's beats with skipped ones filled, extended before the
+    first and after the last at the median period; a fixed tempo where the music has fewer than 2."""
+    seconds = n_frames / FPS
+    beats, period = regular_beats(np.asarray(beat_times if beat_times is not None else [], float))
+    if len(beats) < 2 or period <= 0:
+        period = 60.0 / default_bpm
+        return np.arange(0.0, seconds + 2 * period, period)
+    before = beats[0] - period * np.arange(int(np.ceil(beats[0] / period)) + 1, 0, -1)
+    after = beats[-1] + period * np.arange(1, int(np.ceil((seconds - beats[-1]) / period)) + 2)
+    return np.concatenate([before, beats, after])
+
+
+def _energy_ranks(values: np.ndarray) -> np.ndarray:
+    """Ranks in [0, 1] (0 = quietest)."""
+    if len(values) < 2:
+        return np.full(len(values), 0.5)
+    return np.argsort(np.argsort(values)) / (len(values) - 1)
+
+
+@register_family
+class GraphGenerator:
+    family = "graph"
+
+    def __init__(self, config: GraphConfig, encoder: StyleEncoder, bank: ClipBank):
+        self.config, self.style_encoder, self.bank = config, encoder, bank
+        self.extra: dict = {}
+        self._index_moves()
+
+    @classmethod
+    def build(cls, data, encoder: StyleEncoder, config: GraphConfig | None = None) -> "GraphGenerator":
+        config = config or GraphConfig()
+        bank = ClipBank.from_data(data, encoder, hop=config.bank_hop, max_style_frames=int(config.max_style_seconds * FPS))
+        return cls(config, encoder, bank)
+
+    # ------------------------------------------------------------------------------------ moves
+    def _index_moves(self) -> None:
+        """Cut every clip at its beats into moves; keep their times, style embedding, energy, end poses."""
+        bank, config = self.bank, self.config
+        clip_of, start_s, end_s, embedding, speed, successor = [], [], [], [], [], []
+        for k in range(bank.n_clips):
+            poses = bank.clip(k)
+            beats = np.asarray(bank.beats[k], float)
+            beats = beats[(beats >= 0) & (beats * FPS <= len(poses) - 2)]
+            windows = bank.window_embeddings[k]
+            for length in config.move_beats:
+                for i in range(len(beats) - length):
+                    a, b = beats[i], beats[i + length]
+                    frames = poses[int(a * FPS) : int(np.ceil(b * FPS)) + 1]
+                    if len(frames) < 3:
+                        continue
+                    mean_speed = float(np.linalg.norm(np.diff(frames, axis=0), axis=-1).mean() * FPS)
+                    if mean_speed < config.min_move_speed:
+                        continue
+                    centre = 0.5 * (a + b) * FPS
+                    j = int(np.clip(round((centre - bank.window / 2) / bank.hop), 0, len(windows) - 1))
+                    clip_of.append(k)
+                    start_s.append(a)
+                    end_s.append(b)
+                    embedding.append(windows[j])
+                    speed.append(mean_speed)
+                    successor.append(-1)
+        if not clip_of:
+            raise ModelError("the motion bank has no move: every clip is too still or has fewer than 2 beats")
+        self.move_clip = np.asarray(clip_of, np.int64)
+        self.move_start = np.asarray(start_s, np.float64)
+        self.move_end = np.asarray(end_s, np.float64)
+        self.move_embedding = np.asarray(embedding, np.float32)
+        self.move_style = bank.style_of[self.move_clip]
+        # energy rank of each move within its style: loud music asks for the style's livelier moves
+        self.move_energy = np.zeros(len(speed))
+        speed = np.asarray(speed)
+        for s in np.unique(self.move_style):
+            members = self.move_style == s
+            self.move_energy[members] = _energy_ranks(speed[members])
+        # first and last pose of every move, plain and mirrored (the mirrored move is move index + M)
+        first = np.stack([self._pose_at(k, t) for k, t in zip(self.move_clip, self.move_start)])
+        last = np.stack([self._pose_at(k, t) for k, t in zip(self.move_clip, self.move_end)])
+        self.first_pose = np.concatenate([first, self._mirror(first)]).reshape(-1, NUM_JOINTS * 2)
+        self.last_pose = np.concatenate([last, self._mirror(last)])
+        # the move that starts where each move ends in the same clip ("just playing the clip on")
+        key = {(int(k), round(float(t), 4)): i for i, (k, t) in enumerate(zip(self.move_clip, self.move_start))}
+        self.move_successor = np.array([key.get((int(k), round(float(t), 4)), -1) for k, t in zip(self.move_clip, self.move_end)])
+
+    @staticmethod
+    def _mirror(poses: np.ndarray) -> np.ndarray:
+        """(..., 21, 2) -> the left/right mirror image (x negated, left and right joints swapped)."""
+        return poses[..., list(MIRROR), :] * np.array([-1.0, 1.0], np.float32)
+
+    def _pose_at(self, clip: int, seconds: float) -> np.ndarray:
+        return self._poses_at(clip, np.array([seconds]))[0]
+
+    def _poses_at(self, clip: int, seconds: np.ndarray) -> np.ndarray:
+        """Linearly interpolated poses (N, 21, 2) of a bank clip at times (s)."""
+        poses = self.bank.clip(clip)
+        position = np.clip(np.asarray(seconds) * FPS, 0, len(poses) - 1)
+        low = np.floor(position).astype(np.int64)
+        high = np.minimum(low + 1, len(poses) - 1)
+        weight = (position - low)[:, None, None].astype(np.float32)
+        return poses[low] * (1 - weight) + poses[high] * weight
+
+    @property
+    def n_moves(self) -> int:
+        return len(self.move_clip)
+
+    # ------------------------------------------------------------------------------------ interface
+    @property
+    def window_frames(self) -> int:
+        return self.style_encoder.window_frames
+
+    @property
+    def fingerprint(self) -> str:
+        return self.style_encoder.fingerprint
+
+    @property
+    def style_fingerprints(self) -> frozenset[str]:
+        return frozenset({self.fingerprint})
+
+    def style_attention(self, windows):
+        return self.style_encoder.style_attention(windows)
+
+    def embed_from_attention(self, attention):
+        return self.style_encoder.embed_from_attention(attention)
+
+    def sample_init_pose(self, rng=None, style_embedding: np.ndarray | None = None) -> np.ndarray:
+        """The first pose of a random move (21, 2); of a move of the style, with ``style_embedding``."""
+        rng = rng if isinstance(rng, np.random.Generator) else np.random.default_rng(rng)
+        if style_embedding is None:
+            return self.first_pose[int(rng.integers(self.n_moves))].reshape(NUM_JOINTS, 2).copy()
+        score = self.style_scores(checked_embedding(style_embedding, self.style_encoder.embedding_dim), 1.0)
+        probability = np.exp(score - score.max())
+        return self.first_pose[int(rng.choice(self.n_moves, p=probability / probability.sum()))].reshape(NUM_JOINTS, 2).copy()
+
+    def style_scores(self, style_embedding: np.ndarray, style_strength: float) -> np.ndarray:
+        """Score of every move (M,) for the style: minus the style distance over its median, scaled."""
+        distance = ((self.move_embedding - style_embedding) ** 2).sum(-1)
+        return -self.config.style_weight * style_strength * distance / max(float(np.median(distance)), 1e-9)
+
+    def generate(self, music, style_embedding, *, seed=None, init_pose=None, progress=None, style_strength=1.0) -> np.ndarray:
+        """A dance for the whole song (see the module docstring): poses (T, 21, 2) model space."""
+        total = check_length(music)
+        config = self.config
+        embedding = checked_embedding(style_embedding, self.style_encoder.embedding_dim)
+        strength = check_strength(style_strength)
+        rng = np.random.default_rng(seed)
+        out = np.empty((total, NUM_JOINTS, 2), np.float32)
+        if total == 0:
+            return out
+        grid = song_beat_grid(music.beat_times, total, config.default_bpm)
+        style_score = np.tile(self.style_scores(embedding, strength), 2)  # plain and mirrored moves
+        duration = np.tile(self.move_end - self.move_start, 2)
+        energy = np.tile(self.move_energy, 2)
+        successor = np.tile(self.move_successor, 2)
+        moves = self.n_moves
+        features = np.asarray(music.features, np.float32)
+        loudness = features[:, RMS] + features[:, ONSET] / (np.abs(features[:, ONSET]).max() + 1e-6)
+        step_starts, step_ends = grid[:: config.step_beats], grid[config.step_beats :: config.step_beats]
+        step_starts = step_starts[: len(step_ends)]
+        inside = (step_ends * FPS > 0) & (step_starts * FPS < total)
+        step_starts, step_ends = step_starts[inside], step_ends[inside]
+        spans = [(max(0, int(round(a * FPS))), min(total, int(round(b * FPS)))) for a, b in zip(step_starts, step_ends)]
+        music_energy = _energy_ranks(np.array([loudness[a:b].mean() if b > a else 0.0 for a, b in spans]))
+        has_audio = bool(np.abs(features).sum() > 0)
+        previous_pose = None if init_pose is None else np.asarray(init_pose, np.float32).reshape(NUM_JOINTS, 2)
+        previous_move = -1
+        transition_scale = None
+        for step, ((a, b), t0, t1) in enumerate(zip(spans, step_starts, step_ends)):
+            if b <= a:
+                continue
+            score = style_score.copy()
+            ratio = duration / max(t1 - t0, 1e-6)
+            low, high = config.tempo_range
+            score += np.where((ratio >= low) & (ratio <= high), 0.0, -4.0 - 4.0 * np.abs(np.log(ratio)))
+            if has_audio:
+                score -= config.energy_weight * np.abs(energy - music_energy[step])
+            if previous_pose is not None:
+                cost = np.abs(self.first_pose - previous_pose.reshape(1, -1)).mean(-1)
+                if transition_scale is None:
+                    transition_scale = max(float(np.median(cost)), 1e-6)
+                score -= config.transition_weight * cost / transition_scale
+            if previous_move >= 0:
+                natural = successor[previous_move]
+                if natural >= 0:
+                    score[natural + (moves if previous_move >= moves else 0)] -= config.successor_penalty
+            probability = np.exp(score - score.max())
+            choice = int(rng.choice(len(score), p=probability / probability.sum()))
+            move, mirrored = choice % moves, choice >= moves
+            # time-warp: song time t in [t0, t1) -> source time in [start, end)
+            song_times = np.arange(a, b) / FPS
+            source = self.move_start[move] + (song_times - t0) * (self.move_end[move] - self.move_start[move]) / (t1 - t0)
+            piece = self._poses_at(int(self.move_clip[move]), source)
+            if mirrored:
+                piece = self._mirror(piece)
+            if previous_pose is not None:
+                piece = blend_join(previous_pose, piece, config.blend_frames)
+            out[a:b] = piece
+            previous_pose = out[b - 1]
+            previous_move = choice
+            if progress is not None and step % 32 == 0:
+                progress(b, total)
+        if progress is not None:
+            progress(total, total)
+        return out
+
+    # ------------------------------------------------------------------------------------ files
+    def payload(self, extra: dict | None = None) -> dict:
+        config = asdict(self.config)
+        return {
+            "format_version": CHECKPOINT_FORMAT_VERSION,
+            "family": self.family,
+            "config": config,
+            "state": self.bank.state(),
+            "encoder": self.style_encoder.payload(),
+            "extra": dict(self.extra if extra is None else extra),
+        }
+
+    @classmethod
+    def from_payload(cls, payload: dict, source: str) -> "GraphGenerator":
+        if "encoder" not in payload or "state" not in payload:
+            raise ModelError(f"{source}: a motion-graph checkpoint needs its encoder and bank")
+        values = dict(payload.get("config", {}))
+        for key in ("move_beats", "tempo_range"):
+            if key in values:
+                values[key] = tuple(values[key])
+        try:
+            config = GraphConfig(**values)
+        except TypeError as exc:
+            raise ModelError(f"{source}: bad motion-graph config ({exc})") from None
+        return cls(config, StyleEncoder.from_payload(payload["encoder"], source), ClipBank.from_state(payload["state"], source))
