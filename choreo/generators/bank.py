@@ -40,6 +40,10 @@ def motion_beat_grid(poses: np.ndarray, fps: float = FPS) -> np.ndarray:
     return np.arange(phase, n / fps, period)
 
 
+def _half(array: np.ndarray) -> np.ndarray:
+    return np.asarray(array, np.float32).astype(np.float16).astype(np.float32)
+
+
 @dataclass
 class ClipBank:
     """Real motion to draw from. ``poses`` (N, 21, 2) float32 concatenated clips; clip k is
@@ -104,8 +108,9 @@ class ClipBank:
             embeddings.append(encoder.embed(wins).astype(np.float32))
         if not poses:
             raise ModelError("no clip long enough for a style window: nothing to put in the bank")
-        return cls(np.concatenate(poses), np.asarray(starts, np.int64), np.asarray(style_of, np.int64), list(data.styles),
-                   names, beats, embeddings, window, hop)
+        # rounded to float16 now, as they are stored: a built bank and a loaded one are the same bank
+        return cls(_half(np.concatenate(poses)), np.asarray(starts, np.int64), np.asarray(style_of, np.int64), list(data.styles),
+                   names, beats, [_half(e) for e in embeddings], window, hop)
 
     # ------------------------------------------------------------------------------------ files
     def state(self) -> dict:

@@ -22,13 +22,13 @@ from .base import CHECKPOINT_FORMAT_VERSION, check_length, check_strength, check
 BLEND_FRAMES = 8
 
 
-def blend_join(previous: np.ndarray, piece: np.ndarray, frames: int = BLEND_FRAMES) -> np.ndarray:
+def blend_join(previous: np.ndarray, piece: np.ndarray, frames: int = BLEND_FRAMES, velocity: np.ndarray | None = None) -> np.ndarray:
     """``piece`` (L, 21, 2) shifted so that it starts where ``previous`` (the last pose (21, 2)) left
-    off, the offset fading out linearly over ``frames`` frames: no jump at the join."""
+    off (one ``velocity`` step (21, 2) further, when given: no repeated frame), the offset fading out smoothly (half a cosine) over ``frames`` frames: no jump at the join."""
     piece = piece.copy()
-    offset = previous - piece[0]
+    offset = previous - piece[0] if velocity is None else previous + velocity - piece[0]
     n = min(frames, len(piece))
-    fade = (1.0 - np.arange(n) / max(1, frames))[:, None, None]
+    fade = (0.5 + 0.5 * np.cos(np.pi * np.arange(n) / max(1, frames)))[:, None, None]  # 1 -> 0, smooth
     piece[:n] += offset[None] * fade
     return piece
 

@@ -50,7 +50,9 @@ class GraphConfig:
     energy_weight: float = 1.5  # score per unit of |music energy rank - move energy rank|
     successor_penalty: float = 1.5  # score taken from the move that simply continues the source clip
     tempo_range: tuple[float, float] = (0.7, 1.45)  # accepted move duration / song step duration
-    blend_frames: int = 6  # frames over which a join's offset fades out
+    blend_frames: int = 8  # frames over which a join's offset fades out
+    snap_fraction: float = 0.3  # a cut point moves to the dancer's nearest slow-down within this share of a beat
+    velocity_weight: float = 0.5  # weight of the velocity mismatch at a join, next to the pose mismatch
     default_bpm: float = 110.0  # beat grid for music without beats
 
     @classmethod
@@ -69,6 +71,29 @@ def song_beat_grid(beat_times: np.ndarray, n_frames: int, default_bpm: float) ->
     before = beats[0] - period * np.arange(int(np.ceil(beats[0] / period)) + 1, 0, -1)
     after = beats[-1] + period * np.arange(1, int(np.ceil((seconds - beats[-1]) / period)) + 2)
     return np.concatenate([before, beats, after])
+
+
+def snap_to_motion_beats(beats: np.ndarray, poses: np.ndarray, fraction: float) -> np.ndarray:
+    """Move each beat (s) of a clip to its dancer's nearest motion beat (a slow-down, the moment the eye
+    reads as the dancer's beat) within ``fraction`` of the local beat period; others stay. poses (T, 21, 2).
+
+    Cutting moves there and warping those points onto the song's beats puts the dance's accents on the
+    music's beats even where the source's own sync is loose (the Dance-with-Melody offsets)."""
+    from ..metrics import motion_beats
+
+    beats = np.sort(np.asarray(beats, float))
+    if len(beats) < 2 or fraction <= 0:
+        return beats
+    events = np.asarray(motion_beats(poses, FPS), float)
+    if len(events) == 0:
+        return beats
+    period = np.gradient(beats)
+    position = np.clip(np.searchsorted(events, beats), 1, len(events) - 1)
+    left, right = events[position - 1], events[position]
+    nearest = np.where(np.abs(left - beats) < np.abs(right - beats), left, right)
+    snapped = np.where(np.abs(nearest - beats) <= fraction * period, nearest, beats)
+    keep = np.concatenate([[True], np.diff(snapped) > 0.25 * np.median(period)])  # two beats on one slow-down: one
+    return snapped[keep]
 
 
 def _energy_ranks(values: np.ndarray) -> np.ndarray:
@@ -100,7 +125,7 @@ class GraphGenerator:
         clip_of, start_s, end_s, embedding, speed, successor = [], [], [], [], [], []
         for k in range(bank.n_clips):
             poses = bank.clip(k)
-            beats = np.asarray(bank.beats[k], float)
+            beats = snap_to_motion_beats(np.asarray(bank.beats[k], float), poses, config.snap_fraction)
             beats = beats[(beats >= 0) & (beats * FPS <= len(poses) - 2)]
             windows = bank.window_embeddings[k]
             for length in config.move_beats:
@@ -136,8 +161,10 @@ class GraphGenerator:
         # first and last pose of every move, plain and mirrored (the mirrored move is move index + M)
         first = np.stack([self._pose_at(k, t) for k, t in zip(self.move_clip, self.move_start)])
         last = np.stack([self._pose_at(k, t) for k, t in zip(self.move_clip, self.move_end)])
+        step = 1.0 / FPS
+        first_velocity = np.stack([self._pose_at(k, t + step) for k, t in zip(self.move_clip, self.move_start)]) - first
         self.first_pose = np.concatenate([first, self._mirror(first)]).reshape(-1, NUM_JOINTS * 2)
-        self.last_pose = np.concatenate([last, self._mirror(last)])
+        self.first_velocity = np.concatenate([first_velocity, self._mirror(first_velocity)]).reshape(-1, NUM_JOINTS * 2)
         # the move that starts where each move ends in the same clip ("just playing the clip on")
         key = {(int(k), round(float(t), 4)): i for i, (k, t) in enumerate(zip(self.move_clip, self.move_start))}
         self.move_successor = np.array([key.get((int(k), round(float(t), 4)), -1) for k, t in zip(self.move_clip, self.move_end)])
@@ -223,6 +250,7 @@ class GraphGenerator:
         has_audio = bool(np.abs(features).sum() > 0)
         previous_pose = None if init_pose is None else np.asarray(init_pose, np.float32).reshape(NUM_JOINTS, 2)
         previous_move = -1
+        previous_velocity = None
         transition_scale = None
         for step, ((a, b), t0, t1) in enumerate(zip(spans, step_starts, step_ends)):
             if b <= a:
@@ -235,6 +263,8 @@ class GraphGenerator:
                 score -= config.energy_weight * np.abs(energy - music_energy[step])
             if previous_pose is not None:
                 cost = np.abs(self.first_pose - previous_pose.reshape(1, -1)).mean(-1)
+                if previous_velocity is not None:
+                    cost += config.velocity_weight * FPS / 10 * np.abs(self.first_velocity - previous_velocity.reshape(1, -1)).mean(-1)
                 if transition_scale is None:
                     transition_scale = max(float(np.median(cost)), 1e-6)
                 score -= config.transition_weight * cost / transition_scale
@@ -252,9 +282,10 @@ class GraphGenerator:
             if mirrored:
                 piece = self._mirror(piece)
             if previous_pose is not None:
-                piece = blend_join(previous_pose, piece, config.blend_frames)
+                piece = blend_join(previous_pose, piece, config.blend_frames, previous_velocity)
             out[a:b] = piece
             previous_pose = out[b - 1]
+            previous_velocity = out[b - 1] - out[b - 2] if b - a >= 2 else None
             previous_move = choice
             if progress is not None and step % 32 == 0:
                 progress(b, total)

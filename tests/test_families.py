@@ -1,0 +1,158 @@
+"""Generator families behind one interface: the style encoder artifact, the registry, the baseline and the
+motion graph, on real pack clips (two styles) with a tiny encoder trained here."""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+
+from choreo.conditioning import MusicInput
+from choreo.errors import ModelError
+
+STYLES = {
+    "popping": ["popping/motorica-popping-d01.npz", "popping/motorica-popping-d02.npz"],
+    "waltz": ["waltz/dwm-waltz-01.npz", "waltz/dwm-waltz-01.mp3", "waltz/dwm-waltz-04.npz", "waltz/dwm-waltz-04.mp3"],
+}
+
+
+@pytest.fixture(scope="module")
+def data(shared_data, tmp_path_factory):
+    from choreo.config import TrainConfig
+    from choreo.data import TrainingData
+
+    root = tmp_path_factory.mktemp("families")
+    for style, files in STYLES.items():
+        (root / style).mkdir()
+        for rel in files:  # symlinks: nothing of the pack is copied
+            os.symlink(shared_data / "coach-v1" / rel, root / style / Path(rel).name)
+    return TrainingData(root, TrainConfig(yaw_degrees=(0.0,)), cache_dir=tmp_path_factory.mktemp("cache"))
+
+
+@pytest.fixture(scope="module")
+def encoder(data):
+    from choreo.style_encoder import EncoderConfig, train_style_encoder
+
+    return train_style_encoder(data, EncoderConfig.tiny(), steps=400, batch_size=16, seed=0)
+
+
+@pytest.fixture(scope="module")
+def graph(data, encoder):
+    from choreo.generators.graph import GraphConfig, GraphGenerator
+
+    return GraphGenerator.build(data, encoder, GraphConfig.tiny())
+
+
+def _click_music(seconds: float, bpm: float) -> MusicInput:
+    frames = int(seconds * 30)
+    features = np.zeros((frames, 36), np.float32)
+    beats = np.arange(0.25, seconds, 60.0 / bpm)
+    features[np.round(beats * 30).astype(int).clip(0, frames - 1), 33] = 1.0  # rms pulses on the beats
+    return MusicInput(features, beats)
+
+
+def _style_mean(graph, style: str) -> np.ndarray:
+    index = graph.bank.styles.index(style)
+    return graph.move_embedding[graph.move_style == index].mean(0)
+
+
+def test_encoder_is_an_artifact_of_its_own(encoder, data, tmp_path):
+    from choreo.style_encoder import StyleEncoder
+
+    clip = data.by_style["popping"][0]
+    windows = clip.poses[0.0][: 3 * encoder.window_frames].reshape(3, encoder.window_frames, 21, 2)
+    attention, embedding = encoder.style_attention(windows)
+    assert attention.shape == (3, 4, 4) and np.allclose(attention.sum(-1), 1, atol=1e-5)
+    np.testing.assert_allclose(encoder.embed_from_attention(attention), embedding, atol=1e-5)
+    torch.save(encoder.payload(), tmp_path / "enc.pt")
+    loaded = StyleEncoder.from_payload(torch.load(tmp_path / "enc.pt", weights_only=True), "enc.pt")
+    assert loaded.fingerprint == encoder.fingerprint
+    np.testing.assert_array_equal(loaded.embed(windows), embedding)
+
+
+def test_contrastive_encoder_separates_the_two_styles(encoder, data):
+    def embed(style):
+        clip = data.by_style[style][0]
+        poses = clip.poses[0.0][: clip.train_end].reshape(-1, 21, 2)
+        w = encoder.window_frames
+        return encoder.embed(np.stack([poses[s : s + w] for s in range(0, len(poses) - w, w)]))
+
+    pop, wal = embed("popping"), embed("waltz")
+    within = np.linalg.norm(pop - pop.mean(0), axis=1).mean() + np.linalg.norm(wal - wal.mean(0), axis=1).mean()
+    assert np.linalg.norm(pop.mean(0) - wal.mean(0)) > within / 2
+
+
+def test_every_family_is_registered_and_round_trips(graph, data, encoder, tmp_path):
+    from choreo.generators import FAMILIES, load_generator, save_generator
+    from choreo.generators.baseline import BaselineGenerator
+
+    assert {"gendance", "baseline", "graph"} <= set(FAMILIES)
+    music = _click_music(12, 120)
+    style = _style_mean(graph, "popping")
+    for model in (graph, BaselineGenerator.build(data, encoder)):
+        path = save_generator(model, tmp_path / f"{model.family}.pt")
+        loaded = load_generator(path)
+        assert type(loaded) is type(model) and loaded.fingerprint == model.fingerprint
+        a = model.generate(music, style, seed=4)
+        assert a.shape == (len(music.features), 21, 2) and a.dtype == np.float32 and np.isfinite(a).all()
+        np.testing.assert_array_equal(loaded.generate(music, style, seed=4), a)
+
+
+def test_unknown_family_and_corrupt_file_are_one_line_errors(tmp_path):
+    from choreo.generators import load_generator
+
+    torch.save({"format_version": 2, "family": "nope", "config": {}, "state": {}}, tmp_path / "x.pt")
+    with pytest.raises(ModelError, match="unknown generator family 'nope'"):
+        load_generator(tmp_path / "x.pt")
+    (tmp_path / "y.pt").write_bytes(b"not a model")
+    with pytest.raises(ModelError, match="corrupt or not a choreo model"):
+        load_generator(tmp_path / "y.pt")
+
+
+def test_graph_same_seed_same_dance_new_seed_new_dance(graph):
+    music = _click_music(20, 110)
+    style = _style_mean(graph, "waltz")
+    a, b = graph.generate(music, style, seed=1), graph.generate(music, style, seed=1)
+    np.testing.assert_array_equal(a, b)
+    assert np.abs(graph.generate(music, style, seed=2) - a).mean() > 0.05
+
+
+def test_graph_style_chooses_the_moves_and_strength_zero_ignores_it(graph):
+    music = _click_music(30, 120)
+    pop, wal = _style_mean(graph, "popping"), _style_mean(graph, "waltz")
+    # with the style: the moves come from the style's clips (waltz and popping moves differ in the bank)
+    chosen = {}
+    for name, emb in (("popping", pop), ("waltz", wal)):
+        scores = graph.style_scores(emb, 1.0)
+        top = np.argsort(scores)[-50:]
+        chosen[name] = np.mean(graph.move_style[top] == graph.bank.styles.index(name))
+    assert chosen["popping"] > 0.8 and chosen["waltz"] > 0.8
+    np.testing.assert_array_equal(graph.generate(music, pop, seed=3, style_strength=0.0),
+                                  graph.generate(music, wal, seed=3, style_strength=0.0))
+    assert np.abs(graph.generate(music, pop, seed=3) - graph.generate(music, wal, seed=3)).mean() > 0.05
+    with pytest.raises(ModelError, match="style-strength"):
+        graph.generate(music, pop, seed=3, style_strength=-1)
+
+
+def test_graph_whole_song_has_no_seams_and_never_stands_still(graph, data):
+    from choreo.metrics import frozen_share
+
+    music = _click_music(60, 128)
+    dance = graph.generate(music, _style_mean(graph, "popping"), seed=0)
+    step = np.linalg.norm(np.diff(dance, axis=0), axis=-1).max(-1)  # largest joint move per frame
+    real = np.concatenate([c.poses[0.0][: c.train_end].reshape(-1, 21, 2) for c in data.by_style["popping"]])
+    real_step = np.linalg.norm(np.diff(real, axis=0), axis=-1).max(-1)
+    assert step.max() <= 1.5 * np.percentile(real_step, 99.9)  # joins are blended: no jump beyond the real moves'
+    assert frozen_share(dance, 0.05) <= 0.02
+
+
+def test_graph_puts_the_dance_on_the_song_beats(graph):
+    from choreo.metrics import beat_alignment_report
+
+    music = _click_music(40, 120)
+    dance = graph.generate(music, _style_mean(graph, "popping"), seed=5)
+    report = beat_alignment_report(dance, music.beat_times, 30, seed=0)
+    assert report["own"] > report["shifted"]  # slow-downs land on the beats, not a quarter beat off
