@@ -12,7 +12,6 @@ nothing; long work reports through an optional ``progress(done, total)`` callbac
 
 from __future__ import annotations
 
-import hashlib
 import json
 import os
 import secrets
@@ -110,17 +109,6 @@ def _check_seed(seed) -> None:
         raise ChoreoError(f"--seed must be a whole number >= 0, got {seed!r}")
 
 
-def _content_hash(path: Path) -> str:
-    from .io_utils import update_sha256
-
-    digest = hashlib.sha256()
-    files = sorted(p for p in path.rglob("*") if p.is_file()) if path.is_dir() else [path]
-    for file in files:
-        digest.update(file.name.encode())
-        update_sha256(digest, file)
-    return digest.hexdigest()
-
-
 def motion_windows(poses: np.ndarray, window: int, hop: Optional[int] = None) -> np.ndarray:
     """Overlapping windows of a model-space dance ``(T, 21, 2)`` -> ``(N, window, 21, 2)``."""
     hop = hop or max(1, window // 2)
@@ -165,6 +153,7 @@ def fit_style(
     and every window's attention weights (4 heads x 10 prototypes) are collected.
     Returns ``(style, failures)``: unreadable clips are skipped and reported, not fatal.
     """
+    from .io_utils import clip_hash
     from .skeleton import normalize
     from .styles import fit_style as _fit
 
@@ -178,7 +167,7 @@ def fit_style(
             failures.append((str(path), f"shorter than one style window ({model.window_frames} frames)"))
             continue
         windows.append(w)
-        used.append({"name": motion.name, "sha256": _content_hash(path), "windows": int(len(w))})
+        used.append({"name": motion.name, "sha256": clip_hash(path), "path": str(Path(path).resolve()), "windows": int(len(w))})
     if not windows:
         reason = "; ".join(r if r.startswith(f"{n}: ") else f"{n}: {r}" for n, r in failures[:3]) or "no coach clips found"
         raise StyleError(f"no usable coach clip for style {name!r} ({reason})")
@@ -336,6 +325,9 @@ def generate(
         raise StyleError(f"--spread must be a finite number >= 0, got {spread}")
     model = _as_model(model)
     style_obj = load_style(style, model)
+    source = getattr(model, "choreo_source", "?")
+    if hasattr(model, "with_style"):  # families that dance real moves add a user style's own clips
+        model = model.with_style(style_obj)
     music = music if music is not None else load_music(song)
     if seed is None:
         seed = secrets.randbits(31)
@@ -361,7 +353,7 @@ def generate(
         "style_strength": style_strength,
         "seed": int(seed),
         "init_pose": _init_pose_label(init_pose),
-        "model": getattr(model, "choreo_source", "?"),
+        "model": source,
         "model_family": getattr(model, "family", "?"),
         "model_fingerprint": model.fingerprint,
         "fps": 30.0,

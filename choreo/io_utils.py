@@ -29,6 +29,20 @@ def sha256_file(path: str | os.PathLike) -> str:
     return update_sha256(hashlib.sha256(), path).hexdigest()
 
 
+def clip_hash(path: str | os.PathLike) -> str:
+    """Hex SHA-256 of a coach clip, a file or a folder (OpenPose: one JSON per frame): every file's name
+    and bytes in sorted order. Style files record it for each clip they were fitted from."""
+    import hashlib
+
+    path = Path(path)
+    digest = hashlib.sha256()
+    files = sorted(p for p in path.rglob("*") if p.is_file()) if path.is_dir() else [path]
+    for file in files:
+        digest.update(file.name.encode())
+        update_sha256(digest, file)
+    return digest.hexdigest()
+
+
 def _umask() -> int:
     mask = os.umask(0)
     os.umask(mask)

@@ -189,7 +189,7 @@ class Style:
             "log_ratio": LOG_RATIO,
             "weight_floor": WEIGHT_FLOOR,
             "n_windows": int(self.n_windows),
-            "clips": [{"name": str(c["name"]), "sha256": str(c["sha256"])} for c in self.clips],
+            "clips": [_clip_entry(c) for c in self.clips],
             "mean_attention": np.asarray(self.mean_attention, dtype=np.float64).tolist(),
             "mean_embedding": None
             if self.mean_embedding is None
@@ -232,6 +232,15 @@ class Style:
                 f"{exc.msg}); refit it with choreo fit-style"
             ) from None
         return _style_from_dict(data, str(path))
+
+
+def _clip_entry(clip: dict) -> dict:
+    """A coach clip of a style file: name and sha256, and the path it was read from when known (a family
+    that dances real moves, the motion graph, reads a style's own clips from there)."""
+    entry = {"name": str(clip["name"]), "sha256": str(clip["sha256"])}
+    if isinstance(clip.get("path"), str):
+        entry["path"] = clip["path"]
+    return entry
 
 
 def _fail(source: str, reason: str) -> StyleError:
@@ -334,7 +343,7 @@ def _style_from_dict(data: Any, source: str) -> Style:
         mean_attention=mean_attention,
         mean_embedding=mean_embedding,
         n_windows=n_windows,
-        clips=[{"name": c["name"], "sha256": c["sha256"]} for c in clips],
+        clips=[_clip_entry(c) for c in clips],
         model_fingerprint=data["model_fingerprint"],
         description=description,
         fit_info=fit_info,
@@ -468,7 +477,7 @@ def fit_style(
     for clip in clips:
         if not (isinstance(clip, dict) and isinstance(clip.get("name"), str) and isinstance(clip.get("sha256"), str)):
             raise StyleError(f"{what}: each clip must be {{'name': str, 'sha256': str}}, got {clip!r}")
-        clip_list.append({"name": clip["name"], "sha256": clip["sha256"]})
+        clip_list.append(_clip_entry(clip))
     coords = to_log_ratio(attention)  # (N, K)
     cov, info = regularised_covariance(coords, shrinkage, min_variance)
     return Style(

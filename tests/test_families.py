@@ -156,3 +156,39 @@ def test_graph_puts_the_dance_on_the_song_beats(graph):
     dance = graph.generate(music, _style_mean(graph, "popping"), seed=5)
     report = beat_alignment_report(dance, music.beat_times, 30, seed=0)
     assert report["own"] > report["shifted"]  # slow-downs land on the beats, not a quarter beat off
+
+
+def test_graph_dances_a_users_own_style_from_its_clips(graph, data, tmp_path):
+    """A style the bank has never seen, fitted from the user's clip: its moves join the graph and lead."""
+    import choreo
+
+    clip = data.by_style["waltz"][0]
+    np.save(tmp_path / "mine.npy", clip.poses[0.0][: clip.train_end].reshape(-1, 21, 2))
+    without_waltz = graph.__class__(graph.config, graph.style_encoder, _drop_style(graph.bank, "waltz"))
+    style, failures = choreo.fit_style([tmp_path / "mine.npy"], "my-waltz", model=without_waltz)
+    assert not failures and style.clips[0]["path"] == str((tmp_path / "mine.npy").resolve())
+    extended = without_waltz.with_style(style)
+    assert extended is not without_waltz and "my-waltz" in extended.bank.styles
+    assert without_waltz.with_style(style) is extended  # cached
+    dance = choreo.generate("song", style, model=without_waltz, seed=0, music=_click_music(30, 100))
+    own = extended.bank.styles.index("my-waltz")
+    # every frame of the dance is a (re-timed, blended) frame of some bank clip: most come from the user's
+    ends = extended.bank.starts
+    nearest = [int(np.searchsorted(ends, np.argmin(np.abs(extended.bank.poses - pose).sum((1, 2))), side="right") - 1)
+               for pose in dance.poses[::15]]
+    assert np.mean([extended.bank.style_of[k] == own for k in nearest]) > 0.7
+    (tmp_path / "mine.npy").write_bytes(b"changed")  # a clip that changed since the fit is not used
+    assert without_waltz.__class__(graph.config, graph.style_encoder, without_waltz.bank).with_style(style).bank.styles == without_waltz.bank.styles
+
+
+def _drop_style(bank, style: str):
+    from choreo.generators.bank import ClipBank
+
+    index = bank.styles.index(style)
+    keep = [k for k in range(bank.n_clips) if bank.style_of[k] != index]
+    poses = [bank.clip(k) for k in keep]
+    starts = np.concatenate([[0], np.cumsum([len(p) for p in poses])])
+    styles = [s for s in bank.styles if s != style]
+    style_of = np.array([styles.index(bank.styles[bank.style_of[k]]) for k in keep])
+    return ClipBank(np.concatenate(poses), starts, style_of, styles, [bank.names[k] for k in keep],
+                    [bank.beats[k] for k in keep], [bank.window_embeddings[k] for k in keep], bank.window, bank.hop)

@@ -112,6 +112,28 @@ class ClipBank:
         return cls(_half(np.concatenate(poses)), np.asarray(starts, np.int64), np.asarray(style_of, np.int64), list(data.styles),
                    names, beats, [_half(e) for e in embeddings], window, hop)
 
+    def with_clips(self, style: str, clips: list[tuple[str, np.ndarray, np.ndarray | None]], encoder) -> "ClipBank":
+        """A new bank with more clips of one (new) style: ``clips`` [(name, poses (T, 21, 2) model space,
+        beat times (s) or None)]. Clips shorter than one style window are left out."""
+        styles = list(self.styles) + ([style] if style not in self.styles else [])
+        index = styles.index(style)
+        poses, starts, style_of = [self.poses], list(self.starts), list(self.style_of)
+        names, beats, embeddings = list(self.names), list(self.beats), list(self.window_embeddings)
+        for name, clip, beat_times in clips:
+            clip = _half(clip)
+            if len(clip) < self.window + 1 or not np.isfinite(clip).all():
+                continue
+            grid = motion_beat_grid(clip) if beat_times is None or len(beat_times) < 2 else regular_beats(np.asarray(beat_times))[0]
+            wins = np.stack([clip[s : s + self.window] for s in range(0, len(clip) - self.window + 1, self.hop)])
+            poses.append(clip)
+            starts.append(starts[-1] + len(clip))
+            style_of.append(index)
+            names.append(name)
+            beats.append(np.asarray(grid, np.float64))
+            embeddings.append(_half(encoder.embed(wins)))
+        return ClipBank(np.concatenate(poses), np.asarray(starts, np.int64), np.asarray(style_of, np.int64), styles,
+                        names, beats, embeddings, self.window, self.hop)
+
     # ------------------------------------------------------------------------------------ files
     def state(self) -> dict:
         """Tensors and plain values for a checkpoint (poses and embeddings in float16)."""

@@ -22,6 +22,7 @@ Nothing is learnt beyond the style encoder: the model is the bank, stored in flo
 from __future__ import annotations
 
 from dataclasses import asdict, dataclass
+from pathlib import Path
 
 import numpy as np
 
@@ -46,6 +47,8 @@ class GraphConfig:
     max_style_seconds: float = 180.0  # train-split seconds kept per style (bounds the shipped size)
     min_move_speed: float = 0.25  # moves slower than this mean joint speed (torso/s) are dropped
     style_weight: float = 6.0  # score per unit of style distance (over its median), times style_strength
+    style_group_weight: float = 6.0  # ...plus per unit of the distance of the move's whole style (its centroid)
+    own_clips_weight: float = 8.0  # a style fitted from clips the bank lacks: score taken from every other move
     transition_weight: float = 4.0  # score per unit of pose distance at the join (over its median)
     energy_weight: float = 1.5  # score per unit of |music energy rank - move energy rank|
     successor_penalty: float = 1.5  # score taken from the move that simply continues the source clip
@@ -110,6 +113,7 @@ class GraphGenerator:
     def __init__(self, config: GraphConfig, encoder: StyleEncoder, bank: ClipBank):
         self.config, self.style_encoder, self.bank = config, encoder, bank
         self.extra: dict = {}
+        self.own_style: int | None = None  # set by with_style: the bank style of the user's own clips
         self._index_moves()
 
     @classmethod
@@ -190,6 +194,37 @@ class GraphGenerator:
     def n_moves(self) -> int:
         return len(self.move_clip)
 
+    def with_style(self, style) -> "GraphGenerator":
+        """This graph, plus the moves of a style it has never seen: a :class:`choreo.styles.Style` fitted
+        from the user's own coach clips brings them (the style file names their paths and sha256s).
+        Those moves are then preferred (``own_clips_weight``): the user's clips are the style's vocabulary,
+        which the style embedding draws on, re-combined and re-timed to the song.
+        A style the bank already has, or one whose clips are gone or changed, returns ``self``."""
+        from ..io_utils import clip_hash
+        from ..motion_io import read_motion
+        from ..skeleton import normalize
+
+        if style.name in self.bank.styles:
+            return self
+        key = (style.name, tuple(c.get("sha256", "") for c in style.clips))
+        cache = self.__dict__.setdefault("_extended", {})
+        if key in cache:
+            return cache[key]
+        clips = []
+        for clip in style.clips:
+            path = clip.get("path")
+            if not path or not Path(path).exists() or clip_hash(path) != clip.get("sha256"):
+                continue  # a clip that moved or changed since the fit: its moves are not used
+            motion = read_motion(path)
+            clips.append((clip["name"], normalize(motion.poses)[0], motion.beat_times))
+        if not clips:
+            return self
+        extended = GraphGenerator(self.config, self.style_encoder, self.bank.with_clips(style.name, clips, self.style_encoder))
+        extended.extra = dict(self.extra, extended_with=style.name)
+        extended.own_style = extended.bank.styles.index(style.name)
+        cache[key] = extended
+        return extended
+
     # ------------------------------------------------------------------------------------ interface
     @property
     def window_frames(self) -> int:
@@ -219,9 +254,19 @@ class GraphGenerator:
         return self.first_pose[int(rng.choice(self.n_moves, p=probability / probability.sum()))].reshape(NUM_JOINTS, 2).copy()
 
     def style_scores(self, style_embedding: np.ndarray, style_strength: float) -> np.ndarray:
-        """Score of every move (M,) for the style: minus the style distance over its median, scaled."""
+        """Score of every move (M,) for the style, times ``style_strength``: minus the distance of the move's
+        window embedding to the style embedding, and minus that of the move's whole bank style (its
+        centroid; 0 for the nearest), each over its median. The second term lets a style fitted from a
+        user's few clips draw on those clips, not on the many moves of other styles that lie near them."""
+        config = self.config
         distance = ((self.move_embedding - style_embedding) ** 2).sum(-1)
-        return -self.config.style_weight * style_strength * distance / max(float(np.median(distance)), 1e-9)
+        centroids = self.bank.style_centroids()
+        group = ((centroids - style_embedding) ** 2).sum(-1)
+        group = (group - group.min()) / max(float(np.median(group)), 1e-9)
+        score = config.style_weight * distance / max(float(np.median(distance)), 1e-9) + config.style_group_weight * group[self.move_style]
+        if self.own_style is not None:
+            score = score + config.own_clips_weight * (self.move_style != self.own_style)
+        return -style_strength * score
 
     def generate(self, music, style_embedding, *, seed=None, init_pose=None, progress=None, style_strength=1.0) -> np.ndarray:
         """A dance for the whole song (see the module docstring): poses (T, 21, 2) model space."""
