@@ -150,7 +150,7 @@ def window_embeddings(model, dances: Sequence[np.ndarray]) -> tuple[np.ndarray, 
     (attention (N, H, P), embeddings (N, D)); dances shorter than one window give nothing."""
     windows = [motion_windows(np.asarray(d, np.float32), model.window_frames) for d in dances]
     windows = [w for w in windows if len(w)]
-    heads, protos, dim = model.config.num_heads, model.config.num_prototypes, model.config.style_gru_units
+    (heads, protos), dim = model.style_encoder.attention_shape, model.style_encoder.embedding_dim
     if not windows:
         return np.zeros((0, heads, protos)), np.zeros((0, dim))
     stacked = np.concatenate(windows)
@@ -206,8 +206,8 @@ def generate_unstyled(model, style: Style, music: MusicFeatures, seed: int) -> n
     rng = np.random.default_rng(seed)
     style.sample(1, rng)  # the draw api.generate spends on the style; keeps the initial pose identical
     pose0 = model.sample_init_pose(rng)
-    zeros = np.zeros(model.config.style_gru_units, np.float32)
-    return model.generate(music.features, music.beat_times, zeros, init_pose=pose0, seed=seed)
+    zeros = np.zeros(model.style_encoder.embedding_dim, np.float32)
+    return model.generate(music, zeros, init_pose=pose0, seed=seed)
 
 
 def segments(dances: Sequence[np.ndarray], length: int) -> list[np.ndarray]:

@@ -12,7 +12,6 @@ nothing; long work reports through an optional ``progress(done, total)`` callbac
 
 from __future__ import annotations
 
-import hashlib
 import json
 import os
 import secrets
@@ -31,6 +30,8 @@ StyleSpec = Union[str, os.PathLike, "Style", Sequence[tuple[str, float]]]  # noq
 DANCE_FORMAT_VERSION = 1
 MUSIC_SUFFIX = ".music.npz"
 MAX_SAMPLES = 100_000  # most style samples drawn in one call (1e8 would need tens of GB)
+FROZEN_SPEED = 0.05  # torso lengths per second: a mean joint speed below this is standing still
+FROZEN_WARNING = 0.10  # `choreo generate` warns when a dance stands still for more than this share
 
 
 # --------------------------------------------------------------------------------------------- models
@@ -42,11 +43,11 @@ def load_model(name_or_path: Union[str, os.PathLike] = "default"):
     The checkpoint is loaded with ``torch.load(weights_only=True)`` and rebuilt from the config stored
     inside it; a shipped file whose sha256 does not match the registry is refused.
     """
-    from .model import load_model as _load
+    from .generators import load_generator
     from .registry import resolve_model
 
     path, entry = resolve_model(name_or_path)
-    model = _load(path)
+    model = load_generator(path)
     model.choreo_source = entry.name if entry else str(path)
     model.choreo_styles_dir = entry.styles_dir if entry else Path(path).parent / "styles"
     return model
@@ -54,6 +55,11 @@ def load_model(name_or_path: Union[str, os.PathLike] = "default"):
 
 def _as_model(model):
     return load_model(model) if isinstance(model, (str, os.PathLike)) else model
+
+
+def accepted_fingerprints(model) -> frozenset:
+    """The style-file fingerprints a model reads: its style encoder's (and legacy ones, where it has them)."""
+    return frozenset(getattr(model, "style_fingerprints", None) or {model.fingerprint})
 
 
 # --------------------------------------------------------------------------------------------- styles
@@ -87,9 +93,9 @@ def load_style(spec: StyleSpec, model=None):
         path = resolve_style(text, style_dirs(model))
         style = Style.load(path)
         if model is not None:
-            check_model(style, model.fingerprint, path)
+            check_model(style, accepted_fingerprints(model), path)
     if model is not None and not isinstance(spec, (str, os.PathLike)):
-        check_model(style, model.fingerprint)
+        check_model(style, accepted_fingerprints(model))
     return style
 
 
@@ -101,17 +107,6 @@ def _is_mix(text: str) -> bool:
 def _check_seed(seed) -> None:
     if seed is not None and (isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0):
         raise ChoreoError(f"--seed must be a whole number >= 0, got {seed!r}")
-
-
-def _content_hash(path: Path) -> str:
-    from .io_utils import update_sha256
-
-    digest = hashlib.sha256()
-    files = sorted(p for p in path.rglob("*") if p.is_file()) if path.is_dir() else [path]
-    for file in files:
-        digest.update(file.name.encode())
-        update_sha256(digest, file)
-    return digest.hexdigest()
 
 
 def motion_windows(poses: np.ndarray, window: int, hop: Optional[int] = None) -> np.ndarray:
@@ -158,6 +153,7 @@ def fit_style(
     and every window's attention weights (4 heads x 10 prototypes) are collected.
     Returns ``(style, failures)``: unreadable clips are skipped and reported, not fatal.
     """
+    from .io_utils import clip_hash
     from .skeleton import normalize
     from .styles import fit_style as _fit
 
@@ -171,7 +167,7 @@ def fit_style(
             failures.append((str(path), f"shorter than one style window ({model.window_frames} frames)"))
             continue
         windows.append(w)
-        used.append({"name": motion.name, "sha256": _content_hash(path), "windows": int(len(w))})
+        used.append({"name": motion.name, "sha256": clip_hash(path), "path": str(Path(path).resolve()), "windows": int(len(w))})
     if not windows:
         reason = "; ".join(r if r.startswith(f"{n}: ") else f"{n}: {r}" for n, r in failures[:3]) or "no coach clips found"
         raise StyleError(f"no usable coach clip for style {name!r} ({reason})")
@@ -241,10 +237,11 @@ def load_music(song: Union[str, os.PathLike]):
     return extract_music(song)
 
 
-def _init_pose(init_pose, model, rng: np.random.Generator) -> np.ndarray:
-    """None/"random" -> a sample of the pose VAE; else :func:`read_init_pose`."""
+def _init_pose(init_pose, model, rng: np.random.Generator, style_embedding: Optional[np.ndarray] = None) -> np.ndarray:
+    """None/"random" -> the model's own sample (of the style, for families that can: the motion graph
+    starts on a move of the style; GenDance's pose VAE knows no style); else :func:`read_init_pose`."""
     if init_pose is None or (isinstance(init_pose, str) and init_pose == "random"):
-        return model.sample_init_pose(rng)
+        return model.sample_init_pose(rng, style_embedding=style_embedding)
     return read_init_pose(init_pose)
 
 
@@ -309,6 +306,7 @@ def generate(
     spread: float = 1.0,
     init_pose=None,
     music=None,
+    style_strength: float = 1.0,
 ) -> Dance:
     """A new dance for the whole ``song`` in ``style``.
 
@@ -317,20 +315,33 @@ def generate(
     continuously, from an initial pose (a pose-VAE sample unless ``init_pose`` is given).
     Same ``seed``, same dance; without one a fresh seed is drawn and recorded in the metadata.
     ``music`` may pass pre-extracted MusicFeatures (then ``song`` only names it).
+    ``style_strength`` S: 0 ignores the style, 1 is the default, > 1 asks for more of it (what it does
+    exactly is the model family's: guidance for the motion-graph family, a scaled embedding for GenDance).
     """
+    from .metrics import frozen_share
+
     _check_seed(seed)
     if not isinstance(spread, (int, float, np.number)) or spread < 0 or not np.isfinite(spread):
         raise StyleError(f"--spread must be a finite number >= 0, got {spread}")
     model = _as_model(model)
     style_obj = load_style(style, model)
+    source = getattr(model, "choreo_source", "?")
+    if hasattr(model, "with_style"):  # families that dance real moves add a user style's own clips
+        model = model.with_style(style_obj)
     music = music if music is not None else load_music(song)
     if seed is None:
         seed = secrets.randbits(31)
     rng = np.random.default_rng(seed)
     attention = style_obj.sample(1, rng, spread=spread)  # (1, H, P)
     embedding = model.embed_from_attention(attention)[0]
-    pose0 = _init_pose(init_pose, model, rng)
-    poses = model.generate(music.features, music.beat_times, embedding, init_pose=pose0, seed=seed)
+    pose0 = _init_pose(init_pose, model, rng, embedding)
+    from .generators.base import check_strength
+
+    try:
+        style_strength = check_strength(style_strength)
+    except ChoreoError as exc:
+        raise StyleError(str(exc)) from None
+    poses = model.generate(music, embedding, seed=seed, init_pose=pose0, style_strength=style_strength)
     metadata = {
         "format_version": DANCE_FORMAT_VERSION,
         "choreo_version": __version__,
@@ -339,13 +350,16 @@ def generate(
         "style_name": style_obj.name,
         "attention": np.asarray(attention[0]).round(6).tolist(),
         "spread": spread,
+        "style_strength": style_strength,
         "seed": int(seed),
         "init_pose": _init_pose_label(init_pose),
-        "model": getattr(model, "choreo_source", "?"),
+        "model": source,
+        "model_family": getattr(model, "family", "?"),
         "model_fingerprint": model.fingerprint,
         "fps": 30.0,
         "frames": int(len(poses)),
-        "tempo_bpm": float(music.tempo),
+        "tempo_bpm": float(getattr(music, "tempo", float("nan"))),
+        "frozen_share": round(float(frozen_share(poses, FROZEN_SPEED)), 4),
     }
     return Dance(poses=np.asarray(poses, dtype=np.float32), metadata=metadata)
 
