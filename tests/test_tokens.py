@@ -66,7 +66,9 @@ def trained(pack, pack_dir, tmp_path_factory):
 
 
 def test_registered():
-    assert FAMILIES["tokens"] is TokensGenerator
+    import choreo.generators
+
+    assert choreo.generators.FAMILIES["tokens"] is FAMILIES["tokens"] is TokensGenerator
 
 
 def test_rope_matrices_are_apply_rope():
