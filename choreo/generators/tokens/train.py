@@ -389,7 +389,8 @@ def train_tokens(
         "tokenizer_eval": tok_eval,
         "prior_eval": prior_eval_result,
         "train_config": asdict(cfg),
-        "train_minutes": round((time.time() - started) / 60, 1),
+        "train_minutes": round((float(tok_eval.get("seconds", 0)) + float(prior_eval_result.get("seconds", 0))) / 60, 1),  # both stages
+        "data": str(data_dir),
     }
     save_generator(generator, run_dir / "model.pt", force=True)
     log(f"wrote {run_dir / 'model.pt'} ({(run_dir / 'model.pt').stat().st_size / 1e6:.2f} MB, {time.time() - started:.0f} s in all)")
