@@ -1,0 +1,161 @@
+"""Reading any clip (:func:`read_motion` picks the format from the path), finding clips in folders, and
+extracting them to ``.motion.npz`` files."""
+
+from __future__ import annotations
+
+import json
+import os
+import zipfile
+from pathlib import Path
+from typing import Optional
+
+import numpy as np
+
+from ..errors import ChoreoError, MotionError
+from ..io_utils import check_writable
+from .bvh import _read_bvh
+from .common import MOTION_SUFFIX, Motion, PathLike, Progress, _clip_name
+from .npy import _read_npy
+from .npz import _read_npz, write_motion_features
+from .openpose import _openpose_files, _read_openpose
+
+def read_motion(path: PathLike, layout: Optional[str] = None, fps: Optional[float] = None) -> Motion:
+    """Read one coach clip -> :class:`Motion` (21 joints, 30 fps, y up, gaps filled).
+
+    ``path``: a pack ``.npz`` (2D pixels or 3D metres) or a ``.motion.npz`` of :func:`extract_motion`;
+    an OpenPose output folder (``*_keypoints.json`` per frame) or one OpenPose ``.json``; a ``.bvh``;
+    a ``.npy`` array ``(T, J, 2|3)``. ``layout`` names the joint order of a ``.npy``: ``choreo21``
+    (default for 21 joints; what ``choreo generate`` writes: x, y up), ``body25``, ``coco17``,
+    ``coco18``, ``mpi15`` (image pixels, y down; a third column is the detector score); without it the
+    layout is guessed from the joint count. ``fps``: the frame rate of sources that do not state one
+    (OpenPose, .npy: default 30); it overrides a BVH's frame time. Other rates are resampled to 30 fps.
+
+    BVH joint names are matched to the choreo vocabulary (Left/Right, L/R prefixes, Blender .L/.R,
+    ``mixamorig:``): UpLeg/Thigh = hip, Leg/Knee/Shin = knee, Foot/Ankle = ankle, ToeBase/Toe = toe,
+    Arm/UpperArm = shoulder joint (a ``*Shoulder`` is the clavicle when an ``*Arm`` exists, else the
+    shoulder), ForeArm/Elbow = elbow, Hand/Wrist = wrist, HandMiddle1/FingerBase = hand; the end site
+    of a hand or foot stands in for the hand/toe when none is named; MidHip = mean of the hips. Units
+    (m, cm, mm, inches) are guessed from the leg length and converted to metres.
+    """
+    path = Path(path)
+    if not path.exists():
+        raise MotionError(f"{path}: no such file or folder")
+    if fps is not None and (not np.isfinite(fps) or fps <= 0):
+        raise MotionError(f"{path}: --fps must be > 0, got {fps}")
+    if path.is_dir():
+        if _openpose_files(path):
+            return _read_openpose(path, fps)
+        raise MotionError(f"{path}: a folder, but not an OpenPose output folder (no '*_keypoints.json' files)")
+    suffix = path.suffix.lower()
+    try:
+        if suffix == ".npz":
+            return _read_npz(path, fps)
+        if suffix == ".npy":
+            return _read_npy(path, layout, fps)
+        if suffix == ".bvh":
+            return _read_bvh(path, fps)
+        if suffix == ".json":
+            return _read_openpose(path, fps)
+    except MemoryError:
+        raise MotionError(f"{path}: too large to read into memory") from None
+    raise MotionError(
+        f"{path}: unknown motion format {suffix or '(no extension)'!r} "
+        "(expected .npz, .npy, .bvh, an OpenPose .json or an OpenPose output folder)"
+    )
+
+
+def _looks_like_clip(path: Path) -> bool:
+    """Cheap check that a file in a folder scan is a clip (broken files count, so they get reported)."""
+    suffix = path.suffix.lower()
+    try:
+        if suffix == ".bvh":
+            return True
+        if suffix == ".npz":
+            with zipfile.ZipFile(path) as z:
+                keys = {n[:-4] for n in z.namelist()}
+            return "keypoints" in keys or "poses" in keys
+        if suffix == ".npy":
+            shape = np.load(path, mmap_mode="r", allow_pickle=False).shape  # reads the header only
+            return len(shape) == 3 and shape[2] in (2, 3)
+        if suffix == ".json":
+            if path.stat().st_size > 50_000_000:
+                return False
+            data = json.loads(path.read_text())
+            return isinstance(data, dict) and isinstance(data.get("people"), list)
+    except (OSError, ValueError, zipfile.BadZipFile, EOFError, UnicodeDecodeError):
+        return suffix in (".npz", ".npy")  # a broken array file: include it so the failure is reported
+    return False
+
+
+def find_motion_inputs(path: PathLike) -> list[Path]:
+    """The clips under ``path``: a file -> [file]; an OpenPose folder -> [folder]; a folder -> every clip
+    inside it (recursively, sorted: .npz/.npy that hold keypoints, .bvh, OpenPose .json files and
+    OpenPose output folders). Hidden files and folders are skipped. A missing path raises MotionError.
+    """
+    path = Path(path)
+    if not path.exists():
+        raise MotionError(f"{path}: no such file or folder")
+    if path.is_file():
+        return [path]
+    if _openpose_files(path):
+        return [path]
+    found: list[Path] = []
+    for root, dirs, files in os.walk(path):
+        root_path = Path(root)
+        dirs[:] = sorted(d for d in dirs if not d.startswith("."))
+        if root_path != path and _openpose_files(root_path):
+            found.append(root_path)
+            dirs[:] = []
+            continue
+        for name in sorted(files):
+            f = root_path / name
+            if not name.startswith(".") and _looks_like_clip(f):
+                found.append(f)
+    return sorted(found)
+
+
+def motion_output_path(clip: Path, out_dir: PathLike) -> Path:
+    """``<out_dir>/<clip name>.motion.npz``."""
+    return Path(out_dir) / f"{_clip_name(clip)}{MOTION_SUFFIX}"
+
+
+def extract_motion(
+    path: PathLike,
+    out_dir: PathLike,
+    force: bool = False,
+    layout: Optional[str] = None,
+    fps: Optional[float] = None,
+    progress: Progress = None,
+) -> tuple[list[Path], list[tuple[str, str]]]:
+    """Write ``<out_dir>/<clip name>.motion.npz`` (model space) for every clip of :func:`find_motion_inputs`.
+
+    Returns ``(written, failures)``: the paths written and ``(clip, reason)`` for every clip that could
+    not be read or written (an existing output without ``force`` is a failure; two clips with the same
+    name in one call are a failure for the second). A clip that fails does not stop the others. When
+    ``path`` is a single file (or OpenPose folder), its failure is raised as the MotionError/OutputError
+    instead. A folder without any clip raises MotionError. ``progress(done, total)`` after each clip.
+    """
+    path = Path(path)
+    clips = find_motion_inputs(path)
+    single = path.is_file() or clips == [path]
+    if not clips:
+        raise MotionError(f"{path}: no motion clips found (.npz, .npy, .bvh, OpenPose .json or folders)")
+    written: list[Path] = []
+    failures: list[tuple[str, str]] = []
+    seen: dict[Path, Path] = {}
+    for i, clip in enumerate(clips):
+        out_path = motion_output_path(clip, out_dir)
+        try:
+            if out_path in seen:
+                raise MotionError(f"{clip}: same clip name as {seen[out_path]} (both would write {out_path.name})")
+            check_writable(out_path, force)
+            motion = read_motion(clip, layout=layout, fps=fps)
+            written.append(write_motion_features(motion, out_path, force=force))
+            seen[out_path] = clip
+        except ChoreoError as exc:
+            if single:
+                raise
+            failures.append((str(clip), str(exc)))
+        if progress:
+            progress(i + 1, len(clips))
+    return written, failures
