@@ -70,11 +70,11 @@ if mode == "warm":
         "tempo + beat tracker": ("_track_beats",),
     }
     times = {}
-    for label, names in stages.items():  # time of the calls made directly from choreo/audio.py
+    for label, names in stages.items():  # time of the calls made directly from choreo/audio/features.py
         total = 0.0
         for (file, line, func), (cc, nc, tt, ct, callers) in stats.items():
             if func in names:
-                total += sum(c[3] for (cfile, _, _), c in callers.items() if cfile.endswith(("choreo/audio.py",)))
+                total += sum(c[3] for (cfile, _, _), c in callers.items() if cfile.endswith(("choreo/audio/features.py",)))
         times[label] = total
     result["stages"] = times
 print(json.dumps(result))

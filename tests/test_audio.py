@@ -158,7 +158,7 @@ def test_volume_is_normalised_first(song, song_features):
 
 
 def test_chunked_analysis_equals_one_piece(monkeypatch, song, song_features):
-    monkeypatch.setattr(audio, "CHUNK_SECONDS", 2.5)  # 8 s in 4 pieces with 2 s of context each side
+    monkeypatch.setattr(audio.features, "CHUNK_SECONDS", 2.5)  # 8 s in 4 pieces with 2 s of context each side
     chunked = audio.music_features(song, SR)
     scale = np.abs(song_features.features).max(axis=0) + 1e-6
     assert np.max(np.abs(chunked.features - song_features.features) / scale) < 1e-3
@@ -174,7 +174,7 @@ def test_other_input_rate_matches(song_features):
 
 
 def test_progress_callback_counts_frames(monkeypatch, song):
-    monkeypatch.setattr(audio, "CHUNK_SECONDS", 3.0)
+    monkeypatch.setattr(audio.features, "CHUNK_SECONDS", 3.0)
     calls = []
     audio.music_features(song, SR, progress=lambda done, total: calls.append((done, total)))
     assert calls == [(90, 240), (180, 240), (240, 240)]
@@ -358,13 +358,13 @@ def test_channels_equal_librosa_on_the_whole_song(song, song_features):
 def test_block_wise_helpers_equal_librosa(monkeypatch):
     import librosa
 
-    monkeypatch.setattr(audio, "_COLUMN_BLOCK", 37)  # many small blocks
+    monkeypatch.setattr(audio.features, "_COLUMN_BLOCK", 37)  # many small blocks
     rng = np.random.default_rng(0)
     log_mel = rng.normal(size=(128, 1000)).astype(np.float32)
     for hop in (256, 512):
         expected = librosa.onset.onset_strength(S=log_mel, sr=SR, hop_length=hop, n_fft=audio.N_FFT)
-        np.testing.assert_allclose(audio._onset_strength(log_mel, hop), expected, rtol=1e-5, atol=1e-6)
+        np.testing.assert_allclose(audio.features._onset_strength(log_mel, hop), expected, rtol=1e-5, atol=1e-6)
     envelope = np.abs(rng.normal(size=3000)).astype(np.float32)
-    mean = audio._mean_tempogram(envelope, 60, 480)
+    mean = audio.features._mean_tempogram(envelope, 60, 480)
     expected = librosa.feature.tempogram(onset_envelope=envelope, sr=SR, hop_length=256, win_length=480).mean(axis=1)
     np.testing.assert_allclose(mean, expected, rtol=1e-5, atol=1e-7)

@@ -1,37 +1,7 @@
-"""Load any audio file and compute the paper's music features at exactly 30 frames per second.
+"""The paper's 36 music channels at 30 fps (:func:`music_features`), and their file (:class:`MusicFeatures`).
 
-This module owns the audio constants (like whisper's ``audio.py``)::
+Why these choices (the sample rate and hop: see :mod:`choreo.audio.frames`):
 
-    FPS = 30              dance and music frames per second
-    SAMPLE_RATE = 15360   Hz; every song is resampled to it (soxr "HQ", streamed block by block)
-    HOP_LENGTH = 512      samples per frame: 15360 / 512 = 30 exactly
-    N_FFT = 1024          STFT / RMS / YIN window (66.7 ms)
-
-Features (paper, section 3): the waveform is first scaled so that its RMS is ``TARGET_RMS`` (0.1), then
-36 channels per frame, in this order (see ``FEATURE_NAMES``)::
-
-    0-19   mfcc_00..mfcc_19   librosa MFCC (20) of a 128-band log-mel spectrogram (0-7680 Hz)
-    20-31  chroma_C..chroma_B librosa constant-Q chroma (36 bins/octave, 7 octaves C1-B7, tuning estimated)
-    32     pitch              YIN f0 as a MIDI note number (C2-C7, i.e. 36-96); 0 in silent frames
-    33     rms                RMS of the normalised waveform in the frame's window
-    34     beat               1.0 at the frames of librosa's beat tracker, else 0
-    35     onset              librosa onset strength (spectral flux of the log-mel spectrogram)
-
-Time alignment: frame t is centred on audio time t / 30 s (librosa's centred frames with zero padding),
-so it lines up one-to-one with dance frame t. A song of ``n`` samples at rate ``sr`` has
-``T = floor(n * 30 / sr + 1/2)`` frames: the duration times 30, **rounded half up** (see
-:func:`frames_for_duration`).
-
-Why these choices:
-
-- **15360 Hz, hop 512.** The hop of a 30-fps frame must be an integer, and librosa's CQT is only fast when
-  the hop is divisible by 2^(n_octaves - 1) (it then halves the signal once per octave instead of using
-  ever longer filters): 22050 Hz gives hop 735 (odd: 15-18 s for 3 minutes), 24000 Hz gives hop 800 = 32 * 25
-  (6 octaves at most, ~2.3 s of features), 15360 Hz gives 512 = 2^9, so librosa's default 7-octave chroma
-  (C1-B7) runs on the fast path, and the whole feature set takes 1.2-1.8 s for 3 minutes (benchmarks/
-  bench_audio.py; the 24 kHz hop-800 option measured 2.3 s with one octave less). The cost is the band
-  above 7.68 kHz, which only the MFCC and onset channels could see (cymbal sizzle); chroma tops out at
-  4 kHz anyway.
 - **Pitch with YIN, not pYIN.** pYIN is YIN plus a hidden-Markov voicing/octave smoother over hundreds of
   pitch states, and costs ~0.4 s per 10 s of audio; YIN itself (librosa.yin) is the exact deterministic
   estimator underneath, runs on the same centred frames (window 1024, hop 512) in ~0.25 s per 3 minutes,
@@ -44,10 +14,10 @@ Why these choices:
   in seconds; the beat channel marks the nearest 30-fps frame. The envelope gets two beats of zeros
   appended before tracking, so that librosa's path cannot end early on the envelope's last frame
   (see ``_track_beats``).
-- **Bounded memory.** :func:`load_audio` streams the file in blocks (decode, downmix, resample), so only
-  the mono float32 result at 15360 Hz is held: 211 MiB for one hour. :func:`music_features` works in chunks
-  of ``CHUNK_SECONDS`` with ``CONTEXT_SECONDS`` of context on each side (longer than every analysis
-  window), so the chunked result is the same as a one-piece analysis. Only the 60-fps log-mel
+- **Bounded memory.** The song is held whole only as decoded (see :mod:`choreo.audio.decode`).
+  :func:`music_features` works in chunks of ``CHUNK_SECONDS`` with ``CONTEXT_SECONDS`` of context on
+  each side (longer than every analysis window), so the chunked result is the same as a one-piece
+  analysis. Only the 60-fps log-mel
   spectrogram (105 MiB per hour) and the features are kept whole, because the dB floor (80 dB below the
   song's peak), the onset envelope and the beat tracker look at the whole song; the steps over the
   whole song (MFCC, onset strength, the tempogram behind the tempo) run in blocks of frames with the
@@ -58,35 +28,25 @@ Why these choices:
   only a way to compute the same numbers in bounded memory. The beats differ from a plain
   ``librosa.beat.beat_track`` only by the end-of-song fix above. The tuning of songs longer than 2 minutes is
   estimated on 8 excerpts of 15 s (librosa would run its pitch tracker over the whole song).
-
-Decoding: wav, flac, ogg, mp3 (and the other formats libsndfile knows) with soundfile; anything else
-(m4a, aac, wma, opus in mp4, video files...) with the ffmpeg binary that imageio-ffmpeg ships; a file that
-libsndfile cannot open is retried with ffmpeg. Every failure is an :class:`~choreo.errors.AudioError`
-with one line naming the file and the reason.
 """
 
 from __future__ import annotations
 
-import contextlib
 import math
 import os
-import re
-import subprocess
-import tempfile
 import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Callable, Iterator, Optional
+from typing import Callable, Optional
 
 import numpy as np
 
-from .conditioning import beat_frames
-from .constants import FPS
-from .errors import AudioError
-from .io_utils import load_numpy, save_npz
+from ..conditioning import beat_frames
+from ..errors import AudioError
+from ..io_utils import load_numpy, save_npz
+from .decode import load_audio
+from .frames import FPS, HOP_LENGTH, SAMPLE_RATE, frames_for_duration
 
-SAMPLE_RATE = 15360  # Hz; SAMPLE_RATE / HOP_LENGTH == FPS exactly, and HOP_LENGTH is a power of two
-HOP_LENGTH = 512  # samples per frame
 N_FFT = 1024  # analysis window of the STFT, RMS and YIN (66.7 ms)
 N_MELS = 128  # mel bands under the MFCC and onset channels
 N_MFCC = 20
@@ -113,317 +73,15 @@ FEATURE_NAMES: tuple[str, ...] = (
     "onset",
 )
 NUM_FEATURES = 36
-assert len(FEATURE_NAMES) == NUM_FEATURES and SAMPLE_RATE == FPS * HOP_LENGTH
+assert len(FEATURE_NAMES) == NUM_FEATURES
 
 # Where each group of channels lives in the (T, 36) matrix.
 MFCC = slice(0, 20)
 CHROMA = slice(20, 32)
 PITCH, RMS, BEAT, ONSET = 32, 33, 34, 35
-
-# Formats that go to libsndfile first; everything else goes straight to ffmpeg.
-SOUNDFILE_SUFFIXES = frozenset(
-    {".wav", ".wave", ".flac", ".ogg", ".oga", ".mp3", ".aif", ".aiff", ".aifc", ".au", ".snd", ".caf", ".w64", ".rf64"}
-)
-_READ_BLOCK = 1 << 16  # frames per decoded block
 _COLUMN_BLOCK = 4096  # frames per block in the whole-song steps (MFCC, onset, tempogram)
 
 ProgressCallback = Callable[[int, int], None]  # (frames done, frames total)
-
-
-# ----------------------------------------------------------------------------------------------- loading
-
-
-def frames_for_duration(n_samples: int, sr: int) -> int:
-    """Number of 30-fps frames of ``n_samples`` at ``sr``: ``floor(n_samples * FPS / sr + 1/2)``.
-
-    This is the duration times 30 rounded half up, computed in integers so that no float rounding can
-    change it.
-    """
-    return (2 * int(n_samples) * FPS + int(sr)) // (2 * int(sr))
-
-
-class _Resampler:
-    """Downmix (mean of channels) and resample blocks of ``(n, channels)`` float32 frames into one buffer."""
-
-    def __init__(self, sr_in: int, sr_out: int, expected_frames: int = 0):
-        import soxr
-
-        self.sr_in, self.sr_out = int(sr_in), int(sr_out)
-        self.stream = None
-        if self.sr_in != self.sr_out:
-            self.stream = soxr.ResampleStream(self.sr_in, self.sr_out, 1, dtype="float32", quality="HQ")
-        estimate = int(math.ceil(expected_frames * self.sr_out / self.sr_in)) + 64 if expected_frames > 0 else 0
-        self.buffer = np.empty(estimate, dtype=np.float32)
-        self.size = 0
-        self.frames_in = 0
-        self.chunks: list[np.ndarray] = []  # used instead of the buffer when the length is unknown
-
-    def _append(self, mono: np.ndarray) -> None:
-        if len(mono) == 0:
-            return
-        if self.size + len(mono) <= len(self.buffer):
-            self.buffer[self.size : self.size + len(mono)] = mono
-        else:
-            if self.size:  # the estimate was short (or absent): continue in a list of chunks
-                self.chunks.append(self.buffer[: self.size].copy())
-                self.buffer = np.empty(0, dtype=np.float32)
-                self.size = 0
-            self.chunks.append(np.array(mono, dtype=np.float32))
-            return
-        self.size += len(mono)
-
-    def feed(self, block: np.ndarray, last: bool = False) -> None:
-        if block.ndim == 2:
-            block = block.mean(axis=1, dtype=np.float32) if block.shape[1] > 1 else block[:, 0]
-        block = np.ascontiguousarray(block, dtype=np.float32)
-        self.frames_in += len(block)
-        self._append(self.stream.resample_chunk(block, last=last) if self.stream is not None else block)
-
-    def finish(self) -> np.ndarray:
-        if self.stream is not None:
-            self._append(self.stream.resample_chunk(np.zeros(0, dtype=np.float32), last=True))
-        if self.chunks:
-            if self.size:
-                self.chunks.append(self.buffer[: self.size])
-            return np.concatenate(self.chunks)
-        return self.buffer[: self.size]
-
-
-@contextlib.contextmanager
-def _capture_fd2() -> Iterator[Callable[[], str]]:
-    """Redirect the C-level stderr (fd 2) to a temp file, so that libmpg123's messages print nothing."""
-    import sys
-
-    with tempfile.TemporaryFile() as sink:
-        with contextlib.suppress(Exception):
-            sys.stderr.flush()
-        saved = os.dup(2)
-        os.dup2(sink.fileno(), 2)
-        text: list[str] = []
-        try:
-            yield lambda: "".join(text)
-        finally:
-            os.dup2(saved, 2)
-            os.close(saved)
-            sink.seek(0)
-            text.append(sink.read().decode("utf-8", "replace"))
-
-
-class _CannotOpen(Exception):
-    """libsndfile does not recognise the file: let ffmpeg try."""
-
-
-def _read_soundfile(path: Path, sr: int) -> tuple[np.ndarray, int, int]:
-    """Decode with libsndfile. Returns (mono audio at ``sr``, frames in the file, the file's rate)."""
-    import soundfile as sf
-
-    is_mp3 = path.suffix.lower() == ".mp3"
-    capture = _capture_fd2() if is_mp3 else contextlib.nullcontext(lambda: "")
-    with capture as decoder_messages:
-        try:
-            handle = sf.SoundFile(str(path))
-        except sf.LibsndfileError as exc:
-            raise _CannotOpen(_libsndfile_reason(exc)) from None
-        except (RuntimeError, TypeError, ValueError) as exc:
-            raise _CannotOpen(str(exc)) from None
-        with handle:
-            declared, sr_in = int(handle.frames), int(handle.samplerate)
-            if sr_in <= 0:
-                raise AudioError(f"{path}: invalid sample rate {sr_in} in the header (corrupt file)")
-            _check_wav_header(path, handle)
-            resampler = _Resampler(sr_in, sr, declared)
-            try:
-                # Not handle.blocks(): it pads a short read (a truncated file) with the previous block's samples.
-                while True:
-                    block = handle.read(_READ_BLOCK, dtype="float32", always_2d=True)
-                    if len(block) == 0:
-                        break
-                    if not np.isfinite(block).all():
-                        raise AudioError(f"{path}: contains NaN or infinite samples (corrupt file)")
-                    resampler.feed(block)
-            except sf.LibsndfileError as exc:
-                raise AudioError(f"{path}: corrupt or truncated ({_libsndfile_reason(exc)})") from None
-    read = resampler.frames_in
-    if read == 0:
-        raise AudioError(f"{path}: no audio could be decoded (truncated or corrupt file)")
-    if is_mp3 and declared > 0 and read < 0.99 * declared:
-        raise AudioError(
-            f"{path}: truncated mp3 ({read / sr_in:.1f} s decoded of the {declared / sr_in:.1f} s its header promises)"
-        )
-    return resampler.finish(), read, sr_in
-
-
-def _libsndfile_reason(exc: Exception) -> str:
-    text = str(exc)
-    text = re.sub(r"^Error opening '.*?': ", "", text)
-    return text.strip().rstrip(".") or type(exc).__name__
-
-
-def _check_wav_header(path: Path, handle) -> None:
-    """libsndfile reads a truncated WAV without complaint; its log says the data chunk is short."""
-    try:
-        log = handle.extra_info
-    except Exception:  # noqa: BLE001 - the log is a nicety
-        return
-    match = re.search(r"^data\s*:\s*(\d+)\s*\(should be (\d+)\)", log, flags=re.MULTILINE)
-    if not match:
-        return
-    promised, present = int(match.group(1)), int(match.group(2))
-    if present < promised < 0xFFFFFF00:  # 0xFFFFFFFF-ish sizes mean "unknown length" (streamed WAV)
-        raise AudioError(
-            f"{path}: truncated file (the header promises {promised} bytes of audio, {present} are present)"
-        )
-
-
-def _ffmpeg_error(path: Path, what: str, reason: str) -> AudioError:
-    error = AudioError(f"{path}: {what} ({reason})")
-    error.reason = reason  # type: ignore[attr-defined]  # for load_audio's combined message
-    return error
-
-
-def _ffmpeg_reason(text: str) -> str:
-    """The most telling line of ffmpeg's error output, without the ``[demuxer @ 0x...]`` prefixes."""
-    lines = []
-    for line in text.splitlines():
-        line = re.sub(r"\[[^\]]*@ 0x[0-9a-f]+\]\s*", "", line).strip()
-        line = re.sub(r"^Error opening input( file)?s?:?\s*", "", line).strip()
-        if line and not line.startswith(("Error opening input file", "Exiting")):
-            lines.append(line)
-    return lines[0].rstrip(".") if lines else "ffmpeg could not decode it"
-
-
-def _read_ffmpeg(path: Path, sr: int) -> tuple[np.ndarray, int, int]:
-    """Decode with imageio-ffmpeg's binary, streamed as 32-bit float WAV on a pipe.
-
-    The channels and rate come from the WAV header ffmpeg writes, and the downmix and resampling are
-    the same as for libsndfile (mean of channels, soxr HQ), so a song decodes the same either way.
-    """
-    try:
-        import imageio_ffmpeg
-
-        exe = imageio_ffmpeg.get_ffmpeg_exe()
-    except Exception as exc:  # noqa: BLE001
-        raise AudioError(
-            f"{path}: needs ffmpeg to decode, which is unavailable ({exc}); convert it to WAV or FLAC"
-        ) from None
-    cmd = [exe, "-nostdin", "-hide_banner", "-v", "error", "-i", str(path), "-map", "0:a:0", "-vn", "-sn", "-dn",
-           "-map_metadata", "-1", "-flags", "+bitexact", "-c:a", "pcm_f32le", "-f", "wav", "-"]
-    with tempfile.TemporaryFile() as errors:
-        proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=errors, stdin=subprocess.DEVNULL)
-        try:
-            channels, sr_in = _read_wav_header(proc.stdout)
-            resampler = _Resampler(sr_in, sr) if channels else None
-            if resampler is not None:
-                frame_bytes = 4 * channels
-                pending = b""
-                while True:
-                    data = proc.stdout.read(_READ_BLOCK * frame_bytes)
-                    if not data:
-                        break
-                    data = pending + data
-                    usable = len(data) - len(data) % frame_bytes
-                    pending = data[usable:]
-                    block = np.frombuffer(data[:usable], dtype="<f4").reshape(-1, channels)
-                    if not np.isfinite(block).all():
-                        raise AudioError(f"{path}: contains NaN or infinite samples (corrupt file)")
-                    resampler.feed(block)
-        finally:
-            proc.stdout.close()
-            code = proc.wait()
-        errors.seek(0)
-        message = errors.read().decode("utf-8", "replace")
-    if code != 0 or resampler is None:
-        reason = _ffmpeg_reason(message)
-        if "does not contain any stream" in message or "matches no streams" in message:
-            reason = "no audio stream"
-        raise _ffmpeg_error(path, "not a readable audio file", reason)
-    if message.strip():  # ffmpeg went on past decoding errors: the file is damaged
-        raise _ffmpeg_error(path, "corrupt or truncated", _ffmpeg_reason(message))
-    if resampler.frames_in == 0:
-        raise AudioError(f"{path}: no audio could be decoded (truncated or corrupt file)")
-    return resampler.finish(), resampler.frames_in, sr_in
-
-
-def _read_wav_header(stream) -> tuple[int, int]:
-    """Parse the RIFF header that ffmpeg writes on a pipe; return (channels, sample rate), (0, 0) if none."""
-
-    def read_exact(n: int) -> bytes:
-        data = b""
-        while len(data) < n:
-            more = stream.read(n - len(data))
-            if not more:
-                break
-            data += more
-        return data
-
-    head = read_exact(12)
-    if len(head) < 12 or head[:4] != b"RIFF" or head[8:12] != b"WAVE":
-        return 0, 0
-    channels = rate = 0
-    while True:
-        chunk = read_exact(8)
-        if len(chunk) < 8:
-            return 0, 0
-        chunk_id, size = chunk[:4], int.from_bytes(chunk[4:8], "little")
-        if chunk_id == b"data":
-            return channels, rate
-        body = read_exact(size + (size & 1))
-        if chunk_id == b"fmt " and len(body) >= 8:
-            channels = int.from_bytes(body[2:4], "little")
-            rate = int.from_bytes(body[4:8], "little")
-
-
-def load_audio(path: str | os.PathLike, sr: int = SAMPLE_RATE) -> np.ndarray:
-    """Decode any audio file to mono float32 ``(n_samples,)`` at ``sr`` Hz.
-
-    Channels are averaged; any input rate is resampled with soxr (HQ). The file is streamed in blocks,
-    so the memory used is the result plus a few blocks (221 MB for one hour at 15360 Hz).
-    wav/flac/ogg/mp3/aiff... go through libsndfile, the rest (m4a, aac, ...) through ffmpeg.
-
-    Raises :class:`AudioError` (one line naming the file) for a missing path, a folder, an empty,
-    non-audio, corrupt or truncated file, and audio shorter than one frame (1/30 s).
-    """
-    path = Path(path)
-    if not path.exists():
-        raise AudioError(f"{path}: no such file")
-    if path.is_dir():
-        raise AudioError(f"{path}: is a folder, not an audio file")
-    try:
-        size = path.stat().st_size
-        with open(path, "rb"):
-            pass
-    except OSError as exc:
-        raise AudioError(f"{path}: cannot be read ({exc.strerror or exc})") from None
-    if size == 0:
-        raise AudioError(f"{path}: empty file (0 bytes)")
-    if int(sr) <= 0:
-        raise ValueError(f"sr must be positive, got {sr}")
-
-    attempts: list[str] = []
-    result = None
-    if path.suffix.lower() in SOUNDFILE_SUFFIXES:
-        try:
-            result = _read_soundfile(path, int(sr))
-        except _CannotOpen as exc:
-            attempts.append(f"libsndfile: {exc}")
-    if result is None:
-        try:
-            result = _read_ffmpeg(path, int(sr))
-        except AudioError as exc:
-            if not attempts:
-                raise
-            reason = getattr(exc, "reason", str(exc))
-            raise AudioError(f"{path}: not a readable audio file ({'; '.join(attempts)}; ffmpeg: {reason})") from None
-    audio, frames_in, sr_in = result
-    if frames_for_duration(frames_in, sr_in) < 1 or frames_in * FPS < sr_in:
-        raise AudioError(
-            f"{path}: too short ({1000.0 * frames_in / sr_in:.1f} ms; "
-            f"at least one dance frame, {1000.0 / FPS:.1f} ms, is needed)"
-        )
-    return audio
-
-
-# ---------------------------------------------------------------------------------------------- features
 
 
 @dataclass
@@ -775,19 +433,3 @@ def extract_music(path: str | os.PathLike, progress: Optional[ProgressCallback] 
     except AudioError as exc:
         raise AudioError(f"{path}: {exc}") from None
 
-
-__all__ = [
-    "FPS",
-    "SAMPLE_RATE",
-    "HOP_LENGTH",
-    "FEATURE_NAMES",
-    "NUM_FEATURES",
-    "FORMAT_VERSION",
-    "AudioError",
-    "MusicFeatures",
-    "load_audio",
-    "music_features",
-    "extract_music",
-    "beat_channel",
-    "frames_for_duration",
-]
