@@ -1,10 +1,5 @@
-"""Style knowledge: a dance style as a Gaussian over the style learner's attention weights.
-
-The paper (sections 4.1 and 5.4) writes a style embedding as attention-weighted prototypes: for each of
-the ``H`` heads the style learner puts a softmax row of ``P`` weights over the codebook, and "a style is
-how much it favours each prototype". Fitting a style = collecting the attention weights of many coach
-windows of that style and modelling them as a Gaussian; sampling that Gaussian gives endless new,
-in-style attention weights, hence style embeddings, hence dances (Figure 4).
+"""A dance style as a Gaussian over the style learner's attention weights: the log-ratio map, fitting
+(covariance shrinkage), sampling, distances and mixing.
 
 Why a Gaussian in log-ratio space, not on the weights themselves
 -----------------------------------------------------------------
@@ -32,19 +27,11 @@ The covariance is shrunk towards a scaled identity with the Oracle Approximating
 still shrinks strongly when there are only 2 or 3 windows), and its eigenvalues are floored, so 1 or 2
 windows, or identical windows, still give a valid positive-definite covariance.
 
-Files
------
-A style is a JSON file ``<name>.json`` (format ``choreo-style``, version ``STYLE_FORMAT_VERSION``) bound to
-the model that produced its attention weights by the model's fingerprint. Style folders: the user's
-(``user_style_dir()``) and the shipped one (``shipped_style_dir()``); a style's name in a folder is its
-file name without ``.json``.
-
 numpy only; the model is never imported here (pass its attention weights and embeddings in).
 """
 
 from __future__ import annotations
 
-import json
 import math
 import os
 from dataclasses import dataclass, field
@@ -53,11 +40,10 @@ from typing import Any, Iterable, Sequence
 
 import numpy as np
 
-from .errors import StyleError
-from .io_utils import save_json
+from ..errors import StyleError
+from ..io_utils import save_json
 
-STYLE_FORMAT = "choreo-style"  # the "format" field of every style file
-STYLE_FORMAT_VERSION = 1  # bump when the file layout changes; older files are refused with a message
+STYLE_FORMAT_VERSION = 1  # of the style files (.store); bump when the layout changes; older files are refused
 LOG_RATIO = "ilr-helmert"  # which log-ratio transform the mean/cov live in (stored in the file)
 WEIGHT_FLOOR = 1e-6  # attention weights are clamped to >= this before the log
 SIMPLEX_TOLERANCE = 1e-3  # |row sum - 1| allowed in input attention weights (float32 softmax, fp16, ...)
@@ -173,35 +159,19 @@ class Style:
         chol = np.linalg.cholesky(self.cov)
         whitened = np.linalg.solve(chol, diff.T)  # (K, N)
         return np.sqrt((whitened**2).sum(axis=0))
-
-    # -- files -----------------------------------------------------------------------------------------
+    # -- files (read and written by choreo.styles.store) ------------------------------------------------
 
     def to_dict(self) -> dict[str, Any]:
         """A JSON-ready dict (floats kept exactly, so ``from_dict(to_dict())`` is the same style)."""
-        return {
-            "format": STYLE_FORMAT,
-            "format_version": int(self.format_version),
-            "name": self.name,
-            "description": self.description,
-            "model_fingerprint": self.model_fingerprint,
-            "heads": int(self.heads),
-            "prototypes": int(self.prototypes),
-            "log_ratio": LOG_RATIO,
-            "weight_floor": WEIGHT_FLOOR,
-            "n_windows": int(self.n_windows),
-            "clips": [_clip_entry(c) for c in self.clips],
-            "mean_attention": np.asarray(self.mean_attention, dtype=np.float64).tolist(),
-            "mean_embedding": None
-            if self.mean_embedding is None
-            else np.asarray(self.mean_embedding, dtype=np.float64).tolist(),
-            "mean": np.asarray(self.mean, dtype=np.float64).tolist(),
-            "cov": np.asarray(self.cov, dtype=np.float64).tolist(),
-            "fit_info": self.fit_info,
-        }
+        from .store import _style_to_dict
+
+        return _style_to_dict(self)
 
     @classmethod
     def from_dict(cls, data: Any, source: str = "style") -> "Style":
         """Rebuild and validate a style from ``to_dict()`` output; ``source`` names it in error messages."""
+        from .store import _style_from_dict
+
         return _style_from_dict(data, str(source))
 
     def save(self, path: str | os.PathLike, force: bool = False) -> Path:
@@ -211,27 +181,9 @@ class Style:
     @classmethod
     def load(cls, path: str | os.PathLike) -> "Style":
         """Read a style file; anything wrong with it -> :class:`StyleError` naming the file."""
-        path = Path(path)
-        if path.is_dir():
-            raise StyleError(f"{path}: is a folder, expected a style .json file")
-        try:
-            text = path.read_text(encoding="utf-8")
-        except FileNotFoundError:
-            raise StyleError(f"{path}: no such style file") from None
-        except UnicodeDecodeError:
-            raise StyleError(f"{path}: not a style file (binary, not JSON text)") from None
-        except OSError as exc:
-            raise StyleError(f"{path}: cannot read style file ({exc.strerror or exc})") from None
-        if not text.strip():
-            raise StyleError(f"{path}: empty style file (refit it with choreo fit-style)")
-        try:
-            data = json.loads(text)
-        except json.JSONDecodeError as exc:
-            raise StyleError(
-                f"{path}: malformed or truncated style file (invalid JSON at line {exc.lineno} column {exc.colno}: "
-                f"{exc.msg}); refit it with choreo fit-style"
-            ) from None
-        return _style_from_dict(data, str(path))
+        from .store import _read_style_file
+
+        return _read_style_file(path)
 
 
 def _clip_entry(clip: dict) -> dict:
@@ -243,116 +195,9 @@ def _clip_entry(clip: dict) -> dict:
     return entry
 
 
-def _fail(source: str, reason: str) -> StyleError:
-    return StyleError(f"{source}: {reason}")
-
-
-def _number_array(data: dict, key: str, shape: tuple[int, ...], source: str) -> np.ndarray:
-    try:
-        array = np.asarray(data[key], dtype=np.float64)
-    except (TypeError, ValueError):
-        raise _fail(source, f"malformed style file: '{key}' must be numbers of shape {shape}") from None
-    if array.shape != shape:
-        raise _fail(source, f"malformed style file: '{key}' has shape {array.shape}, expected {shape}")
-    if not np.isfinite(array).all():
-        raise _fail(source, f"malformed style file: '{key}' holds NaN or infinite values")
-    return array
-
-
-def _style_from_dict(data: Any, source: str) -> Style:
-    if not isinstance(data, dict):
-        raise _fail(source, f"not a choreo style file (expected a JSON object with \"format\": \"{STYLE_FORMAT}\")")
-    if data.get("format") != STYLE_FORMAT:
-        found = data.get("format")
-        what = "no 'format' field" if found is None else f"format is {found!r}"
-        raise _fail(source, f"not a choreo style file ({what}, expected {STYLE_FORMAT!r})")
-    version = data.get("format_version")
-    if not isinstance(version, int) or isinstance(version, bool):
-        raise _fail(source, f"malformed style file: 'format_version' is {version!r}, expected an integer")
-    if version > STYLE_FORMAT_VERSION:
-        raise _fail(
-            source,
-            f"style file format version {version} is newer than this choreo reads ({STYLE_FORMAT_VERSION}); "
-            "upgrade choreo",
-        )
-    if version < STYLE_FORMAT_VERSION:
-        raise _fail(
-            source,
-            f"style file format version {version} is older than this choreo reads ({STYLE_FORMAT_VERSION}); "
-            "refit it with choreo fit-style",
-        )
-    missing = [
-        key
-        for key in ("name", "model_fingerprint", "heads", "prototypes", "n_windows", "mean", "cov", "mean_attention")
-        if key not in data
-    ]
-    if missing:
-        raise _fail(source, f"malformed style file: missing {', '.join(repr(k) for k in missing)}")
-    if data.get("log_ratio", LOG_RATIO) != LOG_RATIO:
-        raise _fail(source, f"unsupported log-ratio transform {data.get('log_ratio')!r} (expected {LOG_RATIO!r})")
-
-    def positive_int(key: str, minimum: int) -> int:
-        value = data[key]
-        if not isinstance(value, int) or isinstance(value, bool) or value < minimum:
-            raise _fail(source, f"malformed style file: '{key}' is {value!r}, expected an integer >= {minimum}")
-        return value
-
-    heads, prototypes = positive_int("heads", 1), positive_int("prototypes", 2)
-    n_windows = positive_int("n_windows", 1)
-    for key in ("name", "model_fingerprint"):
-        if not isinstance(data[key], str) or not data[key]:
-            raise _fail(source, f"malformed style file: '{key}' must be a non-empty string")
-    description = data.get("description", "")
-    if not isinstance(description, str):
-        raise _fail(source, "malformed style file: 'description' must be a string")
-    dim = heads * (prototypes - 1)
-    mean = _number_array(data, "mean", (dim,), source)
-    cov = _number_array(data, "cov", (dim, dim), source)
-    if not np.allclose(cov, cov.T, rtol=1e-9, atol=1e-12):
-        raise _fail(source, "malformed style file: 'cov' is not symmetric")
-    try:
-        np.linalg.cholesky(cov)
-    except np.linalg.LinAlgError:
-        reason = "malformed style file: 'cov' is not positive definite (refit it with choreo fit-style)"
-        raise _fail(source, reason) from None
-    mean_attention = _number_array(data, "mean_attention", (heads, prototypes), source)
-    if (mean_attention < 0).any() or np.abs(mean_attention.sum(axis=-1) - 1).max() > SIMPLEX_TOLERANCE:
-        raise _fail(source, "malformed style file: 'mean_attention' rows are not on the simplex")
-    mean_embedding = data.get("mean_embedding")
-    if mean_embedding is not None:
-        try:
-            mean_embedding = np.asarray(mean_embedding, dtype=np.float64)
-        except (TypeError, ValueError):
-            raise _fail(source, "malformed style file: 'mean_embedding' must be a list of numbers or null") from None
-        if mean_embedding.ndim != 1 or not np.isfinite(mean_embedding).all():
-            raise _fail(source, "malformed style file: 'mean_embedding' must be a list of finite numbers or null")
-    clips = data.get("clips", [])
-    if not isinstance(clips, list) or not all(
-        isinstance(c, dict) and isinstance(c.get("name"), str) and isinstance(c.get("sha256"), str) for c in clips
-    ):
-        raise _fail(source, "malformed style file: 'clips' must be a list of {\"name\", \"sha256\"} objects")
-    fit_info = data.get("fit_info", {})
-    if not isinstance(fit_info, dict):
-        raise _fail(source, "malformed style file: 'fit_info' must be an object")
-    return Style(
-        name=data["name"],
-        mean=mean,
-        cov=cov,
-        heads=heads,
-        prototypes=prototypes,
-        mean_attention=mean_attention,
-        mean_embedding=mean_embedding,
-        n_windows=n_windows,
-        clips=[_clip_entry(c) for c in clips],
-        model_fingerprint=data["model_fingerprint"],
-        description=description,
-        fit_info=fit_info,
-        format_version=version,
-    )
-
 
 # ----------------------------------------------------------------------------------------------------
-# Fitting, checking, mixing
+# Fitting and mixing
 # ----------------------------------------------------------------------------------------------------
 
 
@@ -496,20 +341,6 @@ def fit_style(
     )
 
 
-def check_model(style: Style, fingerprint, path: str | os.PathLike | None = None) -> None:
-    """Refuse a style fitted with another style encoder (its attention weights mean nothing to this one).
-
-    ``fingerprint``: the encoder's fingerprint, or a collection of the fingerprints a model accepts
-    (``Generator.style_fingerprints``: the encoder's and, for GenDance, its legacy whole-model one)."""
-    accepted = {fingerprint} if isinstance(fingerprint, str) else set(fingerprint)
-    if style.model_fingerprint not in accepted:
-        fingerprint = fingerprint if isinstance(fingerprint, str) else sorted(accepted)[0]
-        where = str(path) if path is not None else f"style '{style.name}'"
-        raise StyleError(
-            f"{where}: style '{style.name}' belongs to another model (fingerprint {style.model_fingerprint[:12]}, "
-            f"this model is {str(fingerprint)[:12]}); refit it with choreo fit-style using this model"
-        )
-
 
 def mix(
     styles: Sequence[Style], weights: Sequence[float], name: str | None = None, description: str | None = None
@@ -618,119 +449,3 @@ def parse_mix(text: str) -> list[tuple[str, float]]:
     if sum(w for _, w in pairs) <= 0:
         raise StyleError(f"--mix {text!r}: the weights sum to 0; give at least one style a positive weight")
     return pairs
-
-
-# ----------------------------------------------------------------------------------------------------
-# Style folders
-# ----------------------------------------------------------------------------------------------------
-
-
-def user_style_dir() -> Path:
-    """The user's style folder: ``$CHOREO_STYLE_DIR``, else ``$XDG_CONFIG_HOME/choreo/styles``, else
-    ``~/.config/choreo/styles``. It need not exist yet."""
-    explicit = os.environ.get("CHOREO_STYLE_DIR")
-    if explicit:
-        return Path(explicit).expanduser()
-    config = os.environ.get("XDG_CONFIG_HOME")
-    base = Path(config).expanduser() if config else Path.home() / ".config"
-    return base / "choreo" / "styles"
-
-
-def shipped_style_dir() -> Path | None:
-    """The folder of the styles shipped with choreo (the ``models/`` package), or None if absent."""
-    import importlib.util
-
-    try:
-        spec = importlib.util.find_spec("choreo.models")
-    except (ImportError, ValueError):
-        return None
-    locations = list(spec.submodule_search_locations or []) if spec else []
-    return Path(locations[0]) if locations else None
-
-
-def default_style_dirs() -> list[Path]:
-    """The folders searched for style names, in order: the user's first (so a user's style of the same
-    name shadows a shipped one), then the shipped one."""
-    dirs = [user_style_dir()]
-    shipped = shipped_style_dir()
-    if shipped is not None:
-        dirs.append(shipped)
-    return dirs
-
-
-def _is_style_candidate(path: Path) -> bool:
-    """A ``.json`` that is a style file, or that cannot be parsed at all (so a broken style still shows up
-    and fails with its own message); valid JSON of another kind (a model config, a registry) is skipped."""
-    try:
-        data = json.loads(path.read_text(encoding="utf-8"))
-    except (OSError, UnicodeDecodeError):
-        return False
-    except json.JSONDecodeError:
-        return True
-    return isinstance(data, dict) and data.get("format") == STYLE_FORMAT
-
-
-def list_styles(dirs: Iterable[str | os.PathLike] | None = None) -> list[tuple[str, Path]]:
-    """``[(name, path)]`` of the style files in ``dirs`` (default :func:`default_style_dirs`), sorted by
-    name. A name is the file name without ``.json``; when several folders hold the same name, the
-    earlier folder wins. Missing folders are skipped; hidden files (e.g. half-written temp files) too."""
-    found: dict[str, Path] = {}
-    for folder in default_style_dirs() if dirs is None else dirs:
-        folder = Path(folder)
-        if not folder.is_dir():
-            continue
-        for path in sorted(folder.glob("*.json")):
-            if path.name.startswith(".") or not path.is_file() or path.stem in found:
-                continue
-            if _is_style_candidate(path):
-                found[path.stem] = path
-    return sorted(found.items())
-
-
-def resolve_style(name_or_path: str | os.PathLike, dirs: Iterable[str | os.PathLike] | None = None) -> Path:
-    """A style name (looked up in ``dirs``) or a path to a style ``.json`` -> the file's path.
-
-    Anything ending in ``.json`` or containing a path separator is a path and must exist; a bare name
-    is looked up in the folders first, then as a file; an unknown name -> StyleError listing the known
-    ones and the folders searched.
-    """
-    text = str(name_or_path)
-    dirs = default_style_dirs() if dirs is None else [Path(d) for d in dirs]
-    looks_like_path = isinstance(name_or_path, os.PathLike) or text.endswith(".json") or os.sep in text or "/" in text
-    if looks_like_path:
-        path = Path(text).expanduser()
-        if not path.is_file():
-            raise StyleError(f"{path}: no such style file")
-        return path
-    styles = dict(list_styles(dirs))
-    if text in styles:
-        return styles[text]
-    if Path(text).is_file():
-        return Path(text)
-    folders = ", ".join(str(d) for d in dirs) or "(none)"
-    if styles:
-        raise StyleError(f"unknown style '{text}' (available: {', '.join(sorted(styles))}; searched {folders})")
-    raise StyleError(f"unknown style '{text}': no styles found in {folders} (fit one with choreo fit-style)")
-
-
-def load_style(
-    name_or_path: str | os.PathLike,
-    dirs: Iterable[str | os.PathLike] | None = None,
-    model_fingerprint: str | None = None,
-) -> Style:
-    """Resolve, load and (when ``model_fingerprint`` is given) check a style in one call."""
-    path = resolve_style(name_or_path, dirs)
-    style = Style.load(path)
-    if model_fingerprint is not None:
-        check_model(style, model_fingerprint, path)
-    return style
-
-
-def file_sha256(path: str | os.PathLike) -> str:
-    """Hex SHA-256 of a file's bytes (for the ``clips`` list of a style)."""
-    from .io_utils import sha256_file
-
-    try:
-        return sha256_file(path)
-    except OSError as exc:
-        raise StyleError(f"{path}: cannot read to hash it ({exc.strerror or exc})") from None
