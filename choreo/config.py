@@ -60,7 +60,7 @@ class ModelConfig:
     lambda_energy: float = 1.0  # weight of the motion-energy loss: relative error of each joint's mean speed and mean
     # acceleration over the window (not in the paper; phase-free, so uncertainty about timing cannot shrink it to 0)
     vae_kl_weight: float = 0.01  # weight of the KL term next to the per-coordinate L1 reconstruction of the VAE
-    # --- choreo's additions (all off in the paper config; on in ModelConfig.choreo(), the shipped default) ---
+    # --- choreo's additions (all off in the paper config, gendance-v1; on in ModelConfig.choreo(), gendance-v2) ---
     style_film: bool = False  # FiLM: the style embedding also scales and shifts the output of every LSTM layer,
     # so the generator cannot ignore it (the paper only concatenates it to the first layer's input)
     lambda_beat: float = 0.0  # weight of the beat-accent loss: joint speed at the music's beat frames relative to
@@ -188,7 +188,7 @@ def from_file(path: str | Path) -> RunConfig:
 
 
 def named_config(name: str) -> RunConfig:
-    """``paper`` (the default), ``choreo`` (paper sizes + choreo's additions), ``tiny``, or a JSON file."""
+    """``choreo`` (the default of `choreo train`: paper sizes + choreo's additions), ``paper``, ``tiny``, or a JSON file."""
     if name == "paper":
         return RunConfig(ModelConfig(), TrainConfig())
     if name == "choreo":

@@ -35,6 +35,7 @@ from .conditioning import raw_music_input, regular_beats
 from .config import TrainConfig
 from .constants import FPS, HAS_AUDIO, MUSIC_INPUT_DIM, NUM_AUDIO_FEATURES, POSE_DIM
 from .errors import ChoreoError, DataError
+from .motion_io import find_motion_inputs, read_motion
 
 AUDIO_EXTENSIONS = (".wav", ".flac", ".mp3", ".ogg", ".m4a", ".aac", ".opus")
 ALIGN_SEGMENTS = 6  # parts of a clip whose slow phases must agree before an offset is corrected
@@ -109,42 +110,6 @@ class Clip:
 
 
 # --------------------------------------------------------------------------------------------- reading
-@dataclass
-class _PackMotion:
-    poses: np.ndarray
-    confidence: np.ndarray
-    joints3d: Optional[np.ndarray]
-    beat_times: Optional[np.ndarray]
-    estimated: np.ndarray
-
-
-def _read_pack_npz(path: Path) -> _PackMotion:
-    """Minimal reader of the pack's .npz, used only when choreo.motion_io is not installed."""
-    with np.load(path, allow_pickle=False) as z:
-        keypoints = np.asarray(z["keypoints"], np.float32)
-        names = [str(n) for n in z["joint_names"]]
-        confidence = np.asarray(z["confidence"], np.float32) if "confidence" in z else None
-        beats = np.asarray(z["beat_times"], np.float64) if "beat_times" in z else None
-    poses, conf, estimated = skeleton.convert(keypoints, names, confidence)
-    joints3d = None
-    if poses.shape[2] == 3:
-        joints3d = poses
-        poses = skeleton.project(poses)
-    else:
-        poses = poses * np.array([1.0, -1.0], np.float32)  # pixels, y down -> y up
-    return _PackMotion(poses, conf, joints3d, beats, estimated)
-
-
-def _read_motion(path: Path):
-    try:
-        from .motion_io import read_motion
-    except ModuleNotFoundError:
-        if Path(path).suffix == ".npz":
-            return _read_pack_npz(Path(path))
-        raise
-    return read_motion(path)
-
-
 def _file_hash(path: Path) -> str:
     from .io_utils import sha256_file
 
@@ -280,8 +245,6 @@ def list_sources(data_dir: str | Path) -> list[ClipSource]:
             ]
         except (OSError, ValueError, KeyError, TypeError) as exc:
             raise DataError(f"{manifest}: not a readable clip manifest ({type(exc).__name__}: {exc})") from None
-    from .motion_io import find_motion_inputs
-
     sources = []
     for style_dir in sorted(p for p in data_dir.iterdir() if p.is_dir() and not p.name.startswith(".")):
         found = find_motion_inputs(style_dir)
@@ -365,7 +328,7 @@ class TrainingData:
 
     # ------------------------------------------------------------------------------------ one clip
     def _load_clip(self, source: ClipSource) -> Clip:
-        motion = _read_motion(source.motion_path)
+        motion = read_motion(source.motion_path)
         confidence = np.asarray(motion.confidence, np.float32)
         estimated = np.asarray(getattr(motion, "estimated", np.zeros(21, bool)), bool)
         measured = (confidence > 0) & ~estimated[None, :]

@@ -2,9 +2,9 @@
 
 ``models/registry.json`` (installed as the package ``choreo.models``) lists every shipped model::
 
-    {"format_version": 1, "default": "gendance-v1",
-     "models": {"gendance-v1": {"file": "gendance-v1.pt", "sha256": "...", "styles": "styles",
-                                "description": "..."}}}
+    {"format_version": 1, "default": "graph-v1",
+     "models": {"graph-v1": {"file": "graph-v1.pt", "sha256": "...", "styles": "styles/graph-v1",
+                             "description": "..."}, "gendance-v1": {...}, "gendance-v2": {...}}}
 
 A registry name or a path to a ``.pt`` file both work wherever a model is asked for. A shipped file
 whose sha256 does not match is refused (a truncated download or a corrupted checkout would otherwise

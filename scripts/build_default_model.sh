@@ -1,24 +1,40 @@
 #!/usr/bin/env bash
 # Rebuild a shipped model from the coach pack, exactly as it was built:
-#   1. train CONFIG on ../shared/data/coach-v1 (about 35-55 min on this 2-core machine with 1 thread),
-#   2. copy the final weights to models/NAME.pt,
-#   3. fit a style file for every style of the pack with `choreo fit-style` into models/styles/NAME/,
+#   1. FAMILY=graph (the default, graph-v1): train the style encoder alone with the contrastive loss
+#      (scripts/train_encoder.py, ~2 min on 1 thread), then build the motion graph from the pack's train
+#      splits (scripts/build_graph.py, seconds);
+#      FAMILY=gendance: train CONFIG on ../shared/data/coach-v1 (about 35-55 min with 1 thread);
+#   2. copy the final model to models/NAME.pt,
+#   3. fit a style file for every style of the pack with `choreo fit-style` into models/styles/NAME/
+#      (the clips' local paths are dropped from the shipped files),
 #   4. add NAME with the sha256 of the weights to models/registry.json (DEFAULT=1 makes it the default).
-# usage: [NAME=gendance-v2] [CONFIG=choreo] [STEPS=2400] [DEFAULT=1] [SKIP_TRAIN=1] scripts/build_default_model.sh [RUN_DIR]
-#   gendance-v2 (the default): NAME=gendance-v2 CONFIG=choreo
-#   gendance-v1 (the paper's config): NAME=gendance-v1 CONFIG=paper DEFAULT=0
+# usage: [NAME=graph-v1] [FAMILY=graph] [CONFIG=choreo] [STEPS=2400] [DEFAULT=1] [SKIP_TRAIN=1] scripts/build_default_model.sh [RUN_DIR]
+#   graph-v1 (the default): NAME=graph-v1 FAMILY=graph
+#   gendance-v2: NAME=gendance-v2 FAMILY=gendance CONFIG=choreo DEFAULT=0
+#   gendance-v1 (the paper's config): NAME=gendance-v1 FAMILY=gendance CONFIG=paper DEFAULT=0
 # SKIP_TRAIN=1 reuses a finished RUN_DIR (default /tmp/choreo-NAME).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 PACK=${CHOREO_PACK:-../shared/data/coach-v1}
-NAME=${NAME:-gendance-v2}
+NAME=${NAME:-graph-v1}
+FAMILY=${FAMILY:-graph}
 CONFIG=${CONFIG:-choreo}
+PY=${PYTHON:-python3}
+[ -x .venv/bin/python ] && PY=.venv/bin/python
+CHOREO=choreo
+[ -x .venv/bin/choreo ] && CHOREO=.venv/bin/choreo
 STEPS=${STEPS:-2400}
 DEFAULT=${DEFAULT:-1}
 RUN=${1:-/tmp/choreo-$NAME}
 
 if [ "${SKIP_TRAIN:-0}" != 1 ]; then
-  choreo train "$PACK" -o "$RUN" --config "$CONFIG" --steps "$STEPS" --seed 0 --threads 1
+  mkdir -p "$RUN"
+  if [ "$FAMILY" = graph ]; then
+    "$PY" scripts/train_encoder.py "$PACK" "$RUN/encoder.pt" --steps 2000 --seed 0 --cache "$RUN/cache" --force
+    "$PY" scripts/build_graph.py "$PACK" "$RUN/encoder.pt" "$RUN/model.pt" --cache "$RUN/cache" --force
+  else
+    "$CHOREO" train "$PACK" -o "$RUN" --config "$CONFIG" --steps "$STEPS" --seed 0 --threads 1
+  fi
 fi
 mkdir -p "models/styles/$NAME"
 cp "$RUN/model.pt" "models/$NAME.pt"
@@ -41,18 +57,27 @@ describe() {
 for dir in "$PACK"/*/; do
   style=$(basename "$dir")
   [ "$style" = extra ] && continue
-  choreo fit-style "$dir" --name "$style" --out "models/styles/$NAME/$style.json" --model "models/$NAME.pt" \
+  "$CHOREO" fit-style "$dir" --name "$style" --out "models/styles/$NAME/$style.json" --model "models/$NAME.pt" \
     --description "$(describe "$style")" --force --quiet
 done
-python3 - "$NAME" "$CONFIG" "$DEFAULT" <<'PY'
-import hashlib, json, os, sys
-name, config, make_default = sys.argv[1], sys.argv[2], sys.argv[3] == "1"
+python3 - "$NAME" "$CONFIG" "$DEFAULT" "$FAMILY" <<'PY'
+import glob, hashlib, json, os, sys
+name, config, make_default, family = sys.argv[1], sys.argv[2], sys.argv[3] == "1", sys.argv[4]
+for style_file in glob.glob(f"models/styles/{name}/*.json"):  # no local paths in shipped files
+    data = json.load(open(style_file))
+    for clip in data.get("clips", []):
+        clip.pop("path", None)
+    open(style_file + ".tmp", "w").write(json.dumps(data, indent=2) + "\n")
+    os.replace(style_file + ".tmp", style_file)
 path = "models/registry.json"
 registry = json.load(open(path)) if os.path.exists(path) else {"format_version": 1, "default": None, "models": {}}
 sha = hashlib.sha256(open(f"models/{name}.pt", "rb").read()).hexdigest()
 what = {"paper": "GenDance paper config", "choreo": "GenDance + FiLM style conditioning, beat-accent, pose-spread and style-consistency losses"}
-registry["models"][name] = {"file": f"{name}.pt", "sha256": sha, "styles": f"styles/{name}",
-                            "description": f"{what.get(config, config)}, trained on the coach-v1 pack (10 styles, 67 min)"}
+if family == "graph":
+    description = "motion graph: real coach moves chosen by the style embedding, re-timed to the beats; built from the coach-v1 pack (10 styles, 70 min)"
+else:
+    description = f"{what.get(config, config)}, trained on the coach-v1 pack (10 styles, 67 min)"
+registry["models"][name] = {"file": f"{name}.pt", "sha256": sha, "styles": f"styles/{name}", "description": description}
 if make_default or registry.get("default") is None:
     registry["default"] = name
 tmp = path + ".tmp"

@@ -53,11 +53,9 @@ def test_every_shipped_style_belongs_to_the_model_and_dances(model, song, music)
         assert dance.poses.shape == (music.n_frames, 21, 2), name
         assert np.isfinite(dance.poses).all(), name
         speeds[name] = np.linalg.norm(np.diff(dance.poses, axis=0), axis=-1).mean()
-    # Most styles dance (torso/frame; real dances: 0.02-0.07). Known weakness, in the README: some
-    # samples come out nearly still (krump at 2 of 3 seeds on the example song), so this checks the
-    # majority, not every style.
-    moving = [name for name, speed in speeds.items() if speed > 0.01]
-    assert len(moving) >= len(speeds) // 2, speeds
+        assert dance.metadata["frozen_share"] <= 0.02, (name, dance.metadata["frozen_share"])
+    # every style dances (torso/frame; real dances: 0.02-0.07)
+    assert min(speeds.values()) > 0.01, speeds
 
 
 @pytest.mark.parametrize("name", sorted(registry()))
@@ -115,3 +113,24 @@ def test_corrupted_model_file_is_refused(tmp_path, monkeypatch):
     with pytest.raises(ModelError, match="sha256"):
         choreo.load_model()
     json.loads((tmp_path / "registry.json").read_text())  # the registry itself is intact
+
+
+def test_dances_are_recognised_by_the_independent_classifier(model, song, music, shared_data):
+    """The default's popping, locking and anime dances, 2 seeds each, are classified as their style by
+    choreo.metrics.StyleClassifier (hand-made features, trained here on the pack's real train-split
+    windows only: not the model's own style learner)."""
+    from choreo import metrics as M
+    from choreo.data import list_sources, split_point
+    from choreo.motion_io import read_motion
+    from choreo.skeleton import normalize
+
+    windows, labels = [], []
+    for source in list_sources(shared_data / "coach-v1"):  # motion only: no music is needed here
+        poses = normalize(read_motion(source.motion_path).poses)[0]
+        for window in M.split_windows(poses[: split_point(len(poses))], 4.0, 2.0, 30):
+            windows.append(window)
+            labels.append(source.style)
+    classifier = M.StyleClassifier().fit(windows, labels, seed=0)
+    for name in ("popping", "locking", "anime"):
+        dances = [choreo.generate(song, name, model=model, seed=seed, music=music).poses for seed in range(2)]
+        assert classifier.predict(dances) == [name, name], name

@@ -32,13 +32,6 @@ def main(
 
 
 # Registering the commands: import order is the order of `choreo --help`.
-import importlib as _importlib
-
-for _name in ("extract", "render", "train", "styles", "generate", "evaluate"):
-    try:
-        _importlib.import_module(f"{__name__}.{_name}")
-    except ModuleNotFoundError as _exc:  # a command module not written yet
-        if _exc.name != f"{__name__}.{_name}":
-            raise
+from . import extract, render, train, styles, generate, evaluate  # noqa: E402, F401, I001
 
 __all__ = ["app"]
