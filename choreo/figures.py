@@ -15,6 +15,7 @@ import cv2
 import numpy as np
 
 from .io_utils import atomic_path
+from .metrics import fit_pca
 
 # Tableau-like palette, BGR.
 PALETTE = [(180, 119, 31), (14, 127, 255), (44, 160, 44), (40, 39, 214), (189, 103, 148), (75, 86, 140), (194, 119, 227), (127, 127, 127), (34, 189, 188), (207, 190, 23)]
@@ -25,19 +26,17 @@ def _text(img, text, org, scale=0.45, color=(40, 40, 40), thickness=1):
     cv2.putText(img, text, (int(org[0]), int(org[1])), FONT, scale, color, thickness, cv2.LINE_AA)
 
 
-def pca_2d(points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Project ``(N, D)`` on the first two principal components -> ``(N, 2)`` and explained variance ratios."""
-    centred = points - points.mean(0)
-    _, s, vt = np.linalg.svd(centred, full_matrices=False)
-    var = s**2 / max(1e-12, (s**2).sum())
-    return centred @ vt[:2].T, var[:2]
-
-
 def pca_figure(embeddings: Mapping[str, np.ndarray], title: str = "style embeddings (PCA)", size=(760, 560)) -> np.ndarray:
     """Fig. 3: ``{style: (N, D) embeddings}`` -> BGR image."""
     names = list(embeddings)
     stacked = np.concatenate([np.asarray(embeddings[n], dtype=np.float64) for n in names])
-    projected, var = pca_2d(stacked)
+    if len(stacked) >= 2:
+        pca = fit_pca(stacked, 2)  # choreo.metrics' PCA: the one the style distances are measured in
+        projected, var = pca.transform(stacked), np.nan_to_num(pca.explained_variance_ratio)
+    else:
+        projected, var = np.zeros((len(stacked), 2)), np.zeros(2)
+    if projected.shape[1] < 2:  # a single embedding dimension: draw it on a flat second axis
+        projected, var = np.pad(projected, ((0, 0), (0, 2 - projected.shape[1]))), np.pad(var, (0, 2 - len(var)))
     w, h = size
     img = np.full((h, w, 3), 255, np.uint8)
     left, top, right, bottom = 60, 40, w - 150, h - 50

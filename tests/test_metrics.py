@@ -311,7 +311,7 @@ def test_cli_evaluate_bad_inputs_one_line_errors_and_batch_goes_on(dance_and_mus
     ])  # fmt: skip
     assert result.exit_code == 1
     assert "Traceback" not in result.output and "3 of 4 dance(s) failed" in result.output
-    assert "(T, 21, 2)" in result.output and "not found" in result.output
+    assert "21-joint layout" in result.output and "not found" in result.output  # 17 joints: read as COCO, no torso
     assert len(json.loads(out_json.read_text())["dances"]) == 1  # the good dance is still scored
     mismatch = runner.invoke(app(), ["evaluate", str(folder / "dance.npy"), str(folder / "dance.npy"),
                                      "-M", str(folder / "clicks.wav"), "-M", str(folder / "clicks.wav"), "-M", str(folder / "clicks.wav")])  # fmt: skip
@@ -324,3 +324,79 @@ def app():
     from choreo.cli import app as choreo_app
 
     return choreo_app
+
+
+# ------------------------------------------------------------------------------------------ beat-folded speed
+def test_beat_phase_on_an_uneven_grid():
+    beats = np.array([1.0, 2.0, 4.0])
+    phase = M.beat_phase(np.array([0.5, 1.0, 1.5, 3.0, 3.999, 4.0, 5.0]), beats)
+    assert np.isnan(phase[0]) and np.isnan(phase[5]) and np.isnan(phase[6])  # before the first, from the last beat
+    assert phase[1:5] == pytest.approx([0.0, 0.5, 0.5, 0.9995])
+    assert np.isnan(M.beat_phase(np.array([1.0]), np.array([0.5]))).all()  # one beat: no grid
+
+
+def test_speed_swing_of_a_dance_that_stops_on_every_beat():
+    """Speed |sin(pi phase)|: bins 0 and 11 hold 0.130 of the peak, bins 5 and 6 0.989, the mean is 2/pi,
+    so the swing is (0.989 - 0.130) / 0.637 = 1.35 (a beat period of 0.53 s spreads the frames over the phases)."""
+    dance = stop_on_beats(0.53, 0.2, 60.0)
+    beats = beat_grid(0.53, 0.2, 60.0)
+    folded = M.folded_speed(dance, beats)
+    assert folded.shape == (12,) and np.argmin(folded) in (0, 11) and np.argmax(folded) in (5, 6)
+    assert M.speed_swing(dance, beats) == pytest.approx(1.349, abs=0.03)
+    # the same dance on a grid half a beat off: still a swing (folding finds the pulse wherever it sits)
+    assert M.speed_swing(dance, beats + 0.265) == pytest.approx(1.349, abs=0.03)
+
+
+def test_speed_swing_of_an_even_speed_and_undefined_cases():
+    t = np.arange(600) / FPS
+    dance = np.repeat(rest_pose()[None], 600, axis=0)
+    dance[:, :, 0] += 0.7 * t[:, None]  # constant speed 0.7: every phase alike
+    beats = beat_grid(0.47, 0.1, 20.0)
+    assert M.folded_speed(dance, beats) == pytest.approx(np.full(12, 0.7), rel=1e-6)
+    assert M.speed_swing(dance, beats) == pytest.approx(0.0, abs=1e-6)
+    assert np.isnan(M.speed_swing(np.repeat(rest_pose()[None], 600, axis=0), beats))  # a still dance
+    assert np.isnan(M.speed_swing(dance, np.array([1.0])))  # no beat grid
+
+
+# ------------------------------------------------------------------------------------------ novelty
+def test_nearest_distances_match_brute_force():
+    rng = np.random.default_rng(3)
+    q, r = rng.normal(size=(37, 5)), rng.normal(size=(101, 5))
+    brute = np.sqrt(((q[:, None] - r[None]) ** 2).sum(-1)).min(axis=1)
+    assert M.nearest_distances(q, r, batch=8) == pytest.approx(brute, abs=1e-9)
+    assert M.nearest_distances(np.zeros((0, 5)), r).shape == (0,)
+
+
+def test_novelty_features_drop_the_position_and_measure_rms():
+    dance = stop_on_beats(0.5, 0.0, 6.0)
+    feats = M.novelty_features([dance])
+    assert feats.shape == (3, 30 * 21 * 2)  # 6 s -> three 2-s windows, every 2nd frame
+    moved = M.novelty_features([dance + np.array([3.0, -1.0])])
+    assert moved == pytest.approx(feats, abs=1e-5)  # where the dancer stands does not count
+    # one joint 0.42 further from the others in every frame: RMS distance 0.42 / sqrt(42) per coordinate
+    shifted = dance.copy()
+    shifted[:, 0, 0] += 0.42
+    distance = np.linalg.norm(M.novelty_features([shifted])[0] - feats[0])
+    assert distance == pytest.approx(0.42 * np.sqrt(1 - 1 / 21) / np.sqrt(42), rel=1e-3)
+    assert M.novelty_features([dance[:59]]).shape[0] == 0  # shorter than a window
+
+
+def test_novelty_ratio_tells_replays_from_new_dances():
+    rng = np.random.default_rng(0)
+    train = [stop_on_beats(rng.uniform(0.4, 0.7), rng.uniform(0, 1), 8.0, seed=s) for s in range(30)]
+    held_out = [stop_on_beats(rng.uniform(0.4, 0.7), rng.uniform(0, 1), 8.0, seed=100 + s) for s in range(10)]
+    train_feats = M.novelty_features(train, hop_s=1 / 6)
+    real_feats = M.novelty_features(held_out)
+    replays = M.novelty_features([t[30:150] for t in train[:10]])  # training windows, a second in: 2 each
+    fresh = M.novelty_features([stop_on_beats(rng.uniform(0.4, 0.7), rng.uniform(0, 1), 8.0, seed=200 + s) for s in range(10)])
+    replay = M.novelty_ratio(replays, real_feats, train_feats)
+    new = M.novelty_ratio(fresh, real_feats, train_feats)
+    assert replay["ratio"] < 0.1 and replay["windows"] == 20
+    assert 0.6 < new["ratio"] < 1.6
+    assert np.isnan(M.novelty_ratio(np.zeros((0, 5)), real_feats, train_feats)["ratio"])
+
+
+def test_pca_explained_variance_ratio():
+    x = np.array([[-3.0, 0.0], [3.0, 0.0], [0.0, 1.0], [0.0, -1.0]])
+    pca = M.fit_pca(x, n_components=1)
+    assert pca.explained_variance_ratio == pytest.approx([18 / 20])

@@ -10,10 +10,10 @@ from typing import Annotated, Any, List, Optional
 import numpy as np
 import typer
 
+from ..constants import FPS
 from ..errors import AudioError, ChoreoError, DataError, MotionError, OutputError
 from ._common import Force, Quiet, command, console, out, progress, report_batch
 
-FPS = 30
 MIN_FRAMES = 30  # one second: shorter dances have no meaningful rhythm numbers
 MOTION_SUFFIXES = (".npy", ".npz", ".json", ".bvh", ".csv")
 
@@ -30,8 +30,8 @@ def _to_model_space(poses: np.ndarray, confidence: Optional[np.ndarray] = None) 
 
 
 def load_dance(path: Path) -> np.ndarray:
-    """A dance file -> (T, 21, 2) float32 model space. ``.npy`` is read with numpy; anything else with
-    ``choreo.motion_io.read_motion`` (converted to the 21 joints, projected, y up)."""
+    """A dance file -> (T, 21, 2) float32 model space, read with ``choreo.motion_io.read_motion`` (a
+    ``.npy`` of ``choreo generate`` as it is; any other motion file converted to the 21 joints, projected, y up)."""
     return _load(path)[0]
 
 
@@ -41,24 +41,14 @@ def _load(path: Path) -> tuple[np.ndarray, Optional[Path], float, Optional[np.nd
     path = Path(path)
     if not path.exists():
         raise MotionError(f"{path}: file not found")
-    confidence, song, offset, own_beats = None, None, 0.0, None
-    if path.suffix.lower() == ".npy" and path.is_file():
-        try:
-            from ..io_utils import load_numpy
+    from ..motion_io import read_motion  # imported when needed: `choreo --help` stays fast
 
-            poses = load_numpy(path, archive=False)
-        except (OSError, ValueError, EOFError) as exc:
-            raise MotionError(f"{path}: not a readable .npy file ({exc})") from None
-    else:
-        try:
-            from ..motion_io import read_motion
-        except ModuleNotFoundError:
-            raise MotionError(f"{path}: only .npy dances can be read (choreo.motion_io is not installed)") from None
-        motion = read_motion(path)
-        poses, confidence = motion.poses, getattr(motion, "confidence", None)
-        song, offset = getattr(motion, "music", None), float(getattr(motion, "music_offset_s", 0.0) or 0.0)
-        if getattr(motion, "beat_times", None) is not None and len(motion.beat_times) >= 2:
-            own_beats = np.asarray(motion.beat_times, dtype=np.float64)
+    motion = read_motion(path)
+    poses, confidence = motion.poses, motion.confidence
+    song, offset = motion.music, float(motion.music_offset_s or 0.0)
+    own_beats = None
+    if motion.beat_times is not None and len(motion.beat_times) >= 2:
+        own_beats = np.asarray(motion.beat_times, dtype=np.float64)
     poses = np.asarray(poses)
     if poses.ndim != 3 or poses.shape[1:] != (21, 2) or not np.issubdtype(poses.dtype, np.number):
         raise MotionError(f"{path}: expected poses of shape (T, 21, 2), got {poses.shape} {poses.dtype}")
@@ -86,10 +76,8 @@ def music_beats(song: Path) -> np.ndarray:
     song = Path(song)
     if not song.is_file():
         raise AudioError(f"{song}: music file not found")
-    try:
-        from ..api import load_music
-    except ModuleNotFoundError:  # the API is not importable: go straight to the music features
-        from ..audio import extract_music as load_music
+    from ..api import load_music
+
     beats = np.asarray(load_music(song).beat_times, dtype=np.float64)
     if len(beats) < 2:
         raise AudioError(f"{song}: fewer than 2 beats found; no rhythm to score against")
@@ -103,11 +91,11 @@ def _reference_files(path: Path) -> list[tuple[Path, bool]]:
     if not path.is_dir():
         raise DataError(f"--reference {path}: not found")
     if (path / "manifest.json").is_file() or any(p.is_dir() for p in path.iterdir()):
-        try:
-            from ..data import list_sources
+        from ..data import list_sources
 
+        try:
             sources = list_sources(path)
-        except (ModuleNotFoundError, ChoreoError):
+        except ChoreoError:
             sources = []
         if sources:
             return [(s.motion_path, True) for s in sources]
