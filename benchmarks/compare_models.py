@@ -1,10 +1,12 @@
 """The README's model-comparison tables, from the results.json files of benchmarks/evaluate_model.py.
 
-    python benchmarks/compare_models.py gendance-v2=results-v2/results.json gendance-v1=results-v1/results.json
+    python benchmarks/compare_models.py v2=results-v2/results.json graph=results-graph/results.json
 
+One ``evaluate_model.py --model A --model B`` run already gives one table; this joins runs made apart.
 Every file must come from the same held-out music and seeds (the script checks the song lists). The
-real and baseline rows are taken from the first file; each model contributes its own row and its
-"no style embedding" row. A second table puts the issue's targets side by side.
+real and baseline rows are taken from the first file; each model of each file contributes its row and
+its "no style embedding" row (named ``NAME`` when the file holds one model, else ``NAME/label``). A
+second table puts issue 10's targets side by side.
 """
 
 from __future__ import annotations
@@ -14,25 +16,32 @@ import json
 import sys
 from pathlib import Path
 
+sys.path.insert(0, str(Path(__file__).resolve().parent))  # the choreo_eval parts beside this script
 
-def _fmt(value, digits: int = 2) -> str:
-    if value is None:
-        return "–"
-    if isinstance(value, float):
-        return f"{value:.{digits}f}"
-    return str(value)
+from choreo_eval.common import fmt, markdown_table, pct  # noqa: E402
+from choreo_eval.sections import UNSTYLED  # noqa: E402
+
+HEADERS = ["row", "BAS own", "BAS shifted", "**gain** (95 % CI)", "FID_k ↓", "Div_k", "frozen max", "novelty", "swing",
+           "Style_d ↑", "recognised (balanced)", "tempo follows (tracks)", "targets met"]  # fmt: skip
 
 
-def _row(label: str, summary: dict, recognised: str, tempo: str) -> str:
-    bas, style = summary["bas"], summary.get("style") or {}
+def _cells(label: str, summary: dict, recognised: str = "–", tempo: str = "–", met: str = "–") -> list[str]:
+    bas = summary["bas"]
     low, high = bas.get("gain_ci") or (None, None)
-    gain = _fmt(bas.get("gain")) + (f" ({low:.2f}-{high:.2f})" if low is not None and high is not None else "")
-    cells = [
-        label, _fmt(bas.get("own"), 3), _fmt(bas.get("shifted"), 3), gain,
-        _fmt(summary["fid_k"], 1), _fmt(summary["div_k"]), _fmt(summary["bone_cv"]), _fmt(summary["frozen_share"], 3),
-        _fmt(style.get("consistency")), _fmt(style.get("diversity")), recognised, tempo,
-    ]
-    return "| " + " | ".join(cells) + " |"
+    gain = fmt(bas.get("gain"), 2) + (f" ({low:.2f}-{high:.2f})" if low is not None and high is not None else "")
+    return [label, fmt(bas.get("own")), fmt(bas.get("shifted")), gain, fmt(summary.get("fid_k"), 1), fmt(summary.get("div_k"), 2),
+            pct(summary.get("frozen_max")), fmt((summary.get("novelty") or {}).get("ratio"), 2), fmt(summary.get("swing_median"), 2),
+            fmt((summary.get("style") or {}).get("diversity"), 2), recognised, tempo, met]  # fmt: skip
+
+
+def model_rows(named: list[tuple[str, dict]]) -> list[tuple[str, str, dict]]:
+    """(row name, label inside its file, that file's results) of every model of every file."""
+    rows = []
+    for name, result in named:
+        labels = [m["label"] for m in result["models"]]
+        for label in labels:
+            rows.append((name if len(labels) == 1 else f"{name}/{label}", label, result))
+    return rows
 
 
 def tables(named: list[tuple[str, dict]]) -> str:
@@ -41,31 +50,31 @@ def tables(named: list[tuple[str, dict]]) -> str:
     for name, result in named[1:]:
         if result.get("held_out_songs") != songs:
             raise SystemExit(f"{name}: evaluated on other held-out songs than {first_name}; rerun with the same data and seed")
-    lines = [
-        "| row | BAS own | BAS shifted | **gain** (95 % CI) | FID_k ↓ | Div_k | bone CV | frozen | Style_c ↓ | Style_d ↑ | recognised (balanced) | tempo follows (tracks) |",
-        "|---|---|---|---|---|---|---|---|---|---|---|---|",
-    ]
-    real = first["held_out"]["real"]["summary"]
-    lines.append(_row("real", real, _fmt(first["recognition"]["held_out_real"]["balanced"]), "–"))
-    for name, result in named:
+    rows = [_cells("real", first["held_out"]["real"]["summary"], fmt(first["recognition"]["held_out_real"]["balanced"], 2))]
+    models = model_rows(named)
+    for row_name, label, result in models:
         held = result["held_out"]
-        tempo_ok = sum(t["follow_share"] > 0.5 for t in result["tempo"])
-        tempo = f"{tempo_ok} of {len(result['tempo'])}"
-        lines.append(_row(f"**{name}**", held["choreo"]["summary"], _fmt(result["recognition"]["choreo"]["dances"]["balanced"]), tempo))
-        if "no style embedding" in held:
-            lines.append(_row(f"{name}, no style embedding", held["no style embedding"]["summary"], "–", "–"))
-        if "no contrastive" in held:
-            lines.append(_row(f"{name}, no contrastive loss", held["no contrastive"]["summary"],
-                              _fmt(result["recognition"].get("no contrastive", {}).get("dances", {}).get("balanced")), "–"))
-    lines.append(_row("baseline (random real window)", first["held_out"]["baseline"]["summary"], "–", "–"))
-    lines += ["", "| target | " + " | ".join(name for name, _ in named) + " |", "|---|" + "---|" * len(named)]
-    targets = [t["target"] for t in first["targets"]]
-    for i, target in enumerate(targets):
-        cells = []
-        for _, result in named:
-            t = result["targets"][i]
-            cells.append(f"{t['value']} {'(met)' if t['met'] else '**(missed)**'}")
-        lines.append(f"| {target} | " + " | ".join(cells) + " |")
+        tempo = result["tempo"][label]
+        followed = sum(t["follow_share"] > 0.5 for t in tempo)
+        targets = result["targets"][label]
+        met = f"{sum(bool(t['met']) for t in targets)} of {len(targets)}"
+        balanced = fmt(result["every_style"]["models"][label]["windows"]["balanced"], 2)
+        rows.append(_cells(f"**{row_name}**", held[label]["summary"], balanced, f"{followed} of {len(tempo)}", met))
+        if label + UNSTYLED in held:
+            rows.append(_cells(f"{row_name}{UNSTYLED}", held[label + UNSTYLED]["summary"]))
+    rows.append(_cells("baseline (random real window)", first["held_out"]["baseline"]["summary"]))
+    lines = [markdown_table(HEADERS, rows), ""]
+    names = []
+    for _, label, result in models:
+        names += [t["target"] for t in result["targets"][label] if t["target"] not in names]
+    target_rows = []
+    for target in names:
+        cells = [target]
+        for _, label, result in models:
+            t = next((t for t in result["targets"][label] if t["target"] == target), None)
+            cells.append("–" if t is None else f"{t['value']} {'(met)' if t['met'] else '**(missed)**'}")
+        target_rows.append(cells)
+    lines.append(markdown_table(["target"] + [row_name for row_name, _, _ in models], target_rows))
     return "\n".join(lines)
 
 
@@ -84,7 +93,7 @@ def main(argv=None) -> None:
             raise SystemExit(f"{path}: not a readable results.json ({exc})") from None
     try:
         print(tables(named))
-    except (KeyError, TypeError, IndexError, ValueError) as exc:
+    except (KeyError, TypeError, IndexError, ValueError, StopIteration) as exc:
         raise SystemExit(f"not the results.json of benchmarks/evaluate_model.py: no {exc} in it") from None
 
 

@@ -1,8 +1,9 @@
-"""benchmarks/evaluate_model.py end to end in --quick mode, on a tiny model trained here on four real clips.
+"""benchmarks/evaluate_model.py end to end in --quick mode, on tiny models trained here on real clips.
 
 The data folder is a hand-made layout in tmp_path: symlinks to four pack clips (popping, locking, anime,
 waltz) and, beside the waltz clip, a synthesised drum loop as its music (nothing from the pack is copied,
-and no real song has to be decoded).
+and no real song has to be decoded). A second tiny model is trained on the same folder without the
+locking clip: the leave-one-style-out row fits locking from its clips.
 """
 
 from __future__ import annotations
@@ -45,6 +46,13 @@ def tiny_setup(tmp_path_factory, shared_data):
     write_wav(data / "waltz" / f"{CLIPS['waltz']}.wav", drum_loop(110, seconds, sr=22050), 22050)
     config = replace(tiny_train_config(), steps=8, vae_steps=10, yaw_degrees=(0.0,), num_threads=1, eval_every=1000)
     train(data, root / "run", ModelConfig.tiny(), config, cache_dir=root / "cache")
+    no_locking = root / "data-no-locking"
+    for style, clip in CLIPS.items():
+        if style != "locking":
+            (no_locking / style).mkdir(parents=True)
+            for file in (data / style).iterdir():
+                (no_locking / style / file.name).symlink_to(file.resolve())
+    train(no_locking, root / "run-no-locking", ModelConfig.tiny(), config, cache_dir=root / "cache")
     return root, data
 
 
@@ -52,15 +60,18 @@ def test_quick_run_writes_tables_json_and_pictures(tiny_setup, capsys):
     root, data = tiny_setup
     script = load_script()
     out = root / "out"
-    argv = ["--model", str(root / "run" / "model.pt"), "--data", str(data), "--cache", str(root / "cache"),
+    argv = ["--model", str(root / "run" / "model.pt"), "--label", "full", "--model", str(root / "run-no-locking" / "model.pt"),
+            "--fit-styles-from-clips", "locking", "--data", str(data), "--cache", str(root / "cache"),
             "--out-dir", str(out), "--quick", "--tempi", "120", "--tempo-seconds", "8"]  # fmt: skip
     results = script.main(argv)
     printed = capsys.readouterr().out
 
-    for heading in ("### Held-out music", "### Style recognisability", "### Tempo following", "### Targets of issue 6", "### Runtime"):
+    for heading in ("### Held-out music", "### Every style", "### Styles fitted from clips", "### Tempo following",
+                    "### Targets of issue 10", "### Runtime"):  # fmt: skip
         assert heading in printed
+    assert [m["label"] for m in results["models"]] == ["full", "run-no-locking"]  # --label, else the run folder
     held = results["held_out"]
-    assert set(held) == {"real", "choreo", "no style embedding", "baseline"}  # no ablation model given
+    assert list(held) == ["real", "full", "full, no style embedding", "run-no-locking", "run-no-locking, no style embedding", "baseline"]
     assert [s["style"] for s in results["held_out_songs"]] == ["waltz"]  # the only clip with music
     n_real = held["real"]["summary"]["n_dances"]
     for name, row in held.items():
@@ -68,16 +79,35 @@ def test_quick_run_writes_tables_json_and_pictures(tiny_setup, capsys):
         bas = row["summary"]["bas"]
         assert 0.0 <= bas["own"] <= 1.0 and 0.0 <= bas["shifted"] <= 1.0
         assert all(np.isfinite(d["jitter"]) and 0.0 <= d["frozen_share"] <= 1.0 for d in row["dances"])
+        assert np.isfinite(row["summary"]["swing_median"]) and row["summary"]["novelty"]["ratio"] > 0
     # generated dances are as long as the held-out music they were made for
-    assert [d["frames"] for d in held["choreo"]["dances"]] == [d["frames"] for d in held["real"]["dances"]]
-    rec = results["recognition"]
+    assert [d["frames"] for d in held["full"]["dances"]] == [d["frames"] for d in held["real"]["dances"]]
+    # the same seeds for both models: the same baseline and real rows serve both
+    assert [d["song"] for d in held["full"]["dances"]] == [d["song"] for d in held["run-no-locking"]["dances"]]
+    rec, every = results["recognition"], results["every_style"]
     assert set(rec["held_out_real"]) >= set(CLIPS)
-    assert all(0.0 <= v <= 1.0 for v in rec["choreo"]["dances"].values())
-    assert [r["bpm"] for r in results["tempo"]] == [120, 120]  # click and drums
+    for label in ("full", "run-no-locking"):
+        model = every["models"][label]
+        assert set(model["per_style"]) == set(CLIPS)  # every style fitted, locking too for the second
+        assert all(0.0 <= v <= 1.0 for v in model["windows"].values())
+        for style, row in model["per_style"].items():
+            assert set(row["frozen_max_by_seed"]) == {"0"} and row["novelty"]["windows"] > 0
+    assert every["models"]["full"]["per_style"]["locking"]["unseen"] is False
+    assert every["models"]["run-no-locking"]["per_style"]["locking"]["unseen"] is True
+    loso = results["loso"]["rows"]["run-no-locking"]["locking"]
+    assert loso["unseen"] is True and loso["reference"] == "full"
+    assert loso["reference_recognition"] == every["models"]["full"]["windows"]["locking"]
+    assert [r["bpm"] for r in results["tempo"]["full"]] == [120, 120]  # click and drums
+    names = [t["target"] for t in results["targets"]["run-no-locking"]]
+    assert any(n.startswith("locking fitted from clips") for n in names)
+    assert not any(n.startswith("locking fitted from clips") for n in (t["target"] for t in results["targets"]["full"]))
+    assert all(t["met"] in (True, False) for ts in results["targets"].values() for t in ts)
+    assert "yes" in printed or "**no**" in printed
 
     saved = json.loads((out / "results.json").read_text())
-    assert saved["settings"]["quick"] is True and saved["targets"]
-    for name in ("style-pca.png", "style-attention.png", "sheet-popping.png", "sheet-locking.png", "sheet-anime.png"):
+    assert saved["settings"]["quick"] is True and saved["targets"]["full"]
+    for name in ("style-pca.png", "style-attention.png", "sheet-popping.png", "sheet-locking.png", "sheet-anime.png",
+                 "run-no-locking-sheet-locking.png"):  # fmt: skip
         assert (out / name).stat().st_size > 1000
 
     # an existing output is refused (before any work) unless --force
@@ -85,6 +115,40 @@ def test_quick_run_writes_tables_json_and_pictures(tiny_setup, capsys):
         script.main(argv)
     assert exc.value.code == 1
     assert "already exists" in capsys.readouterr().err
+    with pytest.raises(SystemExit) as exc:
+        script.main(argv[:2] + ["--fit-styles-from-clips", "tango", "--data", str(data), "--out-dir", str(root / "other"), "--quick"])
+    assert exc.value.code == 1 and "tango" in capsys.readouterr().err
+
+
+def test_unstyled_row_calls_the_generator_with_a_zero_embedding():
+    """Both generator signatures are served: the families' generate(music, embedding, *, seed) and the old one."""
+    script = load_script()
+    from choreo_eval.common import generate_unstyled
+
+    class Music:
+        features, beat_times = np.zeros((5, 36), np.float32), np.array([0.1])
+
+    calls = []
+
+    class New:
+        style_encoder = type("E", (), {"embedding_dim": 3})()
+
+        def generate(self, music, style_embedding, *, seed, init_pose=None, progress=None, style_strength=1.0):
+            calls.append(("new", music, np.asarray(style_embedding).tolist(), seed))
+            return np.zeros((5, 21, 2))
+
+    class Old:
+        config = type("C", (), {"style_gru_units": 2})()
+
+        def generate(self, features, beat_times, style_embedding, init_pose=None, seed=None):
+            calls.append(("old", features.shape, np.asarray(style_embedding).tolist(), seed))
+            return np.zeros((5, 21, 2))
+
+    music = Music()
+    assert generate_unstyled(New(), music, 7).shape == (5, 21, 2)
+    assert generate_unstyled(Old(), music, 8).shape == (5, 21, 2)
+    assert calls == [("new", music, [0.0, 0.0, 0.0], 7), ("old", (5, 36), [0.0, 0.0], 8)]
+    assert script is not None
 
 
 def test_compare_models_tables_from_results_files(tiny_setup, tmp_path, capsys):
@@ -97,15 +161,16 @@ def test_compare_models_tables_from_results_files(tiny_setup, tmp_path, capsys):
     compare = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(compare)
     other = json.loads(json.dumps(results))
-    other["held_out"]["choreo"]["summary"]["fid_k"] = 123.25
+    other["held_out"]["full"]["summary"]["fid_k"] = 123.25
     (tmp_path / "a.json").write_text(json.dumps(results))
     (tmp_path / "b.json").write_text(json.dumps(other))
     compare.main([f"one={tmp_path / 'a.json'}", f"two={tmp_path / 'b.json'}"])
     printed = capsys.readouterr().out
     rows = [line for line in printed.splitlines() if line.startswith("| **")]
-    assert [r.split(" | ")[0] for r in rows] == ["| **one**", "| **two**"]
-    assert "123.2" in rows[1] and "123.2" not in rows[0]
-    assert printed.count("(met)") + printed.count("(missed)") == 2 * len(results["targets"])
+    assert [r.split(" | ")[0] for r in rows] == ["| **one/full**", "| **one/run-no-locking**", "| **two/full**", "| **two/run-no-locking**"]
+    assert "123.2" in rows[2] and "123.2" not in rows[0]
+    n_targets = sum(len(ts) for ts in results["targets"].values())
+    assert printed.count("(met)") + printed.count("(missed)") == 2 * n_targets
     other["held_out_songs"] = []
     (tmp_path / "b.json").write_text(json.dumps(other))
     with pytest.raises(SystemExit, match="other held-out songs"):

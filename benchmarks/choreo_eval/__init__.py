@@ -1,0 +1,1 @@
+"""Parts of benchmarks/evaluate_model.py (imported with the benchmarks folder on sys.path)."""
