@@ -400,3 +400,12 @@ def test_pca_explained_variance_ratio():
     x = np.array([[-3.0, 0.0], [3.0, 0.0], [0.0, 1.0], [0.0, -1.0]])
     pca = M.fit_pca(x, n_components=1)
     assert pca.explained_variance_ratio == pytest.approx([18 / 20])
+
+
+def test_cut_windows_is_the_one_cutter():
+    dance = np.arange(10)[:, None, None] * np.ones((1, 21, 2))
+    assert [w[0, 0, 0] for w in M.cut_windows(dance, 4)] == [0, 4]  # the tail that does not fill a window is dropped
+    assert [w[0, 0, 0] for w in M.cut_windows(dance, 4, 3)] == [0, 3, 6]
+    assert len(M.cut_windows(dance, 10)) == 1 and len(M.cut_windows(dance, 11)) == 1  # short: itself...
+    assert M.cut_windows(dance, 11, keep_short=False) == []  # ...or nothing
+    assert [len(w) for w in M.split_windows(dance, 0.2, fps=20)] == [4, 4]  # seconds -> frames

@@ -275,7 +275,7 @@ def random_train_window(data: TrainingData, style: str, length: int, rng: np.ran
 # ------------------------------------------------------------------------------------------- scoring
 def segments(dances: Sequence[np.ndarray], length: int) -> list[np.ndarray]:
     """Non-overlapping segments of ``length`` frames of every dance (a shorter dance gives none)."""
-    return [d[s : s + length] for d in dances for s in range(0, len(d) - length + 1, length)]
+    return [w for d in dances for w in M.cut_windows(d, length, keep_short=False)]
 
 
 def kinetic(dances: Sequence[np.ndarray], length: int) -> np.ndarray:

@@ -32,7 +32,7 @@ The modules: ``motion`` (speed curves, dance beats, windows), ``rhythm``, ``real
 
 from ..constants import FPS
 from .classifier import ClassifierConfig, StyleClassifier, mirror_poses, window_features
-from .motion import MOTION_SMOOTH_S, joint_speeds, mean_joint_speed, motion_beats, split_windows
+from .motion import MOTION_SMOOTH_S, cut_windows, joint_speeds, mean_joint_speed, motion_beats, split_windows
 from .novelty import NOVELTY_WINDOW_S, nearest_distances, novelty_features, novelty_ratio
 from .realism import (
     PCA,
@@ -66,7 +66,7 @@ from .rhythm import (
 __all__ = [
     "BEAT_SIGMA_S", "FPS", "MOTION_SMOOTH_S", "NOVELTY_WINDOW_S", "PCA", "SWING_BINS", "TEMPO_MULTIPLES",
     "ClassifierConfig", "FeatureStats", "StyleClassifier", "beat_alignment", "beat_alignment_report",
-    "beat_period", "beat_phase", "bone_length_stability", "dance_metrics", "diversity", "dominant_period",
+    "beat_period", "beat_phase", "bone_length_stability", "cut_windows", "dance_metrics", "diversity", "dominant_period",
     "evaluate_dances", "fit_pca", "folded_speed", "frechet_distance", "frozen_share", "jitter",
     "joint_speeds", "kinetic_features", "local_beat_periods", "mean_joint_speed", "mirror_poses",
     "motion_beats", "nearest_distances", "novelty_features", "novelty_ratio", "shift_beats", "speed_swing",

@@ -116,19 +116,25 @@ def motion_beats(
     return (idx + offsets + 0.5) / fps  # speed sample i sits between frames i and i+1
 
 
-def split_windows(poses: np.ndarray, window_s: float = 4.0, hop_s: Optional[float] = None, fps: float = FPS) -> list[np.ndarray]:
+def split_windows(
+    poses: np.ndarray, window_s: float = 4.0, hop_s: Optional[float] = None, fps: float = FPS, keep_short: bool = True
+) -> list[np.ndarray]:
     """Cut a dance (T, J, 2) into windows of ``window_s`` seconds every ``hop_s`` (default: no overlap).
 
-    A dance shorter than one window gives itself as the only window.
+    A dance shorter than one window gives itself as the only window (``keep_short``) or nothing.
     """
-    return _cut(poses, int(round(window_s * fps)), int(round((hop_s or window_s) * fps)))
+    return cut_windows(poses, int(round(window_s * fps)), int(round((hop_s or window_s) * fps)), keep_short)
 
 
-def _cut(poses: np.ndarray, size: int, hop: int) -> list[np.ndarray]:
-    """Windows of ``size`` frames every ``hop`` frames; a dance of at most ``size`` frames is its only window."""
-    if len(poses) <= size:
-        return [np.asarray(poses)]
+def cut_windows(poses: np.ndarray, size: int, hop: Optional[int] = None, keep_short: bool = True) -> list[np.ndarray]:
+    """The one window cutter: windows of ``size`` frames starting every ``hop`` frames (default ``size``:
+    no overlap) at frame 0, the tail that does not fill a window left out; a dance shorter than ``size``
+    frames gives itself as the only window when ``keep_short``, else nothing. (T, ...) -> list of views."""
+    hop = max(1, int(hop or size))
+    if len(poses) < size:
+        return [np.asarray(poses)] if keep_short else []
     return [np.asarray(poses[s : s + size]) for s in range(0, len(poses) - size + 1, hop)]
+
 
 
 def _nanmean(values: Sequence[float]) -> float:

@@ -14,6 +14,7 @@ from typing import Optional, Sequence
 import numpy as np
 
 from ..constants import FPS
+from .motion import cut_windows
 
 NOVELTY_WINDOW_S = 2.0  # window length
 NOVELTY_FRAME_STEP = 2  # every 2nd frame of a window enters its feature (15 fps is plenty for a distance)
@@ -39,8 +40,8 @@ def novelty_features(
     rows = []
     for dance in dances:
         dance = np.asarray(dance, dtype=np.float64)[..., :2]
-        for start in range(0, len(dance) - size + 1, hop):
-            window = dance[start : start + size : frame_step]
+        for window in cut_windows(dance, size, hop, keep_short=False):
+            window = window[::frame_step]
             window = window - window.reshape(-1, 2).mean(axis=0)
             rows.append(window.ravel())
     if not rows:

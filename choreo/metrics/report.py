@@ -8,7 +8,7 @@ import numpy as np
 
 from ..constants import FPS
 from .classifier import StyleClassifier
-from .motion import _as_poses, _cut, _nanmean
+from .motion import _as_poses, _nanmean, cut_windows
 from .realism import FeatureStats, bone_length_stability, diversity, frechet_distance, frozen_share, jitter, kinetic_features
 from .rhythm import beat_alignment_report, beat_period, dominant_period, tempo_following
 
@@ -47,7 +47,7 @@ def dance_metrics(
 
 
 def _segments(dances: Sequence[np.ndarray], length: int) -> list[np.ndarray]:
-    return [window for dance in dances for window in _cut(dance, length, length)]
+    return [window for dance in dances for window in cut_windows(dance, length)]
 
 
 def evaluate_dances(
