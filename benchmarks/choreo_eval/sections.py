@@ -43,7 +43,8 @@ class References:
         self.kinetic_by_style = {s: kinetic([held[c.name] for c in clips], self.length) for s, clips in data.by_style.items()}
         self.train_novelty = M.novelty_features([c.model_poses()[: c.train_end] for c in data.clips], hop_s=counts.novelty_train_hop_s)
         self.real_novelty = {s: M.novelty_features([held[c.name] for c in clips]) for s, clips in data.by_style.items()}
-        self.real_novelty_all = np.concatenate([v for v in self.real_novelty.values() if len(v)])
+        parts = [v for v in self.real_novelty.values() if len(v)]
+        self.real_novelty_all = np.concatenate(parts) if parts else np.zeros((0, 0), np.float32)
         self.real_swing = {}  # every clip with beats, its held-out split on its own beat times
         for style, clips in data.by_style.items():
             values = [swing_of(held[c.name], held_out_beats(c)) for c in clips if c.has_beats]

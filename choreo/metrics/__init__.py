@@ -24,11 +24,11 @@ What is here (and which published recipe each follows):
 - :class:`StyleClassifier`: an independent style classifier (hand-crafted window features + multinomial
   logistic regression), NOT the model's own style learner.
 - :func:`evaluate_dances`: all the applicable metrics for a set of dances.
+- Windows: :func:`cut_windows` (frames) and :func:`split_windows` (seconds), the one window cutter.
 
 The modules: ``motion`` (speed curves, dance beats, windows), ``rhythm``, ``realism``, ``novelty``,
 ``classifier``, ``report``; every public name is re-exported here (``from choreo import metrics as M``).
 """
-
 
 from ..constants import FPS
 from .classifier import ClassifierConfig, StyleClassifier, mirror_poses, window_features
