@@ -45,6 +45,9 @@ class References:
         self.real_novelty = {s: M.novelty_features([held[c.name] for c in clips]) for s, clips in data.by_style.items()}
         parts = [v for v in self.real_novelty.values() if len(v)]
         self.real_novelty_all = np.concatenate(parts) if parts else np.zeros((0, 0), np.float32)
+        # the held-out real dances' own frozen share, max over the style's clips (context for the 2 % target)
+        self.real_frozen = {s: max((M.frozen_share(held[c.name]) for c in clips if len(held[c.name]) > 1), default=float("nan"))
+                            for s, clips in data.by_style.items()}  # fmt: skip
         self.real_swing = {}  # every clip with beats, its held-out split on its own beat times
         for style, clips in data.by_style.items():
             values = [swing_of(held[c.name], held_out_beats(c)) for c in clips if c.has_beats]
@@ -245,6 +248,7 @@ def every_style(entries: Sequence[Entry], chosen: Sequence[Song], data: Training
     base["fid_k_median_style"] = nanmedian([v["fid_k"] for v in base["per_style"].values()])
     out["baseline"] = base
     out["real_swing"] = refs.real_swing
+    out["real_frozen_max"] = refs.real_frozen
     out["seeds"] = seeds
     return out, generated
 

@@ -174,9 +174,10 @@ def print_tables(results: dict) -> None:
 
     print("\nPer style: FID_k (vs the style's held-out real segments; baseline = random train-split windows of the style), "
           "novelty (1 = as new as held-out real dancing, < 0.5 = replays), beat-folded speed swing (median over dances; "
-          "real = held-out split of the style's clips with beats, on their own beats), frozen share (max over dances, per seed)\n")  # fmt: skip
+          "real = held-out split of the style's clips with beats, on their own beats), frozen share (max over dances, per seed; "
+          "real = max over the style's held-out clips)\n")  # fmt: skip
     headers = ["style", "FID_k baseline"] + [f"FID_k {l}" for l in labels] + ["novelty baseline"] + [f"novelty {l}" for l in labels]
-    headers += ["swing real"] + [f"swing {l}" for l in labels] + [f"frozen {l} (seeds)" for l in labels]
+    headers += ["swing real"] + [f"swing {l}" for l in labels] + ["frozen real (max)"] + [f"frozen {l} (seeds)" for l in labels]
     rows = []
     for style in styles:
         base = every["baseline"]["per_style"].get(style, {})
@@ -186,12 +187,13 @@ def print_tables(results: dict) -> None:
         row += [fmt(every["models"][l]["per_style"].get(style, {}).get("novelty", {}).get("ratio"), 2) for l in labels]
         row += [fmt(every["real_swing"].get(style, {}).get("median"), 2)]
         row += [fmt(every["models"][l]["per_style"].get(style, {}).get("swing"), 2) for l in labels]
+        row += [pct(every.get("real_frozen_max", {}).get(style))]
         row += [" / ".join(pct(v) for v in every["models"][l]["per_style"].get(style, {}).get("frozen_max_by_seed", {}).values()) for l in labels]
         rows.append(row)
     median = ["**median**", fmt(every["baseline"]["fid_k_median_style"], 2)] + [fmt(every["models"][l]["fid_k_median_style"], 2) for l in labels]
     median += ["–"] + [fmt(every["models"][l]["novelty"]["ratio"], 2) + " (all)" for l in labels]
     median += [fmt(nanmedian([v.get("median") for v in every["real_swing"].values()]), 2)]
-    median += [fmt(nanmedian([v["swing"] for v in every["models"][l]["per_style"].values()]), 2) for l in labels] + ["" for _ in labels]
+    median += [fmt(nanmedian([v["swing"] for v in every["models"][l]["per_style"].values()]), 2) for l in labels] + ["" for _ in range(len(labels) + 1)]
     print(markdown_table(headers, rows + [median]))
     print("\nStyle_c / Style_d of the every-style dances vs the held-out real windows, each in its model's own embedding space\n")
     rows = [[l, fmt(every["models"][l]["real_style"]["consistency"], 2), fmt(every["models"][l]["style"]["consistency"], 2),
