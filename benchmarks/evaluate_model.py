@@ -50,7 +50,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))  # the choreo_eval part
 from choreo_eval import sections as S  # noqa: E402
 from choreo_eval.common import (  # noqa: E402
     DEFAULT_DATA, DEFAULT_STYLES, PCA_COMPONENTS, QUICK, SEGMENT_S, TEMPI, Counts, clean, fit_train_split_styles,
-    load_entry, log, timed,
+    load_entry, log, sub_rng, timed,
 )  # fmt: skip
 from choreo_eval.tables import loso_reference, print_tables, targets  # noqa: E402
 
@@ -109,7 +109,6 @@ def run(args: argparse.Namespace) -> dict:
     if args.tempo_seconds:
         counts = replace(counts, tempo_seconds=args.tempo_seconds)
     timings: dict[str, float] = {}
-    rng = np.random.default_rng(args.seed)
     sources = list(args.model) + ([args.ablation_model] if args.ablation_model else [])
     results: dict[str, Any] = {"settings": {**asdict(counts), "quick": bool(args.quick), "seed": args.seed, "models": sources,
                                             "data": str(args.data), "segment_s": SEGMENT_S, "pca_components": PCA_COMPONENTS}}  # fmt: skip
@@ -152,19 +151,19 @@ def run(args: argparse.Namespace) -> dict:
         songs = S.choose_songs(data, counts)
         if not songs:
             raise ChoreoError(f"{args.data}: no clip with real audio and beats: nothing to evaluate on held-out music")
-        rows = S.held_out_rows(entries, songs, data, counts, args.seed, rng)
+        rows = S.held_out_rows(entries, songs, data, counts, args.seed)
         results["held_out_songs"] = [{"name": s.name, "style": s.style, "seconds": len(s.real) / FPS,
                                       "beats": int(((s.music.beat_times >= 0) & (s.music.beat_times <= len(s.real) / FPS)).sum()),
                                       "tempo_bpm": s.music.tempo} for s in songs]  # fmt: skip
     with timed(timings, "held-out music: metrics"):
-        results["held_out"] = S.held_out_metrics(rows, songs, entries, refs, args.seed, rng)
+        results["held_out"] = S.held_out_metrics(rows, songs, entries, refs, args.seed, counts.seeds)
 
     # ---------------------------------------------------------------- every style
     with timed(timings, "every style: classifier"):
         classifier, results["recognition"] = S.fit_classifier(data, counts, args.seed)
     with timed(timings, "every style: generate and score"):
         chosen = S.recognition_songs(songs, counts.recognition_songs)
-        results["every_style"], generated = S.every_style(entries, chosen, data, classifier, refs, counts, args.seed, rng)
+        results["every_style"], generated = S.every_style(entries, chosen, data, classifier, refs, counts, args.seed)
 
     # ---------------------------------------------------------------- styles fitted from clips
     loso_styles = list(dict.fromkeys(args.fit_styles_from_clips + [s for e in entries for s in data.styles if e.unseen(s)]))
@@ -193,7 +192,7 @@ def run(args: argparse.Namespace) -> dict:
 
     # ---------------------------------------------------------------- pictures
     with timed(timings, "pictures"):
-        first = entries[0]
+        first, rng = entries[0], sub_rng(args.seed, "figures")
         figure_embeddings, figure_attention = {}, {}
         for style in first.styles:
             n = len(first.embeddings[style])

@@ -110,6 +110,18 @@ def test_quick_run_writes_tables_json_and_pictures(tiny_setup, capsys):
                  "run-no-locking-sheet-locking.png"):  # fmt: skip
         assert (out / name).stat().st_size > 1000
 
+    # a model's numbers do not depend on the other models of the run
+    alone = script.main(["--model", str(root / "run" / "model.pt"), "--label", "full", "--data", str(data), "--cache", str(root / "cache"),
+                         "--out-dir", str(root / "alone"), "--quick", "--tempi", "120", "--tempo-seconds", "8"])  # fmt: skip
+    capsys.readouterr()
+    from choreo_eval.common import clean  # NaN -> None, so that equal results compare equal
+
+    alone, both = clean(alone), clean(results)
+    for row in ("full", "full, no style embedding", "baseline", "real"):
+        assert alone["held_out"][row]["summary"] == both["held_out"][row]["summary"], row
+    assert alone["every_style"]["models"]["full"] == both["every_style"]["models"]["full"]
+    assert alone["every_style"]["baseline"] == both["every_style"]["baseline"]
+
     # an existing output is refused (before any work) unless --force
     with pytest.raises(SystemExit) as exc:
         script.main(argv)

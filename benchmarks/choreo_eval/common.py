@@ -6,6 +6,7 @@ import inspect
 import math
 import sys
 import time
+import zlib
 from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -251,6 +252,12 @@ def held_out_song(clip: Clip) -> Song:
         tempo=60.0 / period if period > 0 else 0.0, duration=n / FPS,
     )  # fmt: skip
     return Song(clip.name, clip.style, clip.model_poses()[lo:hi].astype(np.float32), music, clip)
+
+
+def sub_rng(seed: int, *keys: str) -> np.random.Generator:
+    """A random generator of its own for one purpose (``keys`` name it, e.g. a row): what one row draws
+    does not depend on which other rows or models are in the run."""
+    return np.random.default_rng([abs(int(seed))] + [zlib.crc32(k.encode()) for k in keys])
 
 
 def dance_seed(base: int, song_index: int, k: int) -> int:

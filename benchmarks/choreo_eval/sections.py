@@ -21,7 +21,7 @@ from choreo.synth import click_track, drum_loop
 from .common import (
     CLASSIFIER_WINDOW_S, LONG_DANCE_S, SEGMENT_S, WALTZ_MULTIPLES, Counts, Entry, Song, bas_summary, dance_seed,
     embed_by_style, generate_unstyled, held_out_beats, kinetic, nanmean, nanmedian, random_train_window, segments,
-    style_scores, swing_of, window_embeddings,
+    style_scores, sub_rng, swing_of, window_embeddings,
 )  # fmt: skip
 
 UNSTYLED = ", no style embedding"
@@ -77,14 +77,16 @@ def choose_songs(data: TrainingData, counts: Counts) -> list[Song]:
     return songs
 
 
-def held_out_rows(entries: Sequence[Entry], songs: Sequence[Song], data: TrainingData, counts: Counts, base_seed: int,
-                  rng: np.random.Generator) -> dict[str, dict[str, list]]:  # fmt: skip
+def held_out_rows(entries: Sequence[Entry], songs: Sequence[Song], data: TrainingData, counts: Counts,
+                  base_seed: int) -> dict[str, dict[str, list]]:  # fmt: skip
     """Rows ``real``, per model ``LABEL`` and ``LABEL, no style embedding``, ``baseline``: dances + song index."""
     rows: dict[str, dict[str, list]] = {"real": {"dances": [], "song": []}}
     for entry in entries:
         rows[entry.label] = {"dances": [], "song": []}
         rows[entry.label + UNSTYLED] = {"dances": [], "song": []}
     rows["baseline"] = {"dances": [], "song": []}
+
+    rng = sub_rng(base_seed, "held-out baseline")
 
     def add(row: str, song_index: int, poses: np.ndarray) -> None:
         rows[row]["dances"].append(np.asarray(poses, np.float32))
@@ -105,16 +107,17 @@ def held_out_rows(entries: Sequence[Entry], songs: Sequence[Song], data: Trainin
 
 
 def held_out_metrics(rows: dict, songs: Sequence[Song], entries: Sequence[Entry], refs: References, base_seed: int,
-                     rng: np.random.Generator) -> dict:  # fmt: skip
+                     seeds: int) -> dict:  # fmt: skip
     reference = kinetic([s.real for s in songs], refs.length)
     train_segments = segments([s.clip.model_poses()[: s.clip.train_end] for s in songs], refs.length)
-    n_generated = max([len(kinetic(rows[e.label]["dances"], refs.length)) for e in entries] + [2])
-    pick = rng.permutation(len(train_segments))[:n_generated]
+    n_generated = max(2, len(reference) * seeds)  # as many as a model's dances give (each song `seeds` times)
+    pick = sub_rng(base_seed, "real vs real").permutation(len(train_segments))[:n_generated]
     real_vs_real = np.stack([M.kinetic_features(train_segments[j], FPS) for j in pick]) if len(pick) else np.zeros((0, 63))
     first = entries[0]
     table: dict[str, dict] = {}
     for name, entry_rows in rows.items():
         owner = next((e for e in entries if name in (e.label, e.label + UNSTYLED)), first)
+        rng = sub_rng(base_seed, "bootstrap", name)
         song_styles = [songs[i].style for i in entry_rows["song"]]
         per_dance = []
         for poses, i in zip(entry_rows["dances"], entry_rows["song"]):
@@ -189,7 +192,7 @@ def _window_split(dances: Sequence[np.ndarray], labels: Sequence[str]) -> tuple[
 
 
 def every_style(entries: Sequence[Entry], chosen: Sequence[Song], data: TrainingData, classifier: M.StyleClassifier,
-                refs: References, counts: Counts, base_seed: int, rng: np.random.Generator) -> tuple[dict, dict]:  # fmt: skip
+                refs: References, counts: Counts, base_seed: int) -> tuple[dict, dict]:  # fmt: skip
     """Dances for every style on the chosen held-out songs, per model (and the baseline's random real
     windows): recognition, Style_c/_d, FID_k per style, novelty, swing, frozen share per style and seed.
     Returns (results, the generated dances {label: {style: [dance, ...]}} for the pictures)."""
@@ -238,6 +241,7 @@ def every_style(entries: Sequence[Entry], chosen: Sequence[Song], data: Training
         generated[entry.label] = dances
     # the baseline: a random train-split real window of the style, as long as the song, per song and seed
     base: dict[str, Any] = {"per_style": {}}
+    rng = sub_rng(base_seed, "every-style baseline")
     for style in data.styles:
         windows = [w for s in chosen for _ in range(counts.recognition_seeds) if (w := random_train_window(data, style, len(s.real), rng, shorter=True)) is not None]
         base["per_style"][style] = {
