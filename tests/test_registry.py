@@ -70,3 +70,15 @@ def test_every_shipped_file_is_package_data():
     registry = json.loads((root / "models" / "registry.json").read_text())
     for entry in registry["models"].values():
         assert (root / "models" / entry["file"]).is_file() and any((root / "models" / entry["styles"]).glob("*.json"))
+
+
+def test_every_python_package_is_installed():
+    """pyproject lists its packages explicitly: a new subpackage (choreo/generators, choreo/metrics, ...)
+    that is not listed would be missing from a non-editable install."""
+    import re
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[1]
+    listed = set(re.findall(r'"([^"]+)"', re.search(r"^packages = \[([^\]]*)\]", (root / "pyproject.toml").read_text(), re.M).group(1)))
+    found = {".".join(p.parent.relative_to(root).parts) for p in (root / "choreo").rglob("__init__.py") if "__pycache__" not in p.parts}
+    assert found <= listed, f"not in pyproject's packages: {sorted(found - listed)}"
