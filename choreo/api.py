@@ -110,12 +110,14 @@ def _check_seed(seed) -> None:
 
 
 def motion_windows(poses: np.ndarray, window: int, hop: Optional[int] = None) -> np.ndarray:
-    """Overlapping windows of a model-space dance ``(T, 21, 2)`` -> ``(N, window, 21, 2)``."""
-    hop = hop or max(1, window // 2)
-    if len(poses) < window:
+    """Half-overlapping (or ``hop``) windows of a model-space dance ``(T, 21, 2)`` -> ``(N, window, 21, 2)``
+    (``choreo.metrics.cut_windows``, the one window cutter; a dance shorter than a window gives none)."""
+    from .metrics import cut_windows
+
+    windows = cut_windows(poses, window, hop or max(1, window // 2), keep_short=False)
+    if not windows:
         return np.zeros((0, window) + poses.shape[1:], dtype=np.float32)
-    starts = range(0, len(poses) - window + 1, hop)
-    return np.stack([poses[s : s + window] for s in starts]).astype(np.float32)
+    return np.stack(windows).astype(np.float32)
 
 
 def read_clips(inputs: Iterable[Union[str, os.PathLike]], progress: Progress = None):

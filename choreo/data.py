@@ -35,6 +35,7 @@ from .conditioning import raw_music_input, regular_beats
 from .config import TrainConfig
 from .constants import FPS, HAS_AUDIO, MUSIC_INPUT_DIM, NUM_AUDIO_FEATURES, POSE_DIM
 from .errors import ChoreoError, DataError
+from .metrics import beat_phase, motion_beats
 from .motion_io import find_motion_inputs, read_motion
 
 AUDIO_EXTENSIONS = (".wav", ".flac", ".mp3", ".ogg", ".m4a", ".aac", ".opus")
@@ -151,31 +152,6 @@ def align_features(features: np.ndarray, offset_s: float, n_frames: int) -> tupl
     return out, valid
 
 
-def motion_beats(poses: np.ndarray, sigma_frames: float = 2.5) -> np.ndarray:
-    """Frames where the movement sharply slows: local minima of the Gaussian-smoothed mean joint speed.
-
-    poses (T, 21, 2) -> sorted frame indices. The speed is mean_j |p[t+1, j] - p[t, j]| (frame t+1/2).
-    """
-    from scipy.ndimage import gaussian_filter1d
-    from scipy.signal import find_peaks
-
-    speed = np.linalg.norm(np.diff(poses, axis=0), axis=-1).mean(-1)
-    smooth = gaussian_filter1d(speed, sigma_frames)
-    minima, _ = find_peaks(-smooth, prominence=0.05 * float(np.median(smooth) + 1e-9))
-    return minima + 0.5
-
-
-def beat_phases(event_times: np.ndarray, beat_times: np.ndarray) -> np.ndarray:
-    """Phase (0..1) of each event on the beat grid; events outside the grid get NaN."""
-    beats, _ = regular_beats(beat_times)
-    index = np.searchsorted(beats, event_times, side="right") - 1
-    ok = (index >= 0) & (index < len(beats) - 1)
-    phase = np.full(len(event_times), np.nan)
-    k = index[ok]
-    phase[ok] = (event_times[ok] - beats[k]) / (beats[k + 1] - beats[k])
-    return phase
-
-
 def _folded_speed(speed: np.ndarray, phase: np.ndarray) -> complex:
     """First harmonic of the speed as a function of beat phase, normalised by the mean |deviation|."""
     deviation = speed - speed.mean()
@@ -196,12 +172,13 @@ def check_alignment(name: str, poses: np.ndarray, beat_times: np.ndarray, correc
     beats, period = regular_beats(beat_times)
     if len(beats) < 2 or period <= 0:
         return Alignment(name, float(period), 0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
-    events = motion_beats(poses) / FPS
-    phases = beat_phases(events, beats)
+    # the dance's slow-downs (Bailando's motion beats, choreo.metrics), without an absolute floor
+    events = motion_beats(poses, FPS, min_prominence=0.05, flat_speed=0.0)
+    phases = beat_phase(events, beats)
     phases = phases[np.isfinite(phases)]
     vector = np.exp(2j * np.pi * phases).mean() if len(phases) else 0j
     speed = gaussian_filter1d(np.linalg.norm(np.diff(poses, axis=0), axis=-1).mean(-1), 1.0)
-    frame_phase = beat_phases((np.arange(len(speed)) + 0.5) / FPS, beats)
+    frame_phase = beat_phase((np.arange(len(speed)) + 0.5) / FPS, beats)
     inside = np.flatnonzero(np.isfinite(frame_phase))
     if len(inside) < ALIGN_SEGMENTS * 2 * FPS:
         return Alignment(name, period, len(phases), float(np.angle(vector) / (2 * np.pi)), float(abs(vector)), 0.0, 0.0, 0.0, 0.0)

@@ -10,7 +10,8 @@ import pytest
 
 from choreo.config import TrainConfig
 from choreo.constants import MUSIC_INPUT_DIM
-from choreo.data import TrainingData, beat_phases, check_alignment, motion_beats, split_point
+from choreo.data import TrainingData, check_alignment, split_point
+from choreo.metrics import beat_phase, motion_beats
 from choreo.errors import DataError
 from choreo.constants import HAS_AUDIO, HAS_BEATS
 
@@ -118,8 +119,8 @@ def test_alignment_finds_a_known_shift():
     x = np.cumsum(speed) / fps
     poses = np.zeros((900, 21, 2), np.float32)
     poses[:, :, 0] = x[:, None]
-    events = motion_beats(poses) / fps
-    assert np.nanmedian(beat_phases(events, beats)) == pytest.approx(0.2, abs=0.04)
+    events = motion_beats(poses, fps)
+    assert np.nanmedian(beat_phase(events, beats)) == pytest.approx(0.2, abs=0.04)
     result = check_alignment("synthetic", poses, beats)
     assert result.beat_phase == pytest.approx(0.2, abs=0.04) and result.beat_resultant > 0.9
     assert result.slow_phase == pytest.approx(0.2, abs=0.03) and result.consistency > 0.95 and result.depth > 0.3

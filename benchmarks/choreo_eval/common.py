@@ -203,6 +203,9 @@ def fit_train_split_styles(entry: Entry, data: TrainingData) -> None:
     held-out frame leaks in). A style the model never trained on is fitted the same way: from its clips."""
     fingerprint = style_fingerprint(entry.model)
     for name in data.styles:
+        if entry.unseen(name):
+            fit_unseen_style(entry, data, name)
+            continue
         att, emb = window_embeddings(entry.model, [c.model_poses()[: c.train_end] for c in data.by_style[name]])
         if len(att) == 0:
             log(f"warning: style {name} has no train-split window of {encoder_of(entry.model).window_frames} frames; not fitted")
@@ -210,6 +213,28 @@ def fit_train_split_styles(entry: Entry, data: TrainingData) -> None:
         entry.styles[name] = fit_style(att, name, fingerprint, emb, description="train split of the coach pack")
         entry.attention[name], entry.embeddings[name] = att, emb
     entry.pca = M.fit_pca(np.concatenate(list(entry.embeddings.values())), PCA_COMPONENTS)
+
+
+def fit_unseen_style(entry: Entry, data: TrainingData, name: str) -> None:
+    """A style the model never trained on, fitted the way a user does: ``choreo.api.fit_style`` on clip
+    files (each clip's train split written as a model-space .npy), so that families which dance the
+    user's own moves (the motion graph) find the clips through the style file, as they would for a user."""
+    import tempfile
+
+    from choreo.api import fit_style as fit_from_clips
+
+    folder = Path(tempfile.mkdtemp(prefix=f"choreo-eval-{name}-"))
+    paths = []
+    for clip in data.by_style[name]:
+        path = folder / f"{Path(clip.name).name}.npy"
+        np.save(path, clip.model_poses()[: clip.train_end])
+        paths.append(path)
+    style, failures = fit_from_clips(paths, name, model=entry.model, description="train split of the coach pack, fitted from clip files")
+    for path, reason in failures:
+        log(f"warning: {path}: {reason}")
+    entry.styles[name] = style
+    att, emb = window_embeddings(entry.model, [c.model_poses()[: c.train_end] for c in data.by_style[name]])
+    entry.attention[name], entry.embeddings[name] = att, emb
 
 
 def generate_unstyled(model, music: MusicFeatures, seed: int) -> np.ndarray:
