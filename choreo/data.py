@@ -394,7 +394,7 @@ class TrainingData:
         config = self.config
         p = poses.reshape(len(poses), 21, 2)
         if rng.random() < config.mirror_prob:
-            p = p[:, list(skeleton.MIRROR)] * np.array([-1.0, 1.0], np.float32)
+            p = skeleton.mirror(p, axis=0.0)
         scale = 1.0 + rng.uniform(-config.scale_jitter, config.scale_jitter)
         shift = rng.uniform(-config.shift_jitter, config.shift_jitter, size=2)
         return (p * scale + shift).astype(np.float32).reshape(len(poses), POSE_DIM)

@@ -362,17 +362,19 @@ def project(joints3d: np.ndarray, yaw_deg: float = 0.0) -> np.ndarray:
     return np.stack([x, y], axis=-1).astype(np.float32)
 
 
-def mirror(poses: np.ndarray) -> np.ndarray:
-    """Swap left and right and reflect x about the clip's mean MidHip x: ``(T, 21, D)`` -> same shape.
+def mirror(poses: np.ndarray, axis: Optional[float] = None) -> np.ndarray:
+    """Swap left and right and reflect x about ``axis``: ``(T, 21, D)`` -> same shape.
 
-    The axis is one constant for the clip, so travel across the floor is mirrored too. Confidences
-    follow with ``confidence[:, MIRROR]``. ``mirror(mirror(p)) == p``.
+    ``axis`` None: the clip's mean MidHip x, one constant for the clip, so travel across the floor is
+    mirrored too; 0 in model space (x negated; also right for velocities). Confidences follow with
+    ``confidence[:, MIRROR]``. ``mirror(mirror(p)) == p``.
     """
     p = np.asarray(poses)
     if p.ndim != 3 or p.shape[1] != NUM_JOINTS:
         raise MotionError(f"mirror() expects (T, 21, D) poses, got shape {p.shape}")
-    root_x = p[:, _J["MidHip"], 0]
-    axis = float(np.nanmean(root_x)) if np.isfinite(root_x).any() else 0.0
+    if axis is None:
+        root_x = p[:, _J["MidHip"], 0]
+        axis = float(np.nanmean(root_x)) if np.isfinite(root_x).any() else 0.0
     out = p[:, list(MIRROR)].copy()
     out[..., 0] = 2 * axis - out[..., 0]
     return out

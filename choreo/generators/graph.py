@@ -30,7 +30,7 @@ from ..audio import ONSET, RMS
 from ..conditioning import regular_beats
 from ..constants import FPS, NUM_JOINTS
 from ..errors import ModelError
-from ..skeleton import MIRROR
+from ..skeleton import mirror
 from ..style_encoder import StyleEncoder
 from .bank import ClipBank
 from .base import CHECKPOINT_FORMAT_VERSION, check_length, check_strength, checked_embedding, register_family
@@ -175,8 +175,8 @@ class GraphGenerator:
 
     @staticmethod
     def _mirror(poses: np.ndarray) -> np.ndarray:
-        """(..., 21, 2) -> the left/right mirror image (x negated, left and right joints swapped)."""
-        return poses[..., list(MIRROR), :] * np.array([-1.0, 1.0], np.float32)
+        """(N, 21, 2) poses or velocities -> their mirror image (x negated, left and right swapped)."""
+        return mirror(poses, axis=0.0)
 
     def _pose_at(self, clip: int, seconds: float) -> np.ndarray:
         return self._poses_at(clip, np.array([seconds]))[0]

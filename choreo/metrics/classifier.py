@@ -8,13 +8,12 @@ from typing import Any, Optional, Sequence
 import numpy as np
 
 from ..constants import FPS
-from ..skeleton import BONES, JOINT_INDEX, MIRROR
+from ..skeleton import BONES, JOINT_INDEX, mirror
 from .motion import _fill_nan_1d, split_windows
 
 # The 21-joint choreo layout, bone list and left/right mirror map (for the classifier's augmentation):
 # choreo.skeleton's own (numpy only, like everything here).
 _J = JOINT_INDEX
-_MIRROR = MIRROR
 _MIDHIP = _J["MidHip"]
 
 
@@ -104,9 +103,7 @@ def window_features(poses: np.ndarray, fps: float = FPS) -> np.ndarray:
 
 def mirror_poses(poses: np.ndarray) -> np.ndarray:
     """The dance seen in a mirror: x negated and left/right joints swapped. (T, 21, 2) -> (T, 21, 2)."""
-    mirrored = np.array(poses, dtype=np.float64)[:, list(_MIRROR)]
-    mirrored[..., 0] = -mirrored[..., 0]
-    return mirrored
+    return mirror(np.asarray(poses, dtype=np.float64), axis=0.0)
 
 
 @dataclass
