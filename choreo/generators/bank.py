@@ -11,7 +11,7 @@ beats (the moments it slows down), so that clips without music teach timing as w
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import asdict, dataclass
 
 import numpy as np
 import torch
@@ -165,3 +165,39 @@ class ClipBank:
             )
         except (KeyError, AttributeError, TypeError) as exc:
             raise ModelError(f"{source}: the motion bank in this file is incomplete ({exc})") from None
+
+
+class BankFamily:
+    """Checkpoint handling shared by the families whose model is a bank plus a style encoder (the
+    baseline, the motion graph): ``state`` is the bank, ``encoder`` the encoder's payload."""
+
+    family: str
+    config_class: type
+
+    def __init__(self, config, encoder, bank: ClipBank):  # pragma: no cover - each family has its own
+        raise NotImplementedError
+
+    def payload(self, extra: dict | None = None) -> dict:
+        from .base import CHECKPOINT_FORMAT_VERSION
+
+        return {
+            "format_version": CHECKPOINT_FORMAT_VERSION,
+            "family": self.family,
+            "config": asdict(self.config),
+            "state": self.bank.state(),
+            "encoder": self.style_encoder.payload(),
+            "extra": dict(self.extra if extra is None else extra),
+        }
+
+    @classmethod
+    def from_payload(cls, payload: dict, source: str):
+        from ..style_encoder import StyleEncoder
+
+        if "encoder" not in payload or "state" not in payload:
+            raise ModelError(f"{source}: a {cls.family} checkpoint needs its style encoder and motion bank")
+        values = {k: tuple(v) if isinstance(v, list) else v for k, v in dict(payload.get("config", {})).items()}
+        try:
+            config = cls.config_class(**values)
+        except TypeError as exc:
+            raise ModelError(f"{source}: bad {cls.family} config ({exc})") from None
+        return cls(config, StyleEncoder.from_payload(payload["encoder"], source), ClipBank.from_state(payload["state"], source))

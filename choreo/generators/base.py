@@ -66,6 +66,35 @@ class Generator(Protocol):
         """The checkpoint dict (see the module docstring)."""
 
 
+class UsesStyleEncoder:
+    """What every family says about its style encoder (``self.style_encoder``), in one place."""
+
+    style_encoder: "object"
+
+    @property
+    def window_frames(self) -> int:
+        """Frames of one reference window of the style encoder."""
+        return self.style_encoder.window_frames
+
+    @property
+    def fingerprint(self) -> str:
+        """The style encoder's fingerprint: the style files of this family name it."""
+        return self.style_encoder.fingerprint
+
+    @property
+    def style_fingerprints(self) -> frozenset:
+        """The fingerprints a style file of this family may carry."""
+        return frozenset({self.fingerprint})
+
+    def style_attention(self, windows: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Reference windows (N, T, 21, 2) model space -> (attention (N, H, P), embeddings (N, D))."""
+        return self.style_encoder.style_attention(windows)
+
+    def embed_from_attention(self, attention: np.ndarray) -> np.ndarray:
+        """Attention weights (N, H, P) -> style embeddings (N, D)."""
+        return self.style_encoder.embed_from_attention(attention)
+
+
 FAMILIES: dict[str, type] = {}
 
 

@@ -9,15 +9,14 @@ stretch, joined by a short offset blend.
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass
+from dataclasses import dataclass
 
 import numpy as np
 
 from ..constants import NUM_JOINTS
-from ..errors import ModelError
 from ..style_encoder import StyleEncoder
-from .bank import ClipBank
-from .base import CHECKPOINT_FORMAT_VERSION, check_length, check_strength, checked_embedding, register_family
+from .bank import BankFamily, ClipBank
+from .base import UsesStyleEncoder, check_length, check_strength, checked_embedding, register_family
 
 BLEND_FRAMES = 8
 
@@ -39,7 +38,8 @@ class BaselineConfig:
 
 
 @register_family
-class BaselineGenerator:
+class BaselineGenerator(UsesStyleEncoder, BankFamily):
+    config_class = BaselineConfig
     family = "baseline"
 
     def __init__(self, config: BaselineConfig, encoder: StyleEncoder, bank: ClipBank):
@@ -53,24 +53,6 @@ class BaselineGenerator:
         return cls(config, encoder, ClipBank.from_data(data, encoder, hop=config.bank_hop))
 
     # ------------------------------------------------------------------------------------ interface
-    @property
-    def window_frames(self) -> int:
-        return self.style_encoder.window_frames
-
-    @property
-    def fingerprint(self) -> str:
-        return self.style_encoder.fingerprint
-
-    @property
-    def style_fingerprints(self) -> frozenset[str]:
-        return frozenset({self.fingerprint})
-
-    def style_attention(self, windows):
-        return self.style_encoder.style_attention(windows)
-
-    def embed_from_attention(self, attention):
-        return self.style_encoder.embed_from_attention(attention)
-
     def sample_init_pose(self, rng=None, style_embedding=None) -> np.ndarray:
         """A random pose of the bank (21, 2); the baseline ignores the style here."""
         rng = rng if isinstance(rng, np.random.Generator) else np.random.default_rng(rng)
@@ -105,21 +87,3 @@ class BaselineGenerator:
         if progress is not None:
             progress(total, total)
         return out
-
-    # ------------------------------------------------------------------------------------ files
-    def payload(self, extra: dict | None = None) -> dict:
-        return {
-            "format_version": CHECKPOINT_FORMAT_VERSION,
-            "family": self.family,
-            "config": asdict(self.config),
-            "state": self.bank.state(),
-            "encoder": self.style_encoder.payload(),
-            "extra": dict(self.extra if extra is None else extra),
-        }
-
-    @classmethod
-    def from_payload(cls, payload: dict, source: str) -> "BaselineGenerator":
-        if "encoder" not in payload or "state" not in payload:
-            raise ModelError(f"{source}: a baseline checkpoint needs its encoder and bank")
-        return cls(BaselineConfig(**payload.get("config", {})), StyleEncoder.from_payload(payload["encoder"], source),
-                   ClipBank.from_state(payload["state"], source))

@@ -31,7 +31,7 @@ from ..nn.music import MusicEncoder
 from ..nn.pose_vae import PoseVAE
 from ..nn.style import StyleLearner, contrastive_loss, contrastive_loss_between
 from ..style_encoder import EncoderConfig, StyleEncoder
-from .base import CHECKPOINT_FORMAT_VERSION, check_length, check_strength, checked_embedding, register_family
+from .base import CHECKPOINT_FORMAT_VERSION, UsesStyleEncoder, check_length, check_strength, checked_embedding, register_family
 
 # ModelConfig fields newer than the first shipped model, with the value at which each changes nothing: at
 # that value a field stays out of the fingerprint, so adding an option never orphans existing style files.
@@ -40,7 +40,7 @@ INERT_NEW_FIELDS = {"style_film": False, "lambda_beat": 0.0, "lambda_spread": 0.
 
 # ------------------------------------------------------------------------------------------------ model
 @register_family
-class GenDance(nn.Module):
+class GenDance(UsesStyleEncoder, nn.Module):
     family = "gendance"
 
     def __init__(self, config: ModelConfig | None = None):
@@ -158,18 +158,8 @@ class GenDance(nn.Module):
         return self._encoder
 
     @property
-    def window_frames(self) -> int:
-        """Frames of one reference window for the style learner."""
-        return self.config.style_window
-
-    @property
     def device(self) -> torch.device:
         return self.music_mean.device
-
-    @property
-    def fingerprint(self) -> str:
-        """The style encoder's fingerprint: style files fitted with it name it."""
-        return self.style_encoder.fingerprint
 
     @property
     def style_fingerprints(self) -> frozenset[str]:
@@ -207,14 +197,6 @@ class GenDance(nn.Module):
             raise ModelError(f"music features must have shape (T, {NUM_AUDIO_FEATURES}), got {features.shape}")
         raw = raw_music_input(features, beat_times, len(features))
         return self.normalize_music(torch.from_numpy(raw).to(self.device))
-
-    def style_attention(self, windows: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Reference windows (N, T, 21, 2) model space -> (attention (N, H, P), embeddings (N, D)), numpy."""
-        return self.style_encoder.style_attention(windows)
-
-    def embed_from_attention(self, attention: np.ndarray) -> np.ndarray:
-        """Attention weights (N, H, P) -> style embeddings (N, D): the exact map of the forward pass."""
-        return self.style_encoder.embed_from_attention(attention)
 
     @torch.no_grad()
     def sample_init_pose(self, rng: int | np.random.Generator | None = None, style_embedding: np.ndarray | None = None) -> np.ndarray:

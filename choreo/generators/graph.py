@@ -21,7 +21,7 @@ Nothing is learnt beyond the style encoder: the model is the bank, stored in flo
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -32,8 +32,8 @@ from ..constants import FPS, NUM_JOINTS
 from ..errors import ModelError
 from ..skeleton import mirror
 from ..style_encoder import StyleEncoder
-from .bank import ClipBank
-from .base import CHECKPOINT_FORMAT_VERSION, check_length, check_strength, checked_embedding, register_family
+from .bank import BankFamily, ClipBank
+from .base import UsesStyleEncoder, check_length, check_strength, checked_embedding, register_family
 from .baseline import blend_join
 
 
@@ -107,7 +107,8 @@ def _energy_ranks(values: np.ndarray) -> np.ndarray:
 
 
 @register_family
-class GraphGenerator:
+class GraphGenerator(UsesStyleEncoder, BankFamily):
+    config_class = GraphConfig
     family = "graph"
 
     def __init__(self, config: GraphConfig, encoder: StyleEncoder, bank: ClipBank):
@@ -226,24 +227,6 @@ class GraphGenerator:
         return extended
 
     # ------------------------------------------------------------------------------------ interface
-    @property
-    def window_frames(self) -> int:
-        return self.style_encoder.window_frames
-
-    @property
-    def fingerprint(self) -> str:
-        return self.style_encoder.fingerprint
-
-    @property
-    def style_fingerprints(self) -> frozenset[str]:
-        return frozenset({self.fingerprint})
-
-    def style_attention(self, windows):
-        return self.style_encoder.style_attention(windows)
-
-    def embed_from_attention(self, attention):
-        return self.style_encoder.embed_from_attention(attention)
-
     def sample_init_pose(self, rng=None, style_embedding: np.ndarray | None = None) -> np.ndarray:
         """The first pose of a random move (21, 2); of a move of the style, with ``style_embedding``."""
         rng = rng if isinstance(rng, np.random.Generator) else np.random.default_rng(rng)
@@ -337,29 +320,3 @@ class GraphGenerator:
         if progress is not None:
             progress(total, total)
         return out
-
-    # ------------------------------------------------------------------------------------ files
-    def payload(self, extra: dict | None = None) -> dict:
-        config = asdict(self.config)
-        return {
-            "format_version": CHECKPOINT_FORMAT_VERSION,
-            "family": self.family,
-            "config": config,
-            "state": self.bank.state(),
-            "encoder": self.style_encoder.payload(),
-            "extra": dict(self.extra if extra is None else extra),
-        }
-
-    @classmethod
-    def from_payload(cls, payload: dict, source: str) -> "GraphGenerator":
-        if "encoder" not in payload or "state" not in payload:
-            raise ModelError(f"{source}: a motion-graph checkpoint needs its encoder and bank")
-        values = dict(payload.get("config", {}))
-        for key in ("move_beats", "tempo_range"):
-            if key in values:
-                values[key] = tuple(values[key])
-        try:
-            config = GraphConfig(**values)
-        except TypeError as exc:
-            raise ModelError(f"{source}: bad motion-graph config ({exc})") from None
-        return cls(config, StyleEncoder.from_payload(payload["encoder"], source), ClipBank.from_state(payload["state"], source))
