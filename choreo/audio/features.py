@@ -432,4 +432,3 @@ def extract_music(path: str | os.PathLike, progress: Optional[ProgressCallback] 
         return music_features(audio, SAMPLE_RATE, progress=progress)
     except AudioError as exc:
         raise AudioError(f"{path}: {exc}") from None
-

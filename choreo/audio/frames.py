@@ -26,4 +26,3 @@ def frames_for_duration(n_samples: int, sr: int) -> int:
     change it.
     """
     return (2 * int(n_samples) * FPS + int(sr)) // (2 * int(sr))
-

@@ -12,6 +12,7 @@ import numpy as np
 from ..errors import MotionError
 from .common import FPS, Motion, PathLike, _clip_name, _finish
 
+
 @dataclass
 class BvhJoint:
     name: str

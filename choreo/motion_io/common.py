@@ -122,4 +122,3 @@ def _clip_name(path: Path) -> str:
     if name.endswith(MOTION_SUFFIX):
         return name[: -len(MOTION_SUFFIX)]
     return path.stem if path.is_file() or path.suffix else name
-

@@ -12,6 +12,7 @@ from ..errors import MotionError
 from ..io_utils import load_numpy
 from .common import _COUNT_TO_LAYOUT, FPS, LAYOUT_NAMES, Motion, _clip_name, _finish
 
+
 def _read_npy(path: Path, layout: Optional[str], fps: Optional[float]) -> Motion:
     try:
         array = load_numpy(path, archive=False)

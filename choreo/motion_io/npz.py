@@ -19,6 +19,7 @@ from ..errors import MotionError
 from ..io_utils import load_numpy, save_npz
 from .common import _COUNT_TO_LAYOUT, FPS, MOTION_FORMAT_VERSION, Motion, PathLike, _clip_name, _finish
 
+
 @functools.lru_cache(maxsize=8)
 def _manifest(path: str, mtime: float) -> dict:
     try:
@@ -150,4 +151,3 @@ def write_motion_features(motion: Motion, out_path: PathLike, force: bool = Fals
     if motion.image_size is not None:
         arrays["image_size"] = np.asarray(motion.image_size, dtype=np.int32)
     return save_npz(out_path, force=force, **arrays)
-

@@ -19,6 +19,7 @@ from .npy import _read_npy
 from .npz import _read_npz, write_motion_features
 from .openpose import _openpose_files, _read_openpose
 
+
 def read_motion(path: PathLike, layout: Optional[str] = None, fps: Optional[float] = None) -> Motion:
     """Read one coach clip -> :class:`Motion` (21 joints, 30 fps, y up, gaps filled).
 
