@@ -49,11 +49,11 @@ class GraphConfig:
     style_weight: float = 6.0  # score per unit of style distance (over its median), times style_strength
     style_group_weight: float = 6.0  # ...plus per unit of the distance of the move's whole style (its centroid)
     own_clips_weight: float = 8.0  # a style fitted from clips the bank lacks: score taken from every other move
-    transition_weight: float = 4.0  # score per unit of pose distance at the join (over its median)
+    transition_weight: float = 8.0  # score per unit of pose distance at the join (over its median)
     energy_weight: float = 1.5  # score per unit of |music energy rank - move energy rank|
     successor_penalty: float = 1.5  # score taken from the move that simply continues the source clip
     tempo_range: tuple[float, float] = (0.7, 1.45)  # accepted move duration / song step duration
-    blend_frames: int = 8  # frames over which a join's offset fades out
+    blend_frames: int = 16  # frames over which a join's offset fades out (shorter: a speed bump after each beat)
     snap_fraction: float = 0.3  # a cut point moves to the dancer's nearest slow-down within this share of a beat
     velocity_weight: float = 0.5  # weight of the velocity mismatch at a join, next to the pose mismatch
     default_bpm: float = 110.0  # beat grid for music without beats
