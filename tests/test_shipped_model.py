@@ -134,3 +134,26 @@ def test_dances_are_recognised_by_the_independent_classifier(model, song, music,
     for name in ("popping", "locking", "anime"):
         dances = [choreo.generate(song, name, model=model, seed=seed, music=music).poses for seed in range(2)]
         assert classifier.predict(dances) == [name, name], name
+
+
+def test_generate_warns_about_a_still_dance_and_records_the_style_strength(song, tmp_path, monkeypatch):
+    from typer.testing import CliRunner
+
+    from choreo.cli import app
+    from choreo.generators.graph import GraphGenerator
+
+    runner = CliRunner()
+    result = runner.invoke(app, ["generate", str(song), "--style", "popping", "--seed", "1", "--style-strength", "2", "-o", str(tmp_path)])
+    assert result.exit_code == 0, result.output
+    meta = json.loads((tmp_path / "song.popping.json").read_text())
+    assert meta["style_strength"] == 2.0 and meta["model_family"] == "graph" and meta["frozen_share"] <= 0.02
+    assert "warning" not in result.output
+
+    def still(self, music, style_embedding, **kwargs):  # a constructed dance that stands still
+        return np.zeros((len(music.features), 21, 2), np.float32)
+
+    monkeypatch.setattr(GraphGenerator, "generate", still)
+    result = runner.invoke(app, ["generate", str(song), "--style", "popping", "-o", str(tmp_path / "still")])
+    assert result.exit_code == 0 and "stands still for 100% of the song" in " ".join(result.output.split())
+    result = runner.invoke(app, ["generate", str(song), "--style", "popping", "--style-strength", "-1", "-o", str(tmp_path / "bad")])
+    assert result.exit_code == 1 and "--style-strength" in result.output
