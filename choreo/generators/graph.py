@@ -49,7 +49,7 @@ class GraphConfig:
     style_weight: float = 6.0  # score per unit of style distance (over its median), times style_strength
     style_group_weight: float = 6.0  # ...plus per unit of the distance of the move's whole style (its centroid)
     own_clips_weight: float = 8.0  # a style fitted from clips the bank lacks: score taken from every other move
-    transition_weight: float = 8.0  # score per unit of pose distance at the join (over its median)
+    transition_weight: float = 4.0  # score per unit of pose distance at the join (over its median)
     energy_weight: float = 1.5  # score per unit of |music energy rank - move energy rank|
     successor_penalty: float = 1.5  # score taken from the move that simply continues the source clip
     tempo_range: tuple[float, float] = (0.7, 1.45)  # accepted move duration / song step duration
