@@ -35,6 +35,8 @@ from .conditioning import raw_music_input, regular_beats
 from .config import TrainConfig
 from .constants import FPS, HAS_AUDIO, MUSIC_INPUT_DIM, NUM_AUDIO_FEATURES, POSE_DIM
 from .errors import ChoreoError, DataError
+from .metrics import beat_phase, motion_beats
+from .motion_io import find_motion_inputs, read_motion
 
 AUDIO_EXTENSIONS = (".wav", ".flac", ".mp3", ".ogg", ".m4a", ".aac", ".opus")
 ALIGN_SEGMENTS = 6  # parts of a clip whose slow phases must agree before an offset is corrected
@@ -109,42 +111,6 @@ class Clip:
 
 
 # --------------------------------------------------------------------------------------------- reading
-@dataclass
-class _PackMotion:
-    poses: np.ndarray
-    confidence: np.ndarray
-    joints3d: Optional[np.ndarray]
-    beat_times: Optional[np.ndarray]
-    estimated: np.ndarray
-
-
-def _read_pack_npz(path: Path) -> _PackMotion:
-    """Minimal reader of the pack's .npz, used only when choreo.motion_io is not installed."""
-    with np.load(path, allow_pickle=False) as z:
-        keypoints = np.asarray(z["keypoints"], np.float32)
-        names = [str(n) for n in z["joint_names"]]
-        confidence = np.asarray(z["confidence"], np.float32) if "confidence" in z else None
-        beats = np.asarray(z["beat_times"], np.float64) if "beat_times" in z else None
-    poses, conf, estimated = skeleton.convert(keypoints, names, confidence)
-    joints3d = None
-    if poses.shape[2] == 3:
-        joints3d = poses
-        poses = skeleton.project(poses)
-    else:
-        poses = poses * np.array([1.0, -1.0], np.float32)  # pixels, y down -> y up
-    return _PackMotion(poses, conf, joints3d, beats, estimated)
-
-
-def _read_motion(path: Path):
-    try:
-        from .motion_io import read_motion
-    except ModuleNotFoundError:
-        if Path(path).suffix == ".npz":
-            return _read_pack_npz(Path(path))
-        raise
-    return read_motion(path)
-
-
 def _file_hash(path: Path) -> str:
     from .io_utils import sha256_file
 
@@ -186,31 +152,6 @@ def align_features(features: np.ndarray, offset_s: float, n_frames: int) -> tupl
     return out, valid
 
 
-def motion_beats(poses: np.ndarray, sigma_frames: float = 2.5) -> np.ndarray:
-    """Frames where the movement sharply slows: local minima of the Gaussian-smoothed mean joint speed.
-
-    poses (T, 21, 2) -> sorted frame indices. The speed is mean_j |p[t+1, j] - p[t, j]| (frame t+1/2).
-    """
-    from scipy.ndimage import gaussian_filter1d
-    from scipy.signal import find_peaks
-
-    speed = np.linalg.norm(np.diff(poses, axis=0), axis=-1).mean(-1)
-    smooth = gaussian_filter1d(speed, sigma_frames)
-    minima, _ = find_peaks(-smooth, prominence=0.05 * float(np.median(smooth) + 1e-9))
-    return minima + 0.5
-
-
-def beat_phases(event_times: np.ndarray, beat_times: np.ndarray) -> np.ndarray:
-    """Phase (0..1) of each event on the beat grid; events outside the grid get NaN."""
-    beats, _ = regular_beats(beat_times)
-    index = np.searchsorted(beats, event_times, side="right") - 1
-    ok = (index >= 0) & (index < len(beats) - 1)
-    phase = np.full(len(event_times), np.nan)
-    k = index[ok]
-    phase[ok] = (event_times[ok] - beats[k]) / (beats[k + 1] - beats[k])
-    return phase
-
-
 def _folded_speed(speed: np.ndarray, phase: np.ndarray) -> complex:
     """First harmonic of the speed as a function of beat phase, normalised by the mean |deviation|."""
     deviation = speed - speed.mean()
@@ -231,12 +172,13 @@ def check_alignment(name: str, poses: np.ndarray, beat_times: np.ndarray, correc
     beats, period = regular_beats(beat_times)
     if len(beats) < 2 or period <= 0:
         return Alignment(name, float(period), 0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
-    events = motion_beats(poses) / FPS
-    phases = beat_phases(events, beats)
+    # the dance's slow-downs (Bailando's motion beats, choreo.metrics), without an absolute floor
+    events = motion_beats(poses, FPS, min_prominence=0.05, flat_speed=0.0)
+    phases = beat_phase(events, beats)
     phases = phases[np.isfinite(phases)]
     vector = np.exp(2j * np.pi * phases).mean() if len(phases) else 0j
     speed = gaussian_filter1d(np.linalg.norm(np.diff(poses, axis=0), axis=-1).mean(-1), 1.0)
-    frame_phase = beat_phases((np.arange(len(speed)) + 0.5) / FPS, beats)
+    frame_phase = beat_phase((np.arange(len(speed)) + 0.5) / FPS, beats)
     inside = np.flatnonzero(np.isfinite(frame_phase))
     if len(inside) < ALIGN_SEGMENTS * 2 * FPS:
         return Alignment(name, period, len(phases), float(np.angle(vector) / (2 * np.pi)), float(abs(vector)), 0.0, 0.0, 0.0, 0.0)
@@ -280,8 +222,6 @@ def list_sources(data_dir: str | Path) -> list[ClipSource]:
             ]
         except (OSError, ValueError, KeyError, TypeError) as exc:
             raise DataError(f"{manifest}: not a readable clip manifest ({type(exc).__name__}: {exc})") from None
-    from .motion_io import find_motion_inputs
-
     sources = []
     for style_dir in sorted(p for p in data_dir.iterdir() if p.is_dir() and not p.name.startswith(".")):
         found = find_motion_inputs(style_dir)
@@ -365,7 +305,7 @@ class TrainingData:
 
     # ------------------------------------------------------------------------------------ one clip
     def _load_clip(self, source: ClipSource) -> Clip:
-        motion = _read_motion(source.motion_path)
+        motion = read_motion(source.motion_path)
         confidence = np.asarray(motion.confidence, np.float32)
         estimated = np.asarray(getattr(motion, "estimated", np.zeros(21, bool)), bool)
         measured = (confidence > 0) & ~estimated[None, :]
@@ -454,7 +394,7 @@ class TrainingData:
         config = self.config
         p = poses.reshape(len(poses), 21, 2)
         if rng.random() < config.mirror_prob:
-            p = p[:, list(skeleton.MIRROR)] * np.array([-1.0, 1.0], np.float32)
+            p = skeleton.mirror(p, axis=0.0)
         scale = 1.0 + rng.uniform(-config.scale_jitter, config.scale_jitter)
         shift = rng.uniform(-config.shift_jitter, config.shift_jitter, size=2)
         return (p * scale + shift).astype(np.float32).reshape(len(poses), POSE_DIM)
