@@ -6,7 +6,7 @@
 * tokenizer: mean per-joint error (torso units) of decode(encode(x)) on every non-overlapping 64-frame
   TEST-split window (front view), beside a constant pose (each window's own mean pose; the train mean pose).
 * dances: for every style, dances on ``--songs`` held-out songs (the test split of clips with real audio,
-  as in benchmarks/evaluate_model.py), ``--seeds`` seeds each, from the style's Gaussian fitted on
+  as in benchmarks/evaluate_model.py: choreo_eval.common.held_out_song), ``--seeds`` seeds each, from the style's Gaussian fitted on
   train-split windows; frozen share (frames with mean joint speed < 0.05 torso/s), mean joint speed
   beside the real clips of the style, and per-style recognition by ``choreo.metrics.StyleClassifier``
   (fitted on real train-split 4-s windows) of the dances and of their 4-s windows.
@@ -29,7 +29,7 @@ import torch
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO / "benchmarks"))
 
-from evaluate_model import held_out_song  # noqa: E402
+from choreo_eval.common import held_out_song  # noqa: E402
 
 from choreo import metrics as M  # noqa: E402
 from choreo.api import motion_windows  # noqa: E402
