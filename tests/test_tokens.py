@@ -205,3 +205,12 @@ def test_start_pose_of_the_nearest_style(trained, pack):
         pose = generator.sample_init_pose(np.random.default_rng(0), generator.style_centroids[style].numpy())
         rows = np.flatnonzero((generator.pose_bank.numpy() == pose.reshape(1, -1)).all(1))
         assert len(rows) and (generator.pose_style.numpy()[rows] == style).all()
+
+
+def test_extra_records_the_shared_train_config(trained):
+    """extra["train_config"] is a choreo TrainConfig (what benchmarks/evaluate_model.py rebuilds its data with)."""
+    from choreo.config import TrainConfig
+
+    generator, _, cfg = trained
+    assert TrainConfig.from_dict(dict(generator.extra["train_config"])) == DATA_CONFIG
+    assert generator.extra["tokens_train_config"]["prior_steps"] == cfg.prior_steps

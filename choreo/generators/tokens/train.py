@@ -388,7 +388,8 @@ def train_tokens(
         "encoder_fingerprint": encoder.fingerprint,
         "tokenizer_eval": tok_eval,
         "prior_eval": prior_eval_result,
-        "train_config": asdict(cfg),
+        "train_config": asdict(data.config),  # the shared data config (split, alignment, augmentation), as every family records it
+        "tokens_train_config": asdict(cfg),
         "train_minutes": round((float(tok_eval.get("seconds", 0)) + float(prior_eval_result.get("seconds", 0))) / 60, 1),  # both stages
         "data": str(data_dir),
     }
