@@ -61,7 +61,8 @@ class TokensConfig:
     music_drop: float = 0.1  # P(the whole music input -> 0) for any window: no-music is every style's
     # --- sampling ---
     temperature: float = 1.0  # softmax temperature of the guided logits
-    top_k: int = 40  # sample among the k most likely tokens (0 = all)
+    top_k: int = 0  # sample among the k most likely tokens (0 = all: on the held-out evaluation, k = 40 gave slower,
+    # less diverse dances, FID_k 35.3 / Div_k 3.0 against 22.3 / 3.9 for all tokens)
     use_audio: bool = True  # feed the song's audio features at generation (False: rhythm channels only)
 
     @classmethod
