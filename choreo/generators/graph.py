@@ -12,8 +12,8 @@ After ChoreoMaster (Chen et al., SIGGRAPH 2021), with the paper's style knowledg
    simply playing on the source clip, and one for a tempo far from the song's. The move is sampled
    from the softmax of the scores with the dance's seed: the same seed gives the same dance, and a
    new seed or a new Gaussian sample of the style gives a new one.
-3. **Timing.** The move is time-warped so that its beats land on the song's beats, and joined to the
-   previous move with an offset blend (no jump). Clips without music have a beat grid from their own
+3. **Timing.** The move is time-warped, piecewise linearly, so that each of its beats lands on a beat
+   of the song, and joined to the previous move with an offset blend (no jump). Clips without music have a beat grid from their own
    movement (``bank.motion_beat_grid``), so they dance to the song like the others.
 
 Nothing is learnt beyond the style encoder: the model is the bank, stored in float16.
@@ -127,7 +127,7 @@ class GraphGenerator(UsesStyleEncoder, BankFamily):
     def _index_moves(self) -> None:
         """Cut every clip at its beats into moves; keep their times, style embedding, energy, end poses."""
         bank, config = self.bank, self.config
-        clip_of, start_s, end_s, embedding, speed, successor = [], [], [], [], [], []
+        clip_of, start_s, end_s, embedding, speed, successor, knots = [], [], [], [], [], [], []
         for k in range(bank.n_clips):
             poses = bank.clip(k)
             beats = snap_to_motion_beats(np.asarray(bank.beats[k], float), poses, config.snap_fraction)
@@ -150,6 +150,7 @@ class GraphGenerator(UsesStyleEncoder, BankFamily):
                     embedding.append(windows[j])
                     speed.append(mean_speed)
                     successor.append(-1)
+                    knots.append(beats[i : i + length + 1])
         if not clip_of:
             raise ModelError("the motion bank has no move: every clip is too still or has fewer than 2 beats")
         self.move_clip = np.asarray(clip_of, np.int64)
@@ -157,6 +158,7 @@ class GraphGenerator(UsesStyleEncoder, BankFamily):
         self.move_end = np.asarray(end_s, np.float64)
         self.move_embedding = np.asarray(embedding, np.float32)
         self.move_style = bank.style_of[self.move_clip]
+        self.move_knots = knots  # each move's own (snapped) beats, s: every one lands on a song beat
         # energy rank of each move within its style: loud music asks for the style's livelier moves
         self.move_energy = np.zeros(len(speed))
         speed = np.asarray(speed)
@@ -190,6 +192,20 @@ class GraphGenerator(UsesStyleEncoder, BankFamily):
         high = np.minimum(low + 1, len(poses) - 1)
         weight = (position - low)[:, None, None].astype(np.float32)
         return poses[low] * (1 - weight) + poses[high] * weight
+
+    def warp(self, move: int, song_beats: np.ndarray, song_times: np.ndarray) -> np.ndarray:
+        """Song times (s) inside one step -> source times of ``move``: piecewise linear through the beats,
+        so that each of the move's beats (its dancer's slow-downs) lands on a song beat. A move of L beats
+        on a step of S song beats pairs every (L / n)-th move beat with every (S / n)-th song beat,
+        n = min(L, S) (a 4-beat move on 2 song beats: double time; a 1-beat move: half time)."""
+        source_beats = self.move_knots[move]
+        length, steps = len(source_beats) - 1, len(song_beats) - 1
+        n = max(1, min(length, steps))
+        if length % n or steps % n:  # no common subdivision: only the ends line up
+            source_beats, song_beats = source_beats[[0, -1]], song_beats[[0, -1]]
+        else:
+            source_beats, song_beats = source_beats[:: length // n], song_beats[:: steps // n]
+        return np.interp(song_times, song_beats, source_beats)
 
     @property
     def n_moves(self) -> int:
@@ -272,6 +288,7 @@ class GraphGenerator(UsesStyleEncoder, BankFamily):
         step_starts, step_ends = grid[:: config.step_beats], grid[config.step_beats :: config.step_beats]
         step_starts = step_starts[: len(step_ends)]
         inside = (step_ends * FPS > 0) & (step_starts * FPS < total)
+        step_knots = [grid[i * config.step_beats : i * config.step_beats + config.step_beats + 1] for i in np.flatnonzero(inside)]
         step_starts, step_ends = step_starts[inside], step_ends[inside]
         spans = [(max(0, int(round(a * FPS))), min(total, int(round(b * FPS)))) for a, b in zip(step_starts, step_ends)]
         music_energy = _energy_ranks(np.array([loudness[a:b].mean() if b > a else 0.0 for a, b in spans]))
@@ -303,9 +320,8 @@ class GraphGenerator(UsesStyleEncoder, BankFamily):
             probability = np.exp(score - score.max())
             choice = int(rng.choice(len(score), p=probability / probability.sum()))
             move, mirrored = choice % moves, choice >= moves
-            # time-warp: song time t in [t0, t1) -> source time in [start, end)
             song_times = np.arange(a, b) / FPS
-            source = self.move_start[move] + (song_times - t0) * (self.move_end[move] - self.move_start[move]) / (t1 - t0)
+            source = self.warp(move, step_knots[step], song_times)
             piece = self._poses_at(int(self.move_clip[move]), source)
             if mirrored:
                 piece = self._mirror(piece)
