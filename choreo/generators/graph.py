@@ -13,8 +13,9 @@ After ChoreoMaster (Chen et al., SIGGRAPH 2021), with the paper's style knowledg
    from the softmax of the scores with the dance's seed: the same seed gives the same dance, and a
    new seed or a new Gaussian sample of the style gives a new one.
 3. **Timing.** The move is time-warped, piecewise linearly, so that each of its beats lands on a beat
-   of the song, and joined to the previous move with an offset blend (no jump). Clips without music have a beat grid from their own
-   movement (``bank.motion_beat_grid``), so they dance to the song like the others.
+   of the song, and joined to the previous move with an offset blend (no jump). Clips without music
+   have a beat grid from their own movement (``bank.motion_beat_grid``), so they dance to the song
+   like the others.
 
 Nothing is learnt beyond the style encoder: the model is the bank, stored in float16.
 """
@@ -127,7 +128,7 @@ class GraphGenerator(UsesStyleEncoder, BankFamily):
     def _index_moves(self) -> None:
         """Cut every clip at its beats into moves; keep their times, style embedding, energy, end poses."""
         bank, config = self.bank, self.config
-        clip_of, start_s, end_s, embedding, speed, successor, knots = [], [], [], [], [], [], []
+        clip_of, start_s, end_s, embedding, speed, knots = [], [], [], [], [], []
         for k in range(bank.n_clips):
             poses = bank.clip(k)
             beats = snap_to_motion_beats(np.asarray(bank.beats[k], float), poses, config.snap_fraction)
@@ -149,7 +150,6 @@ class GraphGenerator(UsesStyleEncoder, BankFamily):
                     end_s.append(b)
                     embedding.append(windows[j])
                     speed.append(mean_speed)
-                    successor.append(-1)
                     knots.append(beats[i : i + length + 1])
         if not clip_of:
             raise ModelError("the motion bank has no move: every clip is too still or has fewer than 2 beats")
