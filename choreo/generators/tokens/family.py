@@ -26,7 +26,7 @@ from ...conditioning import raw_music_input
 from ...constants import NUM_AUDIO_FEATURES, NUM_JOINTS, POSE_DIM
 from ...errors import ModelError
 from ...style_encoder import StyleEncoder
-from ..base import CHECKPOINT_FORMAT_VERSION, check_length, check_strength, checked_embedding, register_family
+from ..base import CHECKPOINT_FORMAT_VERSION, UsesStyleEncoder, check_length, check_strength, checked_embedding, register_family
 from .prior import TokenPrior, rope_matrices
 from .tokenizer import MotionTokenizer
 
@@ -90,7 +90,7 @@ def _round_fp16(module: torch.nn.Module) -> None:
 
 
 @register_family
-class TokensGenerator:
+class TokensGenerator(UsesStyleEncoder):
     family = "tokens"
 
     def __init__(self, config: TokensConfig, style_encoder: StyleEncoder, extra: Optional[dict] = None):
@@ -115,21 +115,6 @@ class TokensGenerator:
         _round_fp16(self.prior)
         self.pose_bank = self.pose_bank.half().float()
         self.style_centroids = self.style_centroids.half().float()
-
-    # ------------------------------------------------------------------------------------ delegates
-    @property
-    def window_frames(self) -> int:
-        return self.style_encoder.window_frames
-
-    @property
-    def fingerprint(self) -> str:
-        return self.style_encoder.fingerprint
-
-    def style_attention(self, windows: np.ndarray):
-        return self.style_encoder.style_attention(windows)
-
-    def embed_from_attention(self, attention: np.ndarray) -> np.ndarray:
-        return self.style_encoder.embed_from_attention(attention)
 
     # ------------------------------------------------------------------------------------ generation
     def sample_init_pose(self, rng: np.random.Generator | int | None = None, style_embedding: Optional[np.ndarray] = None) -> np.ndarray:

@@ -15,7 +15,6 @@ sample (same encoder) means the same thing.
 from __future__ import annotations
 
 import argparse
-import math
 import sys
 import time
 from dataclasses import asdict, dataclass, replace
@@ -29,9 +28,9 @@ import torch.nn.functional as F
 from ...config import TrainConfig
 from ...constants import HAS_AUDIO, NUM_AUDIO_FEATURES, POSE_DIM
 from ...errors import ChoreoError
-from ...io_utils import atomic_path
 from ...style_encoder import StyleEncoder
 from ..base import save_generator
+from ..stages import LoopConfig, Stage, run_stage
 from .family import POSE_BANK, TokensConfig, TokensGenerator
 
 
@@ -70,29 +69,6 @@ class TokensTrainConfig:
 
 
 # ------------------------------------------------------------------------------------------ helpers
-def _progress(step: int, steps: int, elapsed: float, budget_s: float) -> float:
-    p = step / max(1, steps)
-    if budget_s > 0:
-        p = max(p, elapsed / budget_s)
-    return min(1.0, p)
-
-
-def _lr(peak: float, step: int, warmup: int, progress: float) -> float:
-    warm = min(1.0, (step + 1) / max(1, warmup))
-    return peak * warm * (0.02 + 0.98 * 0.5 * (1 + math.cos(math.pi * progress)))
-
-
-def _save(obj: dict, path: Path) -> None:
-    with atomic_path(path, force=True) as tmp:
-        torch.save(obj, tmp)
-
-
-def _load_stage(path: Path) -> Optional[dict]:
-    if not path.is_file():
-        return None
-    return torch.load(path, map_location="cpu", weights_only=True)
-
-
 def style_bank(data, encoder: StyleEncoder, per_style: int, seed: int) -> list[torch.Tensor]:
     """Per style id, (per_style, D) embeddings of augmented train-split reference windows of that style."""
     rng = np.random.default_rng([seed, 7])
@@ -180,56 +156,29 @@ def tokenizer_eval(tokenizer, data, window: int = 64, max_windows: int = 400) ->
     }
 
 
+def _loop(cfg: TokensTrainConfig) -> LoopConfig:
+    return LoopConfig(warmup_steps=cfg.warmup_steps, log_every=cfg.log_every, eval_every=cfg.eval_every, checkpoint_minutes=cfg.checkpoint_minutes)
+
+
 def train_tokenizer(generator: TokensGenerator, data, cfg: TokensTrainConfig, run_dir: Path, budget_s: float, log: Callable[[str], None]) -> dict:
+    """Stage 1 (``choreo.generators.stages``): the VQ-VAE on windows of ``cfg.tok_window`` frames."""
     tok, config = generator.tokenizer, generator.config
-    path = run_dir / "tokenizer-stage.pt"
-    optimizer = torch.optim.AdamW([p for p in tok.parameters()], lr=cfg.tok_lr, weight_decay=0.0)
-    step, elapsed = 0, 0.0
-    saved = _load_stage(path)
-    if saved is not None:
-        tok.load_state_dict(saved["model"])
-        optimizer.load_state_dict(saved["optimizer"])
-        step, elapsed = int(saved["step"]), float(saved["elapsed"])
-        if saved.get("done"):
-            log(f"tokenizer: finished stage found in {path} ({step} steps), skipped")
-            return dict(saved.get("eval") or {})
-        log(f"tokenizer: resumed at step {step} ({elapsed:.0f} s)")
-    tok.train()
     generator_t = torch.Generator().manual_seed(cfg.seed)
-    started, last_save = time.time() - elapsed, time.time()
-    while True:
-        elapsed = time.time() - started
-        progress = _progress(step, cfg.tok_steps, elapsed, budget_s)
-        if progress >= 1.0:
-            break
-        for group in optimizer.param_groups:
-            group["lr"] = _lr(cfg.tok_lr, step, cfg.warmup_steps, progress)
+
+    def loss(step: int):
         rng = np.random.default_rng([cfg.seed, 1, step])
         batch = data.sample_batch(rng, cfg.tok_batch, window=cfg.tok_window - 1, reference_window=2)
         poses = torch.from_numpy(batch["poses"])
         recon, target, commit, info = tok(poses, generator_t)
         l_pose = (recon - target).abs().mean()
         l_vel = (recon.diff(dim=1) - target.diff(dim=1)).abs().mean()
-        loss = l_pose + config.velocity_weight * l_vel + config.commitment * commit
-        optimizer.zero_grad(set_to_none=True)
-        loss.backward()
-        torch.nn.utils.clip_grad_norm_(tok.parameters(), 1.0)
-        optimizer.step()
-        if step % cfg.log_every == 0:
-            log(f"tokenizer step {step:6d}  pose {float(l_pose.detach()):.4f}  vel {float(l_vel.detach()):.4f}  commit {float(commit.detach()):.4f}  "
-                f"perplexity {info['perplexity']:.0f}  restarted {info['restarted']}  {elapsed:.0f} s")  # fmt: skip
-        if step % cfg.eval_every == 0 and step:
-            log(f"tokenizer eval step {step}: {tokenizer_eval(tok, data)}")
-        step += 1
-        if time.time() - last_save > cfg.checkpoint_minutes * 60:
-            _save({"model": tok.state_dict(), "optimizer": optimizer.state_dict(), "step": step, "elapsed": time.time() - started, "done": False}, path)
-            last_save = time.time()
-    tok.eval()
-    result = tokenizer_eval(tok, data)
-    result.update(steps=step, seconds=round(time.time() - started, 1))
-    log(f"tokenizer done: {result}")
-    _save({"model": tok.state_dict(), "optimizer": optimizer.state_dict(), "step": step, "elapsed": time.time() - started, "done": True, "eval": result}, path)
-    return result
+        text = (f"pose {float(l_pose.detach()):.4f}  vel {float(l_vel.detach()):.4f}  commit {float(commit.detach()):.4f}  "
+                f"perplexity {info['perplexity']:.0f}  restarted {info['restarted']}")  # fmt: skip
+        return l_pose + config.velocity_weight * l_vel + config.commitment * commit, text
+
+    optimizer = torch.optim.AdamW([p for p in tok.parameters()], lr=cfg.tok_lr, weight_decay=0.0)
+    stage = Stage("tokenizer", tok, optimizer, cfg.tok_steps, budget_s, loss, lambda: tokenizer_eval(tok, data))
+    return run_stage(stage, run_dir, _loop(cfg), log)
 
 
 # ------------------------------------------------------------------------------------------ stage 2
@@ -283,55 +232,24 @@ def prior_eval(generator: TokensGenerator, data, cfg: TokensTrainConfig, bank, e
 
 
 def train_prior(generator: TokensGenerator, data, cfg: TokensTrainConfig, run_dir: Path, budget_s: float, bank, log: Callable[[str], None]) -> dict:
+    """Stage 2 (``choreo.generators.stages``): the token prior on the frozen tokenizer's tokens."""
     prior = generator.prior
-    path = run_dir / "prior-stage.pt"
-    decay = [p for n, p in prior.named_parameters() if p.dim() >= 2 and "embedding" not in n]
-    rest = [p for n, p in prior.named_parameters() if not (p.dim() >= 2 and "embedding" not in n)]
-    optimizer = torch.optim.AdamW([{"params": decay, "weight_decay": cfg.weight_decay}, {"params": rest, "weight_decay": 0.0}], lr=cfg.prior_lr, betas=(0.9, 0.95))
-    step, elapsed = 0, 0.0
-    saved = _load_stage(path)
-    if saved is not None:
-        prior.load_state_dict(saved["model"])
-        optimizer.load_state_dict(saved["optimizer"])
-        step, elapsed = int(saved["step"]), float(saved["elapsed"])
-        if saved.get("done"):
-            log(f"prior: finished stage found in {path} ({step} steps), skipped")
-            return dict(saved.get("eval") or {})
-        log(f"prior: resumed at step {step} ({elapsed:.0f} s)")
     generator.tokenizer.eval()
     eval_batch = _eval_batch(data, cfg, generator.config.factor)
-    prior.train()
-    started, last_save = time.time() - elapsed, time.time()
-    while True:
-        elapsed = time.time() - started
-        progress = _progress(step, cfg.prior_steps, elapsed, budget_s)
-        if progress >= 1.0:
-            break
-        for group in optimizer.param_groups:
-            group["lr"] = _lr(cfg.prior_lr, step, cfg.warmup_steps, progress)
+
+    def loss(step: int):
         rng = np.random.default_rng([cfg.seed, 2, step])
         prev, target, steps, style = _prior_batch(generator, data, cfg, bank, rng, True)
         logits = prior(prev, steps, style, target)
-        loss = F.cross_entropy(logits.reshape(-1, prior.num_codes), target.reshape(-1), label_smoothing=cfg.label_smoothing)
-        optimizer.zero_grad(set_to_none=True)
-        loss.backward()
-        torch.nn.utils.clip_grad_norm_(prior.parameters(), 1.0)
-        optimizer.step()
-        if step % cfg.log_every == 0:
-            acc = float((logits.argmax(-1) == target).float().mean())
-            log(f"prior step {step:6d}  ce {float(loss.detach()):.4f}  acc {acc:.3f}  lr {optimizer.param_groups[0]['lr']:.2e}  {elapsed:.0f} s")
-        if step % cfg.eval_every == 0 and step:
-            log(f"prior eval step {step}: {prior_eval(generator, data, cfg, bank, eval_batch)}")
-        step += 1
-        if time.time() - last_save > cfg.checkpoint_minutes * 60:
-            _save({"model": prior.state_dict(), "optimizer": optimizer.state_dict(), "step": step, "elapsed": time.time() - started, "done": False}, path)
-            last_save = time.time()
-    prior.eval()
-    result = prior_eval(generator, data, cfg, bank, eval_batch)
-    result.update(steps=step, seconds=round(time.time() - started, 1))
-    log(f"prior done: {result}")
-    _save({"model": prior.state_dict(), "optimizer": optimizer.state_dict(), "step": step, "elapsed": time.time() - started, "done": True, "eval": result}, path)
-    return result
+        value = F.cross_entropy(logits.reshape(-1, prior.num_codes), target.reshape(-1), label_smoothing=cfg.label_smoothing)
+        accuracy = float((logits.argmax(-1) == target).float().mean())
+        return value, f"ce {float(value.detach()):.4f}  acc {accuracy:.3f}"
+
+    decay = [p for n, p in prior.named_parameters() if p.dim() >= 2 and "embedding" not in n]
+    rest = [p for n, p in prior.named_parameters() if not (p.dim() >= 2 and "embedding" not in n)]
+    optimizer = torch.optim.AdamW([{"params": decay, "weight_decay": cfg.weight_decay}, {"params": rest, "weight_decay": 0.0}], lr=cfg.prior_lr, betas=(0.9, 0.95))
+    stage = Stage("prior", prior, optimizer, cfg.prior_steps, budget_s, loss, lambda: prior_eval(generator, data, cfg, bank, eval_batch))
+    return run_stage(stage, run_dir, _loop(cfg), log)
 
 
 # ------------------------------------------------------------------------------------------ both
