@@ -192,3 +192,39 @@ def _drop_style(bank, style: str):
     style_of = np.array([styles.index(bank.styles[bank.style_of[k]]) for k in keep])
     return ClipBank(np.concatenate(poses), starts, style_of, styles, [bank.names[k] for k in keep],
                     [bank.beats[k] for k in keep], [bank.window_embeddings[k] for k in keep], bank.window, bank.hop)
+
+
+def test_stage_loop_trains_checkpoints_resumes_and_skips(tmp_path):
+    """choreo.generators.stages: a stage stops at its step cap, a finished stage is skipped (its result
+    read back), an interrupted one resumes at its step with its optimiser state."""
+    from choreo.generators.stages import LoopConfig, Stage, run_stage
+
+    torch.manual_seed(0)
+    x = torch.randn(64, 3)
+    y = x @ torch.tensor([1.0, -2.0, 0.5])
+    steps_seen = []
+
+    def make(max_steps: int):
+        model = torch.nn.Linear(3, 1)
+        torch.nn.init.zeros_(model.weight)
+        optimizer = torch.optim.SGD(model.parameters(), lr=0.1)
+
+        def loss(step):
+            steps_seen.append(step)
+            value = ((model(x)[:, 0] - y) ** 2).mean()
+            return value, f"mse {float(value.detach()):.4f}"
+
+        return model, Stage("toy", model, optimizer, max_steps, 0.0, loss, lambda: {"mse": float(((model(x)[:, 0] - y) ** 2).mean().detach())})
+
+    config = LoopConfig(warmup_steps=1, log_every=1000, eval_every=0, checkpoint_minutes=0.0)  # checkpoint every step
+    model, stage = make(30)
+    first = run_stage(stage, tmp_path, config, log=lambda m: None)
+    assert first["steps"] == 30 and first["mse"] < 0.5 * float((y**2).mean())
+    steps_seen.clear()
+    again = run_stage(make(30)[1], tmp_path, config, log=lambda m: None)  # finished: skipped, same result
+    assert again == first and steps_seen == []
+    payload = torch.load(tmp_path / "toy-stage.pt", weights_only=True)
+    payload.update(done=False, step=20)  # as if interrupted at step 20
+    torch.save(payload, tmp_path / "toy-stage.pt")
+    run_stage(make(30)[1], tmp_path, config, log=lambda m: None)
+    assert steps_seen == list(range(20, 30))
