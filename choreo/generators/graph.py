@@ -57,6 +57,7 @@ class GraphConfig:
     blend_frames: int = 16  # frames over which a join's offset fades out (shorter: a speed bump after each beat)
     snap_fraction: float = 0.3  # a cut point moves to the dancer's nearest slow-down within this share of a beat
     velocity_weight: float = 0.5  # weight of the velocity mismatch at a join, next to the pose mismatch
+    accent_weight: float = 1.0  # score per unit of the share of a move's beats that are its dancer's slow-downs
     default_bpm: float = 110.0  # beat grid for music without beats
 
     @classmethod
@@ -77,7 +78,7 @@ def song_beat_grid(beat_times: np.ndarray, n_frames: int, default_bpm: float) ->
     return np.concatenate([before, beats, after])
 
 
-def snap_to_motion_beats(beats: np.ndarray, poses: np.ndarray, fraction: float) -> np.ndarray:
+def snap_to_motion_beats(beats: np.ndarray, poses: np.ndarray, fraction: float, return_snapped: bool = False):
     """Move each beat (s) of a clip to its dancer's nearest motion beat (a slow-down, the moment the eye
     reads as the dancer's beat) within ``fraction`` of the local beat period; others stay. poses (T, 21, 2).
 
@@ -86,18 +87,17 @@ def snap_to_motion_beats(beats: np.ndarray, poses: np.ndarray, fraction: float) 
     from ..metrics import motion_beats
 
     beats = np.sort(np.asarray(beats, float))
-    if len(beats) < 2 or fraction <= 0:
-        return beats
-    events = np.asarray(motion_beats(poses, FPS), float)
+    events = np.asarray(motion_beats(poses, FPS), float) if len(beats) >= 2 and fraction > 0 else np.zeros(0)
     if len(events) == 0:
-        return beats
+        return (beats, np.zeros(len(beats), bool)) if return_snapped else beats
     period = np.gradient(beats)
     position = np.clip(np.searchsorted(events, beats), 1, len(events) - 1)
     left, right = events[position - 1], events[position]
     nearest = np.where(np.abs(left - beats) < np.abs(right - beats), left, right)
-    snapped = np.where(np.abs(nearest - beats) <= fraction * period, nearest, beats)
+    on_event = np.abs(nearest - beats) <= fraction * period
+    snapped = np.where(on_event, nearest, beats)
     keep = np.concatenate([[True], np.diff(snapped) > 0.25 * np.median(period)])  # two beats on one slow-down: one
-    return snapped[keep]
+    return (snapped[keep], on_event[keep]) if return_snapped else snapped[keep]
 
 
 def _energy_ranks(values: np.ndarray) -> np.ndarray:
@@ -128,11 +128,12 @@ class GraphGenerator(UsesStyleEncoder, BankFamily):
     def _index_moves(self) -> None:
         """Cut every clip at its beats into moves; keep their times, style embedding, energy, end poses."""
         bank, config = self.bank, self.config
-        clip_of, start_s, end_s, embedding, speed, knots = [], [], [], [], [], []
+        clip_of, start_s, end_s, embedding, speed, knots, accents = [], [], [], [], [], [], []
         for k in range(bank.n_clips):
             poses = bank.clip(k)
-            beats = snap_to_motion_beats(np.asarray(bank.beats[k], float), poses, config.snap_fraction)
-            beats = beats[(beats >= 0) & (beats * FPS <= len(poses) - 2)]
+            beats, accented = snap_to_motion_beats(np.asarray(bank.beats[k], float), poses, config.snap_fraction, return_snapped=True)
+            inside = (beats >= 0) & (beats * FPS <= len(poses) - 2)
+            beats, accented = beats[inside], accented[inside]
             windows = bank.window_embeddings[k]
             for length in config.move_beats:
                 for i in range(len(beats) - length):
@@ -151,6 +152,7 @@ class GraphGenerator(UsesStyleEncoder, BankFamily):
                     embedding.append(windows[j])
                     speed.append(mean_speed)
                     knots.append(beats[i : i + length + 1])
+                    accents.append(float(accented[i : i + length + 1].mean()))
         if not clip_of:
             raise ModelError("the motion bank has no move: every clip is too still or has fewer than 2 beats")
         self.move_clip = np.asarray(clip_of, np.int64)
@@ -159,6 +161,7 @@ class GraphGenerator(UsesStyleEncoder, BankFamily):
         self.move_embedding = np.asarray(embedding, np.float32)
         self.move_style = bank.style_of[self.move_clip]
         self.move_knots = knots  # each move's own (snapped) beats, s: every one lands on a song beat
+        self.move_accent = np.asarray(accents)  # share of those beats that are a slow-down of the dancer
         # energy rank of each move within its style: loud music asks for the style's livelier moves
         self.move_energy = np.zeros(len(speed))
         speed = np.asarray(speed)
@@ -281,6 +284,7 @@ class GraphGenerator(UsesStyleEncoder, BankFamily):
         style_score = np.tile(self.style_scores(embedding, strength), 2)  # plain and mirrored moves
         duration = np.tile(self.move_end - self.move_start, 2)
         energy = np.tile(self.move_energy, 2)
+        accent = config.accent_weight * np.tile(self.move_accent, 2)
         successor = np.tile(self.move_successor, 2)
         moves = self.n_moves
         features = np.asarray(music.features, np.float32)
@@ -300,7 +304,7 @@ class GraphGenerator(UsesStyleEncoder, BankFamily):
         for step, ((a, b), t0, t1) in enumerate(zip(spans, step_starts, step_ends)):
             if b <= a:
                 continue
-            score = style_score.copy()
+            score = style_score + accent
             ratio = duration / max(t1 - t0, 1e-6)
             low, high = config.tempo_range
             score += np.where((ratio >= low) & (ratio <= high), 0.0, -4.0 - 4.0 * np.abs(np.log(ratio)))
