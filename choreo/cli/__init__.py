@@ -32,6 +32,6 @@ def main(
 
 
 # Registering the commands: import order is the order of `choreo --help`.
-from . import extract, render, train, styles, generate, evaluate  # noqa: E402, F401, I001
+from . import extract, render, train, styles, generate, evaluate, export  # noqa: E402, F401, I001
 
 __all__ = ["app"]

@@ -1,0 +1,89 @@
+"""``choreo export``: dances out to OpenPose JSON, OpenPose pose images / video, CSV and JSON."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+from typing import Annotated, List, Optional
+
+import typer
+
+from ..errors import ChoreoError, OutputError
+from ._common import Force, OutDir, Quiet, command, console, out, progress, report_batch
+
+FORMAT_HELP = "openpose-json, pose-images, pose-video, csv or json."
+
+
+def check_export_options(fmt: str, size: str, margin: float, layout: str, fps: Optional[float]) -> tuple[int, int]:
+    """Refuse bad options once, before any dance is read: -> (width, height)."""
+    from ..export import FORMATS, OPENPOSE_LAYOUTS, parse_size
+
+    if fmt not in FORMATS:
+        raise OutputError(f"unknown --format {fmt!r} (choose {', '.join(FORMATS)})")
+    if layout not in OPENPOSE_LAYOUTS:
+        raise OutputError(f"unknown --layout {layout!r} (choose {', '.join(OPENPOSE_LAYOUTS)})")
+    if not (math.isfinite(margin) and 0 <= margin < 0.5):
+        raise OutputError(f"--margin must be from 0 to 0.5 (a fraction of the frame), got {margin}")
+    if fps is not None and not (math.isfinite(fps) and 1 <= fps <= 240):
+        raise OutputError(f"--fps must be between 1 and 240, got {fps}")
+    return parse_size(size)
+
+
+@command("export")
+def export_command(
+    dances: Annotated[
+        List[Path],
+        typer.Argument(help="Dances: .npy of `choreo generate` (with its .json) or .motion.npz of `choreo extract`.", show_default=False),
+    ],
+    fmt: Annotated[str, typer.Option("--format", "-F", help=FORMAT_HELP, show_default=False)] = "",
+    out_dir: OutDir = None,
+    size: Annotated[str, typer.Option("--size", help="Frame size WIDTHxHEIGHT in pixels (even numbers).")] = "512x768",
+    margin: Annotated[float, typer.Option("--margin", help="Fraction of the frame kept free on every side.")] = 0.05,
+    layout: Annotated[str, typer.Option("--layout", help="openpose-json keypoints: body25 or coco18.")] = "body25",
+    fps: Annotated[Optional[float], typer.Option("--fps", help="Frame rate to resample to (e.g. 8 or 16 for video models). Default: the dance's (30).")] = None,
+    travel: Annotated[bool, typer.Option("--travel", help="Restore the floor travel where the source has it (a .motion.npz).")] = False,
+    force: Force = False,
+    quiet: Quiet = False,
+) -> None:
+    """Export dances to the formats pose tools read: one folder [bold]<dance>-<format>/[/] each, with export.json (the dance's metadata, size and transform).
+
+    openpose-json: <dance>_<frame>_keypoints.json per frame (BODY_25 or COCO-18); pose-images: the
+    OpenPose drawing (ControlNet-OpenPose, AnimateDiff, MimicMotion) as a PNG per frame; pose-video: the
+    same as an MP4; csv / json: frame, time and pixel x, y of the 21 joints. The dancer fills the frame
+    with one transform for the whole dance.
+
+    Examples:
+
+      choreo export song.locking.npy --format pose-video --fps 16
+
+      choreo export dances/*.npy --format openpose-json --layout coco18 -o poses/
+
+      choreo export song.locking.npy --format pose-images --size 768x1024
+    """
+    from ..export import export_dance, export_folder
+
+    if not fmt:
+        raise OutputError(f"--format is required: {FORMAT_HELP}")
+    w, h = check_export_options(fmt, size, margin, layout, fps)
+    folder = out_dir or Path(".")
+    failures: list[tuple[str, str]] = []
+    seen: dict[Path, Path] = {}
+    with progress(quiet) as bar:
+        task = bar.add_task("exporting", total=len(dances))
+        for dance in dances:
+            bar.update(task, description=dance.name)
+            try:
+                name = dance.name[: -len(".motion.npz")] if dance.name.endswith(".motion.npz") else dance.stem
+                target = export_folder(folder, name, fmt).resolve()
+                if target in seen:
+                    raise OutputError(f"{dance}: same name as {seen[target]} (both would write {target.name})")
+                result = export_dance(dance, fmt, folder, size=(w, h), margin=margin, layout=layout, fps=fps, travel=travel, force=force)
+                seen[target] = dance
+                for note in result.notes:
+                    if not quiet:
+                        console.print(f"[yellow]note:[/] {note}", soft_wrap=True)
+                out.print(str(result.folder))
+            except ChoreoError as exc:
+                failures.append((str(dance), str(exc)))
+            bar.advance(task)
+    report_batch(failures, len(dances), "dance")
