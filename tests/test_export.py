@@ -1,0 +1,330 @@
+"""choreo export: OpenPose JSON round trip, the OpenPose drawing scheme, CSV/JSON, atomic folders, bad input."""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+
+import cv2
+import numpy as np
+import pytest
+from typer.testing import CliRunner
+
+from choreo import export as E
+from choreo import skeleton
+from choreo.cli import app
+from choreo.motion_io import read_motion
+
+runner = CliRunner()
+_J = skeleton.JOINT_INDEX
+
+BASE = {
+    "Nose": (0.0, 1.45), "Neck": (0.0, 1.0), "RShoulder": (-0.4, 0.95), "RElbow": (-0.55, 0.5),
+    "RWrist": (-0.6, 0.05), "LShoulder": (0.4, 0.95), "LElbow": (0.55, 0.5), "LWrist": (0.6, 0.05),
+    "MidHip": (0.0, 0.0), "RHip": (-0.2, 0.0), "RKnee": (-0.25, -0.9), "RAnkle": (-0.25, -1.8),
+    "LHip": (0.2, 0.0), "LKnee": (0.25, -0.9), "LAnkle": (0.25, -1.8), "REar": (-0.15, 1.4),
+    "LEar": (0.15, 1.4), "RHand": (-0.62, -0.1), "LHand": (0.62, -0.1), "RToe": (-0.3, -1.95), "LToe": (0.3, -1.95),
+}  # fmt: skip
+
+
+def make_dance(T: int = 90, seed: int = 0) -> np.ndarray:
+    """A smooth synthetic model-space dance (y up, torso 1) whose MidHip is the mean of its hips."""
+    rng = np.random.default_rng(seed)
+    base = np.array([BASE[n] for n in skeleton.JOINTS], dtype=np.float64)
+    t = np.arange(T)[:, None, None] / 30.0
+    phase = rng.uniform(0, 2 * np.pi, (1, 21, 2))
+    freq = rng.uniform(0.5, 2.0, (1, 21, 2))
+    poses = base[None] + 0.12 * np.sin(2 * np.pi * freq * t + phase)
+    poses[:, _J["MidHip"]] = (poses[:, _J["RHip"]] + poses[:, _J["LHip"]]) / 2
+    return poses.astype(np.float32)
+
+
+def save_dance(folder, name="song.locking", T=90, metadata=None):
+    folder.mkdir(parents=True, exist_ok=True)
+    npy = folder / f"{name}.npy"
+    np.save(npy, make_dance(T))
+    meta = {"style": "locking", "fps": 30.0, "frames": T, "seed": 3} if metadata is None else metadata
+    (folder / f"{name}.json").write_text(json.dumps(meta))
+    return npy
+
+
+def round_trip(folder, dance: np.ndarray) -> np.ndarray:
+    """Read an openpose-json export back with choreo's reader and undo the recorded transform:
+    -> the per-joint maximum error in torso lengths (21,)."""
+    motion = read_motion(folder)
+    prov = E.read_provenance(folder)
+    pixels = np.stack([motion.poses[..., 0], -motion.poses[..., 1]], axis=-1)  # the reader flips y up
+    back = E.to_model_space(pixels, prov)
+    torso = skeleton.torso_length(dance)
+    return np.linalg.norm(back - dance, axis=-1).max(0) / torso
+
+
+@pytest.mark.parametrize("layout", ["body25", "coco18"])
+def test_openpose_json_round_trip_through_choreos_own_reader(tmp_path, layout):
+    npy = save_dance(tmp_path / "in")
+    dance = np.load(npy)
+    result = E.export_dance(npy, "openpose-json", tmp_path / "out", layout=layout)
+    files = sorted(result.folder.glob("*_keypoints.json"))
+    assert len(files) == len(dance) and files[0].name == "song.locking_000000000000_keypoints.json"
+    doc = json.loads(files[0].read_text())
+    assert doc["version"] == 1.3 and len(doc["people"][0]["pose_keypoints_2d"]) == 3 * len(skeleton.LAYOUTS[layout])
+    err = round_trip(result.folder, dance)
+    carried = [j for j, n in enumerate(skeleton.JOINTS) if layout == "body25" or n not in ("RToe", "LToe")]
+    assert err[carried].max() < 1e-3, dict(zip(skeleton.JOINTS, err.round(6)))
+    if layout == "coco18":  # COCO-18 has no toes: the reader re-estimates them from the shin (documented)
+        assert err[_J["RToe"]] > 1e-3
+
+
+def test_round_trip_with_fps_and_size_and_travel(tmp_path):
+    npy = save_dance(tmp_path / "in", T=60)
+    dance = np.load(npy).astype(np.float64)
+    travel = np.stack([np.linspace(0, 2, 60), np.zeros(60)], -1)
+    src = E.load_dance(npy)
+    src.travel = travel.astype(np.float32)
+    result = E.export_dance(src, "openpose-json", tmp_path / "out", size="640x480", travel=True)
+    prov = E.read_provenance(result.folder)
+    assert prov["size"] == [640, 480] and prov["travel"] is True
+    err = round_trip(result.folder, (dance + travel[:, None]).astype(np.float32))
+    assert err.max() < 1e-3
+
+
+def test_the_transform_is_one_per_dance_and_fills_the_frame(tmp_path):
+    poses = make_dance(120)
+    tr = E.fit_transform(poses, (512, 768), 0.05)
+    px = tr.to_pixels(poses)
+    assert px[..., 0].min() >= 0 and px[..., 0].max() <= 512 and px[..., 1].min() >= 0 and px[..., 1].max() <= 768
+    span = px[..., 1].max() - px[..., 1].min()
+    assert span > 0.75 * 768  # portrait frame, a standing dancer: the height is what limits
+    np.testing.assert_allclose(tr.to_model(px), poses, atol=1e-5)
+
+
+def test_confidence_of_estimated_derived_and_missing_joints(tmp_path):
+    poses = make_dance(30)
+    poses[5, _J["LWrist"]] = np.nan
+    src = E.DanceSource(poses, estimated=np.array([n in ("RHand", "LHand") for n in skeleton.JOINTS]))
+    conf = E.joint_confidence(src)
+    kp, kc, names = E.openpose_keypoints(poses, conf, "body25")
+    c = dict(zip(names, kc[0]))
+    assert c["Nose"] == 1.0 and c["Neck"] == 1.0 and c["MidHip"] == 1.0
+    assert c["REye"] == E.DERIVED_CONFIDENCE and c["LHeel"] == E.DERIVED_CONFIDENCE
+    assert conf[0, _J["RHand"]] == E.ESTIMATED_CONFIDENCE
+    assert kc[5, names.index("LWrist")] == 0 and np.isnan(kp[5, names.index("LWrist")]).all()
+    # big and small toe straddle choreo's toe: their mean is the toe (what the reader takes back)
+    mean = (kp[:, names.index("LBigToe")] + kp[:, names.index("LSmallToe")]) / 2
+    np.testing.assert_allclose(mean, poses[:, _J["LToe"]], atol=1e-6)
+    # the json writes a missing joint as 0, 0, 0
+    result = E.export_dance(src, "openpose-json", tmp_path, layout="coco18")
+    doc = json.loads(next(result.folder.glob("*_000000000005_keypoints.json")).read_text())
+    i = skeleton.COCO18_NAMES.index("LWrist")
+    assert doc["people"][0]["pose_keypoints_2d"][3 * i : 3 * i + 3] == [0, 0, 0]
+
+
+def test_motion_npz_flags_and_travel(tmp_path):
+    poses = make_dance(40)
+    conf = np.ones((40, 21), np.float32)
+    conf[:, _J["Nose"]] = 0.8
+    est = np.zeros(21, bool)
+    est[_J["RToe"]] = True
+    root = np.stack([np.linspace(10, 30, 40), np.full(40, 5.0)], -1).astype(np.float32)
+    path = tmp_path / "clip.motion.npz"
+    np.savez(path, poses=poses, confidence=conf, estimated=est, norm_scale=np.float32(10), norm_root_trajectory=root, fps=np.float32(30))
+    src = E.load_dance(path)
+    assert src.name == "clip"
+    np.testing.assert_allclose(src.travel[-1], [2.0, 0.0], atol=1e-6)
+    c = E.joint_confidence(src)
+    assert c[0, _J["Nose"]] == pytest.approx(0.8) and c[0, _J["RToe"]] == E.ESTIMATED_CONFIDENCE
+
+
+# ------------------------------------------------------------------------------------ the drawing
+
+
+def reference_draw(keypoints: np.ndarray, size) -> np.ndarray:
+    """The published OpenPose scheme, drawn the plain way (whole-frame blend per limb), RGB canvas."""
+    w, h = size
+    canvas = np.zeros((h, w, 3), np.uint8)
+    for i, (x, y) in enumerate(keypoints):
+        cv2.circle(canvas, (int(x), int(y)), 4, E.OPENPOSE_COLORS[i], thickness=-1)
+    for i, (a, b) in enumerate(E.OPENPOSE_LIMBS):
+        layer = canvas.copy()
+        (xa, ya), (xb, yb) = keypoints[a], keypoints[b]
+        length = math.hypot(xa - xb, ya - yb)
+        angle = math.degrees(math.atan2(ya - yb, xa - xb))
+        poly = cv2.ellipse2Poly((int((xa + xb) / 2), int((ya + yb) / 2)), (int(length / 2), 4), int(angle), 0, 360, 1)
+        cv2.fillConvexPoly(layer, poly, E.OPENPOSE_COLORS[i])
+        canvas = cv2.addWeighted(canvas, 0.4, layer, 0.6, 0)
+    return canvas
+
+
+def coco_pose_pixels() -> np.ndarray:
+    poses = make_dance(1)
+    tr = E.fit_transform(poses, (512, 768))
+    kp, _, _ = E.openpose_keypoints(tr.to_pixels(poses), np.ones((1, 21)), "coco18")
+    return kp[0]
+
+
+def test_the_scheme_is_the_published_coco18_table():
+    assert len(E.OPENPOSE_COLORS) == 18 and len(E.OPENPOSE_LIMBS) == 17
+    assert E.OPENPOSE_COLORS[0] == (255, 0, 0) and E.OPENPOSE_COLORS[12] == (0, 0, 255) and E.OPENPOSE_COLORS[17] == (255, 0, 85)
+    names = skeleton.COCO18_NAMES
+    limbs = [(names[a], names[b]) for a, b in E.OPENPOSE_LIMBS]
+    assert limbs[:4] == [("Neck", "RShoulder"), ("Neck", "LShoulder"), ("RShoulder", "RElbow"), ("RElbow", "RWrist")]
+    assert limbs[12:] == [("Neck", "Nose"), ("Nose", "REye"), ("REye", "REar"), ("Nose", "LEye"), ("LEye", "LEar")]
+
+
+def test_the_keypoints_go_in_coco18_order():
+    poses = make_dance(1)
+    kp, _, names = E.openpose_keypoints(poses, np.ones((1, 21)), "coco18")
+    assert names == skeleton.COCO18_NAMES
+    for k, n in enumerate(names):
+        if n in _J:
+            np.testing.assert_array_equal(kp[0, k], poses[0, _J[n]])
+
+
+def test_drawing_matches_the_reference_scheme_pixel_for_pixel():
+    kp = coco_pose_pixels()
+    ours = E.draw_openpose(np.zeros((768, 512, 3), np.uint8), kp, bgr=False)
+    ref = reference_draw(kp, (512, 768))
+    assert (ours != ref).any(-1).sum() == 0
+    bgr = E.draw_openpose(np.zeros((768, 512, 3), np.uint8), kp, bgr=True)
+    np.testing.assert_array_equal(bgr[..., ::-1], ref)
+
+
+def test_joint_dots_and_limb_colours_in_an_exported_png(tmp_path):
+    # every dot alone has its keypoint's colour
+    for i in range(18):
+        kp = np.full((18, 2), np.nan)
+        kp[i] = (100.3, 200.7)
+        img = E.draw_openpose(np.zeros((300, 200, 3), np.uint8), kp, bgr=False)
+        assert tuple(img[200, 100]) == E.OPENPOSE_COLORS[i] and img[200, 110].sum() == 0
+    # in a written PNG, each limb's middle has its colour at 60 % on black
+    npy = save_dance(tmp_path, T=3)
+    result = E.export_dance(npy, "pose-images", tmp_path / "out")
+    pngs = sorted(result.folder.glob("*.png"))
+    assert len(pngs) == 3 and pngs[0].name == "song.locking_000000000000.png"
+    img = cv2.imread(str(pngs[0]))[..., ::-1]
+    tr = E.Transform.from_dict(E.read_provenance(result.folder)["transform"])
+    kp, _, _ = E.openpose_keypoints(tr.to_pixels(np.load(npy)[:1]), np.ones((1, 21)), "coco18")
+    for i, (a, b) in enumerate(E.OPENPOSE_LIMBS):
+        mx, my = ((kp[0, a] + kp[0, b]) / 2).astype(int)
+        expected = np.round(np.array(E.OPENPOSE_COLORS[i]) * 0.6)
+        assert np.abs(img[my, mx].astype(int) - expected).max() <= 1, (i, img[my, mx], expected)
+
+
+def test_pose_video_has_the_resampled_frame_count(tmp_path):
+    npy = save_dance(tmp_path, T=60)
+    result = E.export_dance(npy, "pose-video", tmp_path / "out", fps=15)
+    mp4 = result.folder / "song.locking.mp4"
+    cap = cv2.VideoCapture(str(mp4))
+    n = 0
+    while cap.read()[0]:
+        n += 1
+    cap.release()
+    assert n == result.frames == 30 and E.read_provenance(result.folder)["fps"] == 15
+
+
+# ------------------------------------------------------------------------------------ csv and json
+
+
+def test_csv_header_and_one_row_per_frame(tmp_path):
+    npy = save_dance(tmp_path, T=75)
+    result = runner.invoke(app, ["export", str(npy), "--format", "csv", "-o", str(tmp_path / "out"), "-q"])
+    assert result.exit_code == 0, result.output
+    with open(tmp_path / "out" / "song.locking-csv" / "song.locking.csv") as f:
+        rows = list(csv.reader(f))
+    assert rows[0][:4] == ["frame", "time", "Nose_x", "Nose_y"] and len(rows[0]) == 2 + 2 * 21
+    assert rows[0][-2:] == ["LToe_x", "LToe_y"]
+    assert len(rows) - 1 == 75 and rows[-1][0] == "74" and float(rows[-1][1]) == pytest.approx(74 / 30)
+    prov = json.loads((tmp_path / "out" / "song.locking-csv" / "export.json").read_text())
+    assert prov["source_metadata"]["style"] == "locking" and prov["frames"] == 75 and prov["size"] == [512, 768]
+
+
+def test_json_export_names_the_joints(tmp_path):
+    npy = save_dance(tmp_path, T=20)
+    result = E.export_dance(npy, "json", tmp_path / "out", fps=10)
+    doc = json.loads((result.folder / "song.locking.json").read_text())
+    assert doc["joints"] == list(skeleton.JOINTS) and len(doc["frames"]) == result.frames == 7
+    assert doc["frames"][1]["time"] == pytest.approx(0.1) and len(doc["frames"][0]["keypoints"]) == 21
+
+
+# ------------------------------------------------------------------------------------ bad input
+
+
+def _error_lines(result):
+    return [line for line in result.output.splitlines() if line.startswith("error:")]
+
+
+def test_bad_options_are_one_red_line(tmp_path):
+    npy = save_dance(tmp_path)
+    for args, words in (
+        (["--format", "gif"], "unknown --format"),
+        (["--format", "csv", "--size", "big"], "--size"),
+        (["--format", "csv", "--size", "511x768"], "even"),
+        (["--format", "csv", "--layout", "mpi15"], "--layout"),
+        (["--format", "pose-video", "--fps", "0"], "--fps"),
+        ([], "--format is required"),
+    ):
+        result = runner.invoke(app, ["export", str(npy), *args, "-o", str(tmp_path / "out")])
+        assert result.exit_code == 1, (args, result.output)
+        lines = _error_lines(result)
+        assert len(lines) == 1 and words in lines[0], (args, result.output)
+        assert "Traceback" not in result.output
+    assert not (tmp_path / "out").exists()
+
+
+def test_unwritable_folder_is_one_red_line(tmp_path):
+    npy = save_dance(tmp_path)
+    blocker = tmp_path / "a-file"
+    blocker.write_text("x")
+    result = runner.invoke(app, ["export", str(npy), "--format", "csv", "-o", str(blocker / "sub")])
+    assert result.exit_code == 1 and len(_error_lines(result)) == 1 and "not a folder" in result.output
+
+
+def test_files_that_are_not_dances_are_reported_and_the_batch_goes_on(tmp_path):
+    good = save_dance(tmp_path)
+    text = tmp_path / "notes.npy"
+    text.write_text("not numpy")
+    wrong = tmp_path / "wrong.npy"
+    np.save(wrong, np.zeros((10, 17, 2), np.float32))
+    other = tmp_path / "song.wav"
+    other.write_bytes(b"RIFF")
+    result = runner.invoke(app, ["export", str(text), str(good), str(wrong), str(other), "--format", "json", "-o", str(tmp_path / "out"), "-q"])
+    assert result.exit_code == 1
+    assert "3 of 4 dance(s) failed" in result.output
+    for name in ("notes.npy", "wrong.npy", "song.wav"):
+        assert name in result.output
+    assert "not a dance" in result.output and "Traceback" not in result.output
+    assert sorted(p.name for p in (tmp_path / "out").iterdir()) == ["song.locking-json"]
+
+
+def test_a_folder_is_complete_or_absent_and_needs_force(tmp_path, monkeypatch):
+    npy = save_dance(tmp_path, T=30)
+    out = tmp_path / "out"
+    E.export_dance(npy, "openpose-json", out)
+    folder = out / "song.locking-openpose-json"
+    assert len(list(folder.glob("*_keypoints.json"))) == 30
+    with pytest.raises(E.OutputError, match="already exists"):
+        E.export_dance(npy, "openpose-json", out)
+
+    calls = {"n": 0}
+    real = E._triples
+
+    def failing(*a):
+        calls["n"] += 1
+        if calls["n"] == 10:
+            raise KeyboardInterrupt
+        return real(*a)
+
+    monkeypatch.setattr(E, "_triples", failing)
+    with pytest.raises(KeyboardInterrupt):
+        E.export_dance(npy, "openpose-json", out, force=True)
+    monkeypatch.undo()
+    assert sorted(p.name for p in out.iterdir()) == ["song.locking-openpose-json"]  # the old one, no temp left
+    assert len(list(folder.glob("*_keypoints.json"))) == 30
+    E.export_dance(npy, "openpose-json", out, force=True, fps=15)
+    assert len(list(folder.glob("*_keypoints.json"))) == 15 and sorted(p.name for p in out.iterdir()) == ["song.locking-openpose-json"]
+
+
+def test_export_command_has_help_with_examples():
+    result = runner.invoke(app, ["export", "--help"], terminal_width=100)
+    assert result.exit_code == 0 and "choreo export " in result.output.split("Examples", 1)[1]
