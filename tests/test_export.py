@@ -328,3 +328,19 @@ def test_a_folder_is_complete_or_absent_and_needs_force(tmp_path, monkeypatch):
 def test_export_command_has_help_with_examples():
     result = runner.invoke(app, ["export", "--help"], terminal_width=100)
     assert result.exit_code == 0 and "choreo export " in result.output.split("Examples", 1)[1]
+
+
+def test_generate_export_writes_the_dance_and_its_export(tmp_path):
+    from choreo.synth import example_song, write_wav
+
+    song = tmp_path / "song.wav"
+    write_wav(song, example_song(seconds=6, bpm=112, sr=22050, seed=5), 22050)
+    out = tmp_path / "out"
+    result = runner.invoke(app, ["generate", str(song), "--style", "popping", "--seed", "1", "-o", str(out), "-q", "--export", "openpose-json"])
+    assert result.exit_code == 0, result.output
+    folder = out / "song.popping-openpose-json"
+    dance = np.load(out / "song.popping.npy")
+    assert len(list(folder.glob("*_keypoints.json"))) == len(dance)
+    assert E.read_provenance(folder)["source_metadata"]["style"] == "popping"
+    bad = runner.invoke(app, ["generate", str(song), "--style", "popping", "-o", str(tmp_path / "b"), "--export", "gif"])
+    assert bad.exit_code == 1 and "unknown --format" in bad.output and not (tmp_path / "b").exists()

@@ -43,6 +43,7 @@ def generate_command(
     model: ModelOpt = "default",
     force: Force = False,
     quiet: Quiet = False,
+    export: Annotated[Optional[str], typer.Option("--export", help="Also export each dance (as `choreo export --format`): openpose-json, pose-images, pose-video, csv or json; into <dance>-<format>/ beside it.")] = None,
 ) -> None:
     """Write a new dance for each SONG, in a style: [bold]<song>.<style>.npy[/] (T, 21, 2) + a .json of how it was made.
 
@@ -61,6 +62,10 @@ def generate_command(
     """
     from .. import api
 
+    if export is not None:
+        from .export import check_export_options
+
+        check_export_options(export, "512x768", 0.05, "body25", None)
     if (style is None) == (mix is None):
         raise ChoreoError("give exactly one of --style NAME|FILE or --mix \"a=0.7,b=0.3\" (see `choreo styles`)")
     if not (0 <= spread < math.inf):
@@ -90,6 +95,10 @@ def generate_command(
         for path in (npy, npy.with_suffix(".json"), mp4):
             if path is not None:
                 check_writable(path, force)
+        if export is not None:
+            from ..export import check_folder_writable, export_folder
+
+            check_folder_writable(export_folder(npy.parent, npy.stem, export), force)
     failures: list[tuple[str, str]] = []
     with progress(quiet) as bar:
         task = bar.add_task("generating", total=len(plan))
@@ -105,6 +114,10 @@ def generate_command(
                 if mp4 is not None:
                     music = None if song.name.endswith(".music.npz") else song
                     api.render(dance.poses, mp4, music=music, force=force)
+                if export is not None:
+                    from ..export import export_dance
+
+                    export_dance(npy, export, npy.parent, force=force)
                 if not quiet:
                     console.print(f"[green]wrote[/] {npy}" + (f" and {mp4}" if mp4 else "") + f"  ({dance.seconds:.1f} s, seed {dance.metadata['seed']})")
             except ChoreoError as exc:
