@@ -343,4 +343,4 @@ def test_generate_export_writes_the_dance_and_its_export(tmp_path):
     assert len(list(folder.glob("*_keypoints.json"))) == len(dance)
     assert E.read_provenance(folder)["source_metadata"]["style"] == "popping"
     bad = runner.invoke(app, ["generate", str(song), "--style", "popping", "-o", str(tmp_path / "b"), "--export", "gif"])
-    assert bad.exit_code == 1 and "unknown --format" in bad.output and not (tmp_path / "b").exists()
+    assert bad.exit_code == 1 and "unknown --export" in bad.output and not (tmp_path / "b").exists()

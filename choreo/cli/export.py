@@ -14,12 +14,14 @@ from ._common import Force, OutDir, Quiet, command, console, out, progress, repo
 FORMAT_HELP = "openpose-json, pose-images, pose-video, csv or json."
 
 
-def check_export_options(fmt: str, size: str, margin: float, layout: str, fps: Optional[float]) -> tuple[int, int]:
+def check_export_options(
+    fmt: str, size: str, margin: float, layout: str, fps: Optional[float], option: str = "--format"
+) -> tuple[int, int]:
     """Refuse bad options once, before any dance is read: -> (width, height)."""
     from ..export import FORMATS, OPENPOSE_LAYOUTS, parse_size
 
     if fmt not in FORMATS:
-        raise OutputError(f"unknown --format {fmt!r} (choose {', '.join(FORMATS)})")
+        raise OutputError(f"unknown {option} {fmt!r} (choose {', '.join(FORMATS)})")
     if layout not in OPENPOSE_LAYOUTS:
         raise OutputError(f"unknown --layout {layout!r} (choose {', '.join(OPENPOSE_LAYOUTS)})")
     if not (math.isfinite(margin) and 0 <= margin < 0.5):

@@ -65,7 +65,7 @@ def generate_command(
     if export is not None:
         from .export import check_export_options
 
-        check_export_options(export, "512x768", 0.05, "body25", None)
+        check_export_options(export, "512x768", 0.05, "body25", None, option="--export")
     if (style is None) == (mix is None):
         raise ChoreoError("give exactly one of --style NAME|FILE or --mix \"a=0.7,b=0.3\" (see `choreo styles`)")
     if not (0 <= spread < math.inf):
