@@ -70,6 +70,7 @@ def test_openpose_json_round_trip_through_choreos_own_reader(tmp_path, layout):
     doc = json.loads(files[0].read_text())
     assert doc["version"] == 1.3 and len(doc["people"][0]["pose_keypoints_2d"]) == 3 * len(skeleton.LAYOUTS[layout])
     err = round_trip(result.folder, dance)
+    # COCO-18 has no MidHip (the reader takes the mean of the hips, as this dance has it) and no toes
     carried = [j for j, n in enumerate(skeleton.JOINTS) if layout == "body25" or n not in ("RToe", "LToe")]
     assert err[carried].max() < 1e-3, dict(zip(skeleton.JOINTS, err.round(6)))
     if layout == "coco18":  # COCO-18 has no toes: the reader re-estimates them from the shin (documented)
