@@ -131,7 +131,7 @@ def main() -> None:
                 size = sum(p.stat().st_size for p in result.folder.iterdir())
             rows.append((fmt, best, files, size))
     print()
-    print(f"| format | time (s) | frames/s | files | folder size (MB) | target |")
+    print("| format | time (s) | frames/s | files | folder size (MB) | target |")
     print("|---|---:|---:|---:|---:|---|")
     for fmt, seconds, files, size in rows:
         target = f"<= {TARGET_S:.0f} s: {'met' if seconds <= TARGET_S else 'NOT met'}" if fmt in ("pose-images", "pose-video") else ""

@@ -201,7 +201,9 @@ def load_dance(path: PathLike) -> DanceSource:
 def _check_dance(array, path: Path) -> np.ndarray:
     a = np.asarray(array)
     if not np.issubdtype(a.dtype, np.number) or a.ndim != 3 or a.shape[1:] != (skeleton.NUM_JOINTS, 2):
-        raise MotionError(f"{path}: not a dance: array of shape {a.shape} and type {a.dtype}, expected (frames, 21, 2) numbers")
+        raise MotionError(
+            f"{path}: not a dance: array of shape {a.shape} and type {a.dtype}, expected (frames, 21, 2) numbers"
+        )
     if len(a) == 0:
         raise MotionError(f"{path}: the dance has no frames")
     a = a.astype(np.float32)
@@ -287,7 +289,9 @@ def joint_confidence(dance: DanceSource, n_frames: Optional[int] = None) -> np.n
     return conf
 
 
-def openpose_keypoints(poses: np.ndarray, conf: np.ndarray, layout: str) -> tuple[np.ndarray, np.ndarray, tuple[str, ...]]:
+def openpose_keypoints(
+    poses: np.ndarray, conf: np.ndarray, layout: str
+) -> tuple[np.ndarray, np.ndarray, tuple[str, ...]]:
     """21-joint poses ``(T, 21, 2)`` (any units, y up) and confidences ``(T, 21)`` -> the keypoints of an
     OpenPose layout ``(T, K, 2)``, their confidences ``(T, K)`` and names.
 
@@ -475,7 +479,8 @@ def _write_openpose(tmp: Path, stem: str, pixels: np.ndarray, conf: np.ndarray, 
             if hc[t] > 0:
                 flat[3 * _HAND_KNUCKLE : 3 * _HAND_KNUCKLE + 3] = [_r(hp[t, 0]), _r(hp[t, 1]), round(float(hc[t]), 4)]
             person[key] = flat
-        person.update({"pose_keypoints_3d": [], "face_keypoints_3d": [], "hand_left_keypoints_3d": [], "hand_right_keypoints_3d": []})
+        for key in ("pose_keypoints_3d", "face_keypoints_3d", "hand_left_keypoints_3d", "hand_right_keypoints_3d"):
+            person[key] = []
         doc = {"version": 1.3, "people": [person]}
         (tmp / _frame_name(stem, t, "_keypoints.json")).write_text(json.dumps(doc, separators=(",", ":")))
         if progress and (t % 100 == 99 or t == T - 1):
@@ -491,7 +496,9 @@ def _frames_bgr(coco: np.ndarray, size: tuple[int, int]) -> Iterator[np.ndarray]
         yield draw_openpose(canvas, coco[t])
 
 
-def _write_images(tmp: Path, stem: str, coco: np.ndarray, size: tuple[int, int], progress: Progress, threads: int) -> int:
+def _write_images(
+    tmp: Path, stem: str, coco: np.ndarray, size: tuple[int, int], progress: Progress, threads: int
+) -> int:
     T = len(coco)
     params = [cv2.IMWRITE_PNG_COMPRESSION, 1]
     if hasattr(cv2, "IMWRITE_PNG_FILTER"):  # OpenCV >= 4.11: libpng's adaptive filtering is most of the cost
@@ -523,7 +530,9 @@ def _write_images(tmp: Path, stem: str, coco: np.ndarray, size: tuple[int, int],
     return T
 
 
-def _write_video(path: Path, coco: np.ndarray, size: tuple[int, int], fps: float, progress: Progress, preset: str) -> int:
+def _write_video(
+    path: Path, coco: np.ndarray, size: tuple[int, int], fps: float, progress: Progress, preset: str
+) -> int:
     from .video import ffmpeg_exe
 
     w, h = size
