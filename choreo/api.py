@@ -99,6 +99,56 @@ def load_style(spec: StyleSpec, model=None):
     return style
 
 
+def canonical_style(spec: StyleSpec, model=None) -> StyleSpec:
+    """``spec`` with each style *name* spelt as its file is ("Hip-Hop" -> "hiphop"), so file names and the
+    .json say the style's own name; files, Style objects and unknown names are returned as they are."""
+    from .styles import Style, parse_mix, resolve_style
+
+    if isinstance(spec, Style) or isinstance(spec, os.PathLike):
+        return spec
+    if isinstance(spec, (list, tuple)):
+        return [(canonical_style(name, model), w) for name, w in spec]
+    text = str(spec)
+    if _is_mix(text):
+        return canonical_style(parse_mix(text), model)
+    if text.endswith(".json") or "/" in text or os.sep in text:
+        return spec
+    try:
+        path = resolve_style(text, style_dirs(model))
+    except ChoreoError:
+        return spec
+    return text if Path(text) == Path(path) else path.stem
+
+
+def style_sources(spec: StyleSpec, model=None) -> list[dict]:
+    """The style files a spec reads: ``[{"name", "path", "sha256"}]`` (one per part of a mix; none for a
+    Style object), so a dance's .json says exactly which file was used when a name is in two folders."""
+    from .io_utils import sha256_file
+    from .styles import Style, parse_mix, resolve_style
+
+    if isinstance(spec, Style):
+        return []
+    if isinstance(spec, (list, tuple)):
+        return [source for name, _ in spec for source in style_sources(name, model)]
+    text = str(spec)
+    if _is_mix(text):
+        return style_sources(parse_mix(text), model)
+    path = resolve_style(text, style_dirs(model))
+    return [{"name": text, "path": str(Path(path).resolve()), "sha256": sha256_file(path)}]
+
+
+def song_seed(seed: int, song: Union[str, os.PathLike]) -> int:
+    """The seed of one song of a batch: from ``seed`` and the song's file name (without its extension or
+    ``.music.npz``), so each song of ``generate a.wav b.wav --seed 7`` gets its own style sample and start
+    pose, two copies of a song under two names get two dances, and the same name gets the same one."""
+    import hashlib
+
+    name = Path(song).name
+    stem = name[: -len(MUSIC_SUFFIX)] if name.endswith(MUSIC_SUFFIX) else Path(name).stem
+    digest = hashlib.sha256(f"{int(seed)}:{stem}".encode("utf-8")).digest()
+    return int.from_bytes(digest[:4], "big") & 0x7FFFFFFF
+
+
 def _is_mix(text: str) -> bool:
     """``"popping=0.7,locking=0.3"`` rather than a style name or file (a file name may hold a '=')."""
     return "=" in text and not Path(text).is_file()
@@ -209,6 +259,15 @@ class Dance:
     fps: float = 30.0
     metadata: dict = field(default_factory=dict)
 
+    def __repr__(self) -> str:
+        """A one-line summary (not the whole pose array): frames, length, style, seed."""
+        meta = self.metadata or {}
+        parts = [f"{len(self.poses)} frames", f"{self.seconds:.1f} s at {self.fps:g} fps"]
+        for key in ("style", "seed", "model"):
+            if key in meta:
+                parts.append(f"{key}={meta[key]!r}")
+        return f"Dance({', '.join(parts)})"
+
     @property
     def seconds(self) -> float:
         return len(self.poses) / self.fps
@@ -229,14 +288,14 @@ class Dance:
         return path
 
 
-def load_music(song: Union[str, os.PathLike]):
+def load_music(song: Union[str, os.PathLike], progress: Progress = None):
     """A song file, or a ``.music.npz`` written by ``choreo extract`` -> MusicFeatures."""
     from .audio import MusicFeatures, extract_music
 
     song = Path(song)
     if song.name.endswith(MUSIC_SUFFIX):
         return MusicFeatures.load(song)
-    return extract_music(song)
+    return extract_music(song, progress=progress)
 
 
 def _init_pose(init_pose, model, rng: np.random.Generator, style_embedding: Optional[np.ndarray] = None) -> np.ndarray:
@@ -309,6 +368,8 @@ def generate(
     init_pose=None,
     music=None,
     style_strength: float = 1.0,
+    *,
+    seed_salt: Optional[str] = None,
 ) -> Dance:
     """A new dance for the whole ``song`` in ``style``.
 
@@ -319,6 +380,8 @@ def generate(
     ``music`` may pass pre-extracted MusicFeatures (then ``song`` only names it).
     ``style_strength`` S: 0 ignores the style, 1 is the default, > 1 asks for more of it (what it does
     exactly is the model family's: guidance for the motion-graph family, a scaled embedding for GenDance).
+    ``seed_salt`` (what ``choreo generate`` passes: the song's file name): the random draws use
+    :func:`song_seed` of ``seed`` and the salt's name, recorded as ``song_seed`` beside ``seed``.
     """
     from .metrics import frozen_share
 
@@ -327,13 +390,16 @@ def generate(
         raise StyleError(f"--spread must be a finite number >= 0, got {spread}")
     model = _as_model(model)
     style_obj = load_style(style, model)
+    label = style_label(canonical_style(style, model))
+    style_files = _style_sources_or_empty(style, model)
     source = getattr(model, "choreo_source", "?")
     if hasattr(model, "with_style"):  # families that dance real moves add a user style's own clips
         model = model.with_style(style_obj)
     music = music if music is not None else load_music(song)
     if seed is None:
         seed = secrets.randbits(31)
-    rng = np.random.default_rng(seed)
+    draw_seed = song_seed(seed, seed_salt) if seed_salt is not None else int(seed)
+    rng = np.random.default_rng(draw_seed)
     attention = style_obj.sample(1, rng, spread=spread)  # (1, H, P)
     embedding = model.embed_from_attention(attention)[0]
     pose0 = _init_pose(init_pose, model, rng, embedding)
@@ -343,17 +409,20 @@ def generate(
         style_strength = check_strength(style_strength)
     except ChoreoError as exc:
         raise StyleError(str(exc)) from None
-    poses = model.generate(music, embedding, seed=seed, init_pose=pose0, style_strength=style_strength)
+    poses = model.generate(music, embedding, seed=draw_seed, init_pose=pose0, style_strength=style_strength)
     metadata = {
         "format_version": DANCE_FORMAT_VERSION,
         "choreo_version": __version__,
         "song": str(Path(song).resolve()) if Path(song).exists() else str(song),
-        "style": style_label(style),
+        **_song_source(song, music),
+        "style": label,
         "style_name": style_obj.name,
+        "style_files": style_files,
         "attention": np.asarray(attention[0]).round(6).tolist(),
         "spread": spread,
         "style_strength": style_strength,
         "seed": int(seed),
+        **({"seed_salt": str(seed_salt), "song_seed": draw_seed} if seed_salt is not None else {}),
         "init_pose": _init_pose_label(init_pose),
         "model": source,
         "model_family": getattr(model, "family", "?"),
@@ -364,6 +433,25 @@ def generate(
         "frozen_share": round(float(frozen_share(poses, FROZEN_SPEED)), 4),
     }
     return Dance(poses=np.asarray(poses, dtype=np.float32), metadata=metadata)
+
+
+def _song_source(song, music) -> dict:
+    """For a dance made from a ``.music.npz``: "song" is the audio it was extracted from when that file is
+    still there unchanged ("music_features" names the .npz), else "song_note" says why there is no audio."""
+    if not Path(song).name.endswith(MUSIC_SUFFIX) or not hasattr(music, "source_song"):
+        return {}
+    features = str(Path(song).resolve()) if Path(song).exists() else str(song)
+    audio, why = music.source_song()
+    if audio is None:
+        return {"music_features": features, "song_note": f"no audio: {why}"}
+    return {"song": str(audio), "song_sha256": music.source_sha256, "music_features": features}
+
+
+def _style_sources_or_empty(style, model) -> list[dict]:
+    try:
+        return style_sources(style, model)
+    except ChoreoError:
+        return []
 
 
 def _init_pose_label(init_pose) -> str:

@@ -165,7 +165,7 @@ def test_cli_bad_style_inputs(styles, song, tiny_model, tmp_path, monkeypatch):
     assert "another model" in run("--style", str(tmp_path / "other.json"))
     assert "mix" in run("--mix", "popping=abc").lower()
     assert "sum" in run("--mix", f"{folder / 'popping.json'}=0,{folder / 'waltz.json'}=0").lower()
-    assert "exactly one" in run()
+    assert "give --style" in run()  # --style (repeatable) and --mix may now be combined
 
 
 def test_cli_batch_goes_on_past_a_bad_song(styles, song, tiny_model, tmp_path):

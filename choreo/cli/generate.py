@@ -9,7 +9,7 @@ from typing import Annotated, List, Optional
 import typer
 
 from ..errors import ChoreoError, OutputError
-from ._common import Force, ModelOpt, Quiet, Seed, command, console, progress, report_batch
+from ._common import Force, ModelOpt, Quiet, command, console, escape, progress, report_batch
 
 
 # -o names a file when it ends like one; anything else is a folder (which may have a dot in its name).
@@ -29,17 +29,46 @@ def _outputs(song: Path, label: str, out: Optional[Path], n_songs: int, render: 
     return npy, (npy.with_suffix(".mp4") if render else None)
 
 
+def _style_specs(styles: Optional[List[str]], mix: Optional[str]) -> list[str]:
+    """``--style a --style b,c`` (and ``--mix``) -> one spec per dance: names, files, or a mix string."""
+    specs: list[str] = []
+    for text in styles or []:
+        parts = [text] if "=" in text or Path(text).is_file() else [p.strip() for p in text.split(",")]
+        if any(not p for p in parts):
+            raise ChoreoError(f"--style {text!r}: empty style name (stray comma?)")
+        specs.extend(parts)
+    if mix is not None:
+        specs.append(mix)
+    seen = set()
+    for spec in specs:
+        if spec in seen:
+            raise ChoreoError(f"style {spec!r} is given twice")
+        seen.add(spec)
+    return specs
+
+
+def _mix_note(pairs) -> Optional[str]:
+    """Say how mix weights that do not sum to 1 were renormalised (None when they already do)."""
+    total = sum(w for _, w in pairs)
+    if abs(total - 1.0) <= 1e-6:
+        return None
+    shares = ", ".join(f"{name} {w / total:.0%}" for name, w in pairs)
+    return f"--mix weights sum to {total:g}, not 1: renormalised to {shares}"
+
+
 @command("generate")
 def generate_command(
     songs: Annotated[List[Path], typer.Argument(help="Song files (wav, mp3, flac, ogg, m4a, ...) or .music.npz from `choreo extract`.", show_default=False)],
-    style: Annotated[Optional[str], typer.Option("--style", "-S", help="A style name (see `choreo styles`) or a style .json file.")] = None,
-    mix: Annotated[Optional[str], typer.Option("--mix", help='Blend styles in attention-weight space, e.g. "popping=0.7,locking=0.3".')] = None,
+    style: Annotated[Optional[List[str]], typer.Option("--style", "-S", help="A style name (see `choreo styles`; case and '-' do not matter) or a style .json file. Repeat it, or give a comma list, for several styles: each song's music is read once for all of them.")] = None,
+    mix: Annotated[Optional[str], typer.Option("--mix", help='Blend styles in attention-weight space, e.g. "popping=0.7,locking=0.3" (weights are renormalised to sum 1).')] = None,
     spread: Annotated[float, typer.Option("--spread", help="How far from the style's mean to sample: 0 = the mean, 1 = as varied as the coach clips.")] = 1.0,
     style_strength: Annotated[float, typer.Option("--style-strength", help="How much the style steers the dance: 0 = ignore it, 1 = default, > 1 = more of it (recorded in the .json).")] = 1.0,
-    seed: Seed = None,
+    seed: Annotated[Optional[int], typer.Option("--seed", "-s", min=0, help="Random seed: the same seed gives the same result. Each song's own seed is derived from it and the song's file name (recorded in the .json as song_seed). Default: a fresh one each run.")] = None,
     init_pose: Annotated[Optional[str], typer.Option("--init-pose", help="'random' (a pose-VAE sample) or a dance/pose file whose first frame starts the dance.")] = None,
-    render: Annotated[bool, typer.Option("--render", "-r", help="Also render each dance to a stick-figure MP4 with the song.")] = False,
+    render: Annotated[bool, typer.Option("--render", "-r", help="Also render each dance to a stick-figure MP4 whose soundtrack is the song (for a .music.npz: the song it was extracted from, when it is still there).")] = False,
+    sheet: Annotated[bool, typer.Option("--sheet", help="Also write a contact sheet of 12 frames, <song>.<style>.png, for a quick look.")] = False,
     out: Annotated[Optional[Path], typer.Option("--out", "-o", help="Output folder (default: here), or a .npy file name for one song.")] = None,
+    skip_existing: Annotated[bool, typer.Option("--skip-existing", help="Skip a song whose outputs are all there already (to resume a batch), instead of refusing.")] = False,
     model: ModelOpt = "default",
     force: Force = False,
     quiet: Quiet = False,
@@ -47,7 +76,7 @@ def generate_command(
     """Write a new dance for each SONG, in a style: [bold]<song>.<style>.npy[/] (T, 21, 2) + a .json of how it was made.
 
     The dance lasts the whole song. Every run samples a new dance from the style (its Gaussian over
-    prototype moves); [bold]--seed[/] makes it repeatable.
+    prototype moves); [bold]--seed[/] makes it repeatable. With [bold]--render[/] the MP4's soundtrack is the song.
 
     Examples:
 
@@ -55,59 +84,130 @@ def generate_command(
 
       choreo generate *.wav --style popping --seed 7 -o dances/
 
+      choreo generate song.wav --style popping --style waltz --sheet
+
       choreo generate song.wav --mix "popping=0.7,locking=0.3" --spread 0.5
 
       choreo generate song.wav --style krump --style-strength 2
     """
+    import secrets
+
     from .. import api
 
-    if (style is None) == (mix is None):
-        raise ChoreoError("give exactly one of --style NAME|FILE or --mix \"a=0.7,b=0.3\" (see `choreo styles`)")
+    if not style and mix is None:
+        raise ChoreoError("give --style NAME|FILE (repeatable) or --mix \"a=0.7,b=0.3\" (see `choreo styles`)")
+    if skip_existing and force:
+        raise ChoreoError("--skip-existing and --force contradict each other: give one")
     if not (0 <= spread < math.inf):
         raise ChoreoError(f"--spread must be a finite number >= 0, got {spread}")
     if not (0 <= style_strength < math.inf):
         raise ChoreoError(f"--style-strength must be a finite number >= 0, got {style_strength}")
-    spec = style if style is not None else mix
-    if mix is not None:
-        from ..styles import parse_mix
+    from ..styles import parse_mix
 
-        spec = parse_mix(mix)
     loaded = api.load_model(model)
-    api.load_style(spec, loaded)  # a bad style fails once, before any song is read
-    label = api.style_label(spec)
+    specs = []
+    for text in _style_specs(style, mix):
+        spec = parse_mix(text) if api._is_mix(text) else text
+        api.load_style(spec, loaded)  # a bad style fails once, before any song is read
+        spec = api.canonical_style(spec, loaded)  # "Hip-Hop" -> "hiphop": file names say the style's name
+        if isinstance(spec, list):
+            note = _mix_note(spec)
+            if note and not quiet:
+                console.print(f"[yellow]note:[/] {escape(note)}", soft_wrap=True)
+        specs.append((spec, api.style_label(spec)))
     if init_pose is not None and init_pose != "random":
         api.read_init_pose(init_pose)  # a bad --init-pose fails once, before any song is read
-    plan = [(song, *_outputs(song, label, out, len(songs), render)) for song in songs]
+    if out is not None and out.suffix == ".npy" and len(specs) > 1:
+        raise OutputError(f"-o {out}: one file name for {len(specs)} styles; give a folder instead")
+    plan = []  # per song: [(spec, npy, mp4, png)]
+    for song in songs:
+        jobs = []
+        for spec, label in specs:
+            npy, mp4 = _outputs(song, label, out, len(songs), render)
+            jobs.append((spec, npy, mp4, npy.with_suffix(".png") if sheet else None))
+        plan.append((song, jobs))
     from ..io_utils import check_writable
 
     claimed: dict[Path, Path] = {}
-    for song, npy, mp4 in plan:  # refuse up front rather than after minutes of work
-        if npy.resolve() in claimed:
-            other = claimed[npy.resolve()]
-            what = "is given twice" if other.resolve() == song.resolve() else f"and {other} both would write {npy}"
-            raise OutputError(f"{song} {what}; give each song once, or use separate -o folders")
-        claimed[npy.resolve()] = song
-        for path in (npy, npy.with_suffix(".json"), mp4):
-            if path is not None:
-                check_writable(path, force)
+    skipped: set[Path] = set()
+    for song, jobs in plan:  # refuse up front rather than after minutes of work
+        for spec, npy, mp4, png in jobs:
+            if npy.resolve() in claimed:
+                other = claimed[npy.resolve()]
+                what = "is given twice" if other.resolve() == song.resolve() else f"and {other} both would write {npy}"
+                raise OutputError(f"{song} {what}; give each song once, or use separate -o folders")
+            claimed[npy.resolve()] = song
+            paths = [p for p in (npy, npy.with_suffix(".json"), mp4, png) if p is not None]
+            if skip_existing and all(p.exists() for p in paths):
+                skipped.add(npy)
+                continue
+            for path in paths:  # with --skip-existing, a song's incomplete outputs are made again
+                check_writable(path, force or skip_existing)
+    if seed is None:  # one drawn seed for the batch, printed, so the whole batch can be made again
+        seed = secrets.randbits(31)
     failures: list[tuple[str, str]] = []
+    total = sum(len(jobs) for _, jobs in plan)
     with progress(quiet) as bar:
-        task = bar.add_task("generating", total=len(plan))
-        for song, npy, mp4 in plan:
-            bar.update(task, description=f"{song.name}")
+        task = bar.add_task("generating", total=total)
+        for n, (song, jobs) in enumerate(plan, 1):
+            todo = [job for job in jobs if job[1] not in skipped]
+            for _, npy, _, _ in jobs:
+                if npy in skipped and not quiet:
+                    console.print(f"[dim]skipped[/] {escape(str(npy))} (already there)", soft_wrap=True)
+            bar.advance(task, len(jobs) - len(todo))
+            if not todo:
+                continue
+            where = f"[{n}/{len(plan)}] {song.name}" if len(plan) > 1 else song.name
             try:
-                dance = api.generate(song, spec, model=loaded, seed=seed, spread=spread, init_pose=init_pose, style_strength=style_strength)
-                dance.save(npy, force=force)
-                still = dance.metadata.get("frozen_share", 0.0)
-                if still > api.FROZEN_WARNING and not quiet:
-                    console.print(f"[yellow]warning:[/] {npy.name} stands still for {still:.0%} of the song "
-                                  "(try another --seed, a higher --spread, or another model)")
-                if mp4 is not None:
-                    music = None if song.name.endswith(".music.npz") else song
-                    api.render(dance.poses, mp4, music=music, force=force)
-                if not quiet:
-                    console.print(f"[green]wrote[/] {npy}" + (f" and {mp4}" if mp4 else "") + f"  ({dance.seconds:.1f} s, seed {dance.metadata['seed']})")
+                stage = bar.add_task(f"  {where}: music", total=None, transient=True)
+                try:
+                    music = api.load_music(song, progress=lambda d, t: bar.update(stage, completed=d, total=t))
+                finally:
+                    bar.remove_task(stage)
             except ChoreoError as exc:
-                failures.append((str(song), str(exc)))
-            bar.advance(task)
-    report_batch(failures, len(plan), "song")
+                failures.extend((str(song), str(exc)) for _ in todo)
+                bar.advance(task, len(todo))
+                continue
+            for spec, npy, mp4, png in todo:
+                try:
+                    _one_dance(api, bar, task, where, song, music, spec, npy, mp4, png, loaded, seed, spread, init_pose, style_strength, force or skip_existing, quiet)
+                except ChoreoError as exc:
+                    failures.append((str(song) if len(specs) == 1 else f"{song} ({api.style_label(spec)})", str(exc)))
+                bar.advance(task)
+    report_batch(failures, total, "dance" if len(specs) > 1 else "song")
+
+
+def _one_dance(api, bar, task, where, song, music, spec, npy, mp4, png, loaded, seed, spread, init_pose, style_strength, force, quiet) -> None:
+    label = api.style_label(spec)
+    bar.update(task, description=f"{where}: {label}: dance")
+    dance = api.generate(song, spec, model=loaded, seed=seed, spread=spread, init_pose=init_pose, music=music,
+                         style_strength=style_strength, seed_salt=song.name)
+    dance.save(npy, force=force)
+    written = [npy, npy.with_suffix(".json")]
+    still = dance.metadata.get("frozen_share", 0.0)
+    if still > api.FROZEN_WARNING and not quiet:
+        console.print(f"[yellow]warning:[/] {npy.name} stands still for {still:.0%} of the song "
+                      "(try another --seed, a higher --spread, or another model)")
+    if mp4 is not None:
+        soundtrack = song
+        if song.name.endswith(api.MUSIC_SUFFIX):
+            soundtrack, why = music.source_song() if hasattr(music, "source_song") else (None, "")
+            if soundtrack is None and not quiet:
+                console.print(f"[yellow]warning:[/] {escape(mp4.name)} has no sound: {escape(song.name)} is music features, "
+                              f"and {escape(why)}", soft_wrap=True)
+        bar.update(task, description=f"{where}: {label}: video")
+        frames = bar.add_task("  frames", total=len(dance.poses), transient=True)
+        try:
+            api.render(dance.poses, mp4, music=soundtrack, force=force, progress=lambda d, t: bar.update(frames, completed=d, total=t))
+        finally:
+            bar.remove_task(frames)
+        written.append(mp4)
+    if png is not None:
+        from ..video import render_sheet
+
+        render_sheet(dance.poses, png, fps=dance.fps, force=force)
+        written.append(png)
+    if not quiet:
+        names = ", ".join(str(p) for p in written[:-1]) + f" and {written[-1]}"
+        console.print(f"[green]wrote[/] {escape(names)}  ({dance.seconds:.1f} s, seed {dance.metadata['seed']}, "
+                      f"song seed {dance.metadata['song_seed']})", soft_wrap=True)

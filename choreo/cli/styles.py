@@ -42,18 +42,38 @@ def styles_command(
     loaded = api.load_model(model)
     table = Table(title=f"styles for model {getattr(loaded, 'choreo_source', model)}")
     for column in ("name", "where", "windows", "clips", "description"):
-        table.add_column(column)
-    for folder in api.style_dirs(loaded):
+        table.add_column(column, overflow="fold")
+    table.columns[1].no_wrap = False
+    dirs = api.style_dirs(loaded)
+    winner = dict(list_styles(dirs))  # the folder that a bare --style NAME reads (your own first)
+    shadowed = []
+    for folder in dirs:
         for name, path in list_styles([folder]):
+            loses = winner.get(name) != path
             try:
                 style = Style.load(path)
             except ChoreoError as exc:
-                table.add_row(name, str(folder), "-", "-", f"[red]unreadable: {exc}[/]")
+                table.add_row(name, escape(str(folder)), "-", "-", f"[red]unreadable: {escape(str(exc))}[/]")
                 continue
             other = style.model_fingerprint not in accepted_fingerprints(loaded)
-            description = ("[yellow](for another model)[/] " if other else "") + (style.description or "")
-            table.add_row(name, str(folder), str(style.n_windows), str(len(style.clips)), description)
+            description = ("[yellow](for another model)[/] " if other else "") + escape(style.description or "")
+            if loses:
+                shadowed.append(name)
+                description = f"[dim](shadowed by yours: --style {name} reads {escape(str(winner[name]))})[/] " + description
+                name = f"[dim]{name}[/]"
+            elif any(n == name for n, _ in _later(dirs, folder, list_styles)):
+                description = "[bold](yours; wins over the shipped one)[/] " + description
+            table.add_row(name, escape(str(folder)), str(style.n_windows), str(len(style.clips)), description)
     out.print(table)
+    if shadowed:
+        console.print(f"[yellow]note:[/] your own style(s) {', '.join(sorted(set(shadowed)))} shadow the shipped one(s) "
+                      "of the same name; give the shipped file's path to use it", soft_wrap=True)
+
+
+def _later(dirs, folder, list_styles):
+    """The styles of the folders after ``folder`` (those that one of its styles would shadow)."""
+    after = dirs[[str(d) for d in dirs].index(str(folder)) + 1 :]
+    return list_styles(after) if after else []
 
 
 @command("fit-style")
@@ -92,6 +112,11 @@ def fit_style_command(
     out_path = out_path or user_style_dir() / f"{name}.json"
     check_writable(out_path, force)
     loaded = api.load_model(model)
+    shipped = getattr(loaded, "choreo_styles_dir", None)
+    if shipped is not None and out_path.parent.resolve() == user_style_dir().resolve() and (Path(shipped) / f"{out_path.stem}.json").is_file() and not quiet:
+        console.print(f"[yellow]warning:[/] your style {out_path.stem!r} will shadow the shipped style of that name: "
+                      f"--style {out_path.stem} will read {out_path} (give --name to choose another name; "
+                      f"the shipped one stays at {Path(shipped) / (out_path.stem + '.json')})", soft_wrap=True)
     with progress(quiet, transient=True) as bar:
         task = bar.add_task("reading clips", total=None)
         style, failures = api.fit_style(coach, name, loaded, description, progress=lambda d, t: bar.update(task, completed=d, total=t))

@@ -266,6 +266,20 @@ def list_styles(dirs: Iterable[str | os.PathLike] | None = None) -> list[tuple[s
     return sorted(found.items())
 
 
+def style_key(name: str) -> str:
+    """A style name as compared loosely: case, '-', '_', '.' and spaces ignored ("Hip-Hop" ~ "hiphop")."""
+    return "".join(ch for ch in str(name).casefold() if ch not in "-_. ")
+
+
+def suggest_style(name: str, known: Iterable[str]) -> str | None:
+    """The known style name nearest to ``name`` (for "did you mean"), or None when none is near."""
+    import difflib
+
+    keys = {style_key(k): k for k in known}
+    near = difflib.get_close_matches(style_key(name), list(keys), n=1, cutoff=0.6)
+    return keys[near[0]] if near else None
+
+
 def resolve_style(name_or_path: str | os.PathLike, dirs: Iterable[str | os.PathLike] | None = None) -> Path:
     """A style name (looked up in ``dirs``) or a path to a style ``.json`` -> the file's path.
 
@@ -284,11 +298,16 @@ def resolve_style(name_or_path: str | os.PathLike, dirs: Iterable[str | os.PathL
     styles = dict(list_styles(dirs))
     if text in styles:
         return styles[text]
+    loose = [name for name in styles if style_key(name) == style_key(text)]
+    if len(loose) == 1:  # "Hip-Hop", "hip_hop", "HIPHOP" -> hiphop
+        return styles[loose[0]]
     if Path(text).is_file():
         return Path(text)
     folders = ", ".join(str(d) for d in dirs) or "(none)"
     if styles:
-        raise StyleError(f"unknown style '{text}' (available: {', '.join(sorted(styles))}; searched {folders})")
+        near = suggest_style(text, styles)
+        hint = f"did you mean '{near}'? " if near else ""
+        raise StyleError(f"unknown style '{text}' ({hint}available: {', '.join(sorted(styles))}; searched {folders})")
     raise StyleError(f"unknown style '{text}': no styles found in {folders} (fit one with choreo fit-style)")
 
 

@@ -1,0 +1,109 @@
+"""The everyday workflow of issue 13, through the CLI where a user meets it, with the shipped model.
+
+Each test names the friction item of issue 13 it shows fixed.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+from typer.testing import CliRunner
+
+from choreo.cli import app
+
+runner = CliRunner()
+
+
+@pytest.fixture(autouse=True)
+def _own_style_dir(tmp_path, monkeypatch):
+    monkeypatch.setenv("CHOREO_STYLE_DIR", str(tmp_path / "my-styles"))
+
+
+@pytest.fixture(scope="module")
+def song(tmp_path_factory) -> Path:
+    from choreo.synth import example_song, write_wav
+
+    path = tmp_path_factory.mktemp("song") / "song.wav"
+    write_wav(path, example_song(seconds=4, bpm=120, sr=22050, seed=1), 22050)
+    return path
+
+
+def _meta(npy: Path) -> dict:
+    return json.loads(npy.with_suffix(".json").read_text())
+
+
+# 1. style names: case and hyphen variants, and "did you mean"
+def test_style_names_accept_case_and_hyphens_and_suggest(song, tmp_path):
+    r = runner.invoke(app, ["generate", str(song), "--style", "Hip-Hop", "--seed", "1", "-q", "-o", str(tmp_path)])
+    assert r.exit_code == 0, r.output
+    assert _meta(tmp_path / "song.hiphop.npy")["style"] == "hiphop"  # the file says the style's own name
+    r = runner.invoke(app, ["generate", str(song), "--style", "cha-cha", "--style", "POPPING", "-q", "-o", str(tmp_path)])
+    assert r.exit_code == 0, r.output
+    assert (tmp_path / "song.chacha.npy").is_file() and (tmp_path / "song.popping.npy").is_file()
+    r = runner.invoke(app, ["generate", str(song), "--style", "hip-hap", "-o", str(tmp_path)])
+    assert r.exit_code == 1 and "did you mean 'hiphop'?" in r.output
+
+
+# 2. several styles in one call, the music read once per song
+def test_several_styles_in_one_call_read_the_music_once(song, tmp_path, monkeypatch):
+    import choreo.api as api
+
+    calls = []
+    real = api.load_music
+    monkeypatch.setattr(api, "load_music", lambda s, **kw: calls.append(s) or real(s, **kw))
+    r = runner.invoke(app, ["generate", str(song), "--style", "popping,waltz", "--style", "locking", "--seed", "2", "-q", "-o", str(tmp_path)])
+    assert r.exit_code == 0, r.output
+    for name in ("popping", "waltz", "locking"):
+        assert _meta(tmp_path / f"song.{name}.npy")["style"] == name
+    assert len(calls) == 1
+    r = runner.invoke(app, ["generate", str(song), "--style", "popping", "--style", "popping", "-o", str(tmp_path)])
+    assert r.exit_code == 1 and "twice" in r.output
+
+
+# 3a. a --mix that does not sum to 1 is renormalised, and says so
+def test_mix_renormalisation_is_said(song, tmp_path):
+    r = runner.invoke(app, ["generate", str(song), "--mix", "popping=0.7,waltz=0.5", "--seed", "1", "-o", str(tmp_path)])
+    assert r.exit_code == 0, r.output
+    assert "renormalised to popping 58%, waltz 42%" in r.output
+    r = runner.invoke(app, ["generate", str(song), "--mix", "popping=0.7,waltz=0.3", "--seed", "1", "-o", str(tmp_path / "b")])
+    assert r.exit_code == 0 and "renormalised" not in r.output
+
+
+# 3b. a user style that shadows a shipped one: warned, shown in `styles`, its file recorded in the dance
+def test_a_shadowing_user_style_is_warned_shown_and_recorded(shared_data, song, tmp_path):
+    from choreo.io_utils import sha256_file
+    from choreo.styles import user_style_dir
+
+    r = runner.invoke(app, ["fit-style", str(shared_data / "coach-v1" / "locking")])
+    assert r.exit_code == 0, r.output
+    assert "shadow the shipped style" in " ".join(r.output.split())
+    mine = user_style_dir() / "locking.json"
+    assert mine.is_file()
+    r = runner.invoke(app, ["styles"], env={"COLUMNS": "200"})
+    assert r.exit_code == 0, r.output
+    rows = [line for line in r.output.splitlines() if line.startswith("│ locking")]
+    assert len(rows) == 2 and "wins" in rows[0] and "shadowed" in rows[1], r.output
+    r = runner.invoke(app, ["generate", str(song), "--style", "locking", "--seed", "1", "-q", "-o", str(tmp_path)])
+    assert r.exit_code == 0, r.output
+    files = _meta(tmp_path / "song.locking.npy")["style_files"]
+    assert files == [{"name": "locking", "path": str(mine.resolve()), "sha256": sha256_file(mine)}]
+
+
+# 4. one seed, many songs: a seed per song from --seed and the song's file name, recorded
+def test_each_song_of_a_batch_gets_its_own_seed(song, tmp_path):
+    copy = tmp_path / "copy.wav"
+    copy.write_bytes(song.read_bytes())
+    out = tmp_path / "out"
+    r = runner.invoke(app, ["generate", str(song), str(copy), "--style", "popping", "--seed", "7", "-q", "-o", str(out)])
+    assert r.exit_code == 0, r.output
+    a, b = _meta(out / "song.popping.npy"), _meta(out / "copy.popping.npy")
+    assert a["seed"] == b["seed"] == 7 and a["song_seed"] != b["song_seed"]
+    assert a["attention"] != b["attention"]
+    assert not np.array_equal(np.load(out / "song.popping.npy"), np.load(out / "copy.popping.npy"))
+    again = tmp_path / "again"  # the same --seed and file name: the same dance
+    r = runner.invoke(app, ["generate", str(song), "--style", "popping", "--seed", "7", "-q", "-o", str(again)])
+    assert r.exit_code == 0 and np.array_equal(np.load(again / "song.popping.npy"), np.load(out / "song.popping.npy"))
+    assert _meta(again / "song.popping.npy")["song_seed"] == a["song_seed"]
