@@ -107,3 +107,68 @@ def test_each_song_of_a_batch_gets_its_own_seed(song, tmp_path):
     r = runner.invoke(app, ["generate", str(song), "--style", "popping", "--seed", "7", "-q", "-o", str(again)])
     assert r.exit_code == 0 and np.array_equal(np.load(again / "song.popping.npy"), np.load(out / "song.popping.npy"))
     assert _meta(again / "song.popping.npy")["song_seed"] == a["song_seed"]
+
+
+def _has_audio(mp4: Path) -> bool:
+    from choreo.errors import AudioError
+    from choreo.video import probe_audio
+
+    try:
+        probe_audio(mp4)
+    except AudioError:
+        return False
+    return True
+
+
+# 5. extract once, generate many: the .music.npz knows its song, and the video has its sound
+def test_features_remember_their_song_and_the_video_has_its_sound(song, tmp_path):
+    from choreo.audio import MusicFeatures
+    from choreo.io_utils import sha256_file
+
+    wav = tmp_path / "tune.wav"
+    wav.write_bytes(song.read_bytes())
+    r = runner.invoke(app, ["extract", str(wav), "-o", str(tmp_path / "feats"), "-q"])
+    assert r.exit_code == 0, r.output
+    npz = tmp_path / "feats" / "tune.music.npz"
+    music = MusicFeatures.load(npz)
+    assert music.source == str(wav.resolve()) and music.source_sha256 == sha256_file(wav)
+    r = runner.invoke(app, ["generate", str(npz), "--style", "popping", "--render", "--seed", "1", "-o", str(tmp_path / "a")])
+    assert r.exit_code == 0, r.output
+    assert "no sound" not in r.output
+    meta = _meta(tmp_path / "a" / "tune.popping.npy")
+    assert meta["song"] == str(wav.resolve()) and meta["music_features"] == str(npz.resolve())
+    assert _has_audio(tmp_path / "a" / "tune.popping.mp4")
+    wav.unlink()  # the song is gone: a silent video, and it says why
+    r = runner.invoke(app, ["generate", str(npz), "--style", "popping", "--render", "--seed", "1", "-o", str(tmp_path / "b")])
+    assert r.exit_code == 0, r.output
+    said = " ".join(r.output.split())
+    assert "has no sound" in said and "not there any more" in said
+    assert not _has_audio(tmp_path / "b" / "tune.popping.mp4")
+    assert "no audio" in _meta(tmp_path / "b" / "tune.popping.npy")["song_note"]
+
+
+# 6. a preview without a second command, and the .json in the "wrote" line
+def test_generate_sheet_and_the_wrote_line_names_the_json(song, tmp_path):
+    r = runner.invoke(app, ["generate", str(song), "--style", "popping", "--sheet", "--seed", "1", "-o", str(tmp_path)])
+    assert r.exit_code == 0, r.output
+    png = tmp_path / "song.popping.png"
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    said = " ".join(r.output.split())
+    assert "song.popping.json" in said and "song.popping.png" in said
+
+
+# 9. a batch resumes with --skip-existing; 12. progress names the song and stage
+def test_skip_existing_resumes_a_batch(song, tmp_path):
+    other = tmp_path / "other.wav"
+    other.write_bytes(song.read_bytes())
+    out = tmp_path / "out"
+    r = runner.invoke(app, ["generate", str(song), "--style", "popping", "--seed", "1", "-q", "-o", str(out)])
+    assert r.exit_code == 0, r.output
+    before = (out / "song.popping.npy").stat().st_mtime_ns
+    r = runner.invoke(app, ["generate", str(song), str(other), "--style", "popping", "--seed", "1", "-o", str(out)])
+    assert r.exit_code == 1 and "exists" in r.output  # without it, a rerun refuses
+    r = runner.invoke(app, ["generate", str(song), str(other), "--style", "popping", "--seed", "1", "--skip-existing", "-o", str(out)])
+    assert r.exit_code == 0, r.output
+    said = " ".join(r.output.split())
+    assert "skipped" in said and "wrote" in said and (out / "other.popping.npy").is_file()
+    assert (out / "song.popping.npy").stat().st_mtime_ns == before

@@ -96,6 +96,26 @@ class MusicFeatures:
     hop: int = HOP_LENGTH  # samples per frame at ``sr``
     fps: int = FPS  # frames per second (sr / hop)
     names: tuple[str, ...] = field(default_factory=lambda: FEATURE_NAMES)  # (36,) channel names
+    source: Optional[str] = None  # the song file the features came from (absolute path), when known
+    source_sha256: Optional[str] = None  # that file's sha256 when it was read
+
+    def source_song(self) -> tuple[Optional[Path], str]:
+        """The song these features came from, if it is still there unchanged -> (path, "") ; else
+        (None, why not): no song recorded, the file is gone, or its sha256 is not the one recorded."""
+        if not self.source:
+            return None, "the features record no source song (extracted by an older choreo)"
+        path = Path(self.source)
+        if not path.is_file():
+            return None, f"their source song {path} is not there any more"
+        if self.source_sha256:
+            from ..io_utils import sha256_file
+
+            try:
+                if sha256_file(path) != self.source_sha256:
+                    return None, f"their source song {path} has changed since they were extracted (sha256 differs)"
+            except OSError as exc:
+                return None, f"their source song {path} cannot be read ({exc.strerror or exc})"
+        return path, ""
 
     @property
     def n_frames(self) -> int:
@@ -116,6 +136,8 @@ class MusicFeatures:
             tempo=np.float64(self.tempo),
             duration=np.float64(self.duration),
             format_version=np.int64(FORMAT_VERSION),
+            **({"source": np.str_(self.source)} if self.source else {}),
+            **({"source_sha256": np.str_(self.source_sha256)} if self.source_sha256 else {}),
         )
 
     @classmethod
@@ -137,6 +159,7 @@ class MusicFeatures:
                 if missing:
                     raise AudioError(f"{path}: not a choreo music-feature file (missing {', '.join(missing)})")
                 values = {key: data[key] for key in keys}
+                extra = {key: str(data[key]) for key in ("source", "source_sha256") if key in data.files}
         except AudioError:
             raise
         except Exception as exc:  # noqa: BLE001 - zip/pickle/format errors all mean "not our file"
@@ -154,6 +177,8 @@ class MusicFeatures:
             hop=int(values["hop"]),
             fps=int(values["fps"]),
             names=names,
+            source=extra.get("source"),
+            source_sha256=extra.get("source_sha256"),
         )
 
 
@@ -429,6 +454,14 @@ def extract_music(path: str | os.PathLike, progress: Optional[ProgressCallback] 
     path = Path(path)
     audio = load_audio(path)
     try:
-        return music_features(audio, SAMPLE_RATE, progress=progress)
+        music = music_features(audio, SAMPLE_RATE, progress=progress)
     except AudioError as exc:
         raise AudioError(f"{path}: {exc}") from None
+    from ..io_utils import sha256_file
+
+    music.source = str(path.resolve())  # so a saved .music.npz knows the song it came from
+    try:
+        music.source_sha256 = sha256_file(path)
+    except OSError:
+        pass
+    return music
