@@ -26,3 +26,8 @@ def __getattr__(name: str):
 
         return getattr(api, name)
     raise AttributeError(f"module 'choreo' has no attribute {name!r}")
+
+
+def __dir__() -> list[str]:
+    """The lazily imported API too, so tab completion offers ``choreo.generate`` and ``choreo.load_model``."""
+    return sorted(set(globals()) | set(_API))

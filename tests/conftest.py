@@ -15,13 +15,14 @@ REPO = Path(__file__).resolve().parents[1]
 SHARED = Path(os.environ.get("CHOREO_SHARED", REPO.parent / "shared"))
 DATA = SHARED / "data"
 
-needs_shared = pytest.mark.skipif(not (DATA / "coach-v1" / "manifest.json").exists(), reason="../shared/data is absent")
+SKIP_REASON = f"the research data is absent ({DATA / 'coach-v1'}; set CHOREO_SHARED to the folder holding data/coach-v1)"
+needs_shared = pytest.mark.skipif(not (DATA / "coach-v1" / "manifest.json").exists(), reason=SKIP_REASON)
 
 
 @pytest.fixture(scope="session")
 def shared_data() -> Path:
     if not (DATA / "coach-v1" / "manifest.json").exists():
-        pytest.skip("../shared/data is absent")
+        pytest.skip(SKIP_REASON)
     return DATA
 
 

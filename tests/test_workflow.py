@@ -172,3 +172,44 @@ def test_skip_existing_resumes_a_batch(song, tmp_path):
     said = " ".join(r.output.split())
     assert "skipped" in said and "wrote" in said and (out / "other.popping.npy").is_file()
     assert (out / "song.popping.npy").stat().st_mtime_ns == before
+
+
+REPO = Path(__file__).resolve().parents[1]
+
+
+def _readme_api_lines() -> list[str]:
+    text = (REPO / "README.md").read_text()
+    block = text.split("## Python API", 1)[1].split("\n\n", 2)[1]
+    return [line[4:] for line in block.splitlines()]
+
+
+# 10. the README's Python API snippet can be run twice; dir(choreo) lists the API; a short repr(Dance)
+def test_the_readme_snippet_runs_twice(song, tmp_path, monkeypatch):
+    import shutil
+
+    monkeypatch.chdir(tmp_path)
+    shutil.copy(song, tmp_path / "song.mp3")  # libsndfile reads the wav inside whatever the name
+    code = "\n".join(_readme_api_lines())
+    assert "choreo.generate(" in code and "force=True" in code
+    for _ in range(2):
+        scope: dict = {}
+        exec(compile(code, "README.md", "exec"), scope)  # noqa: S102 - the README's own lines
+    assert (tmp_path / "song.locking.mp4").is_file()
+    text = repr(scope["dance"])
+    assert text.startswith("Dance(") and "frames" in text and "seed=7" in text and len(text) < 200
+
+
+def test_dir_choreo_lists_the_api():
+    import choreo
+
+    names = dir(choreo)
+    for name in ("generate", "load_model", "load_style", "fit_style", "render", "Dance"):
+        assert name in names
+
+
+# 15. the skip message says where the data is looked for and how to point elsewhere
+def test_the_skip_message_names_choreo_shared():
+    from tests.conftest import SKIP_REASON  # noqa: I001
+
+    assert "CHOREO_SHARED" in SKIP_REASON
+    assert "CHOREO_SHARED" in (REPO / "README.md").read_text()
