@@ -213,3 +213,35 @@ def test_the_skip_message_names_choreo_shared():
 
     assert "CHOREO_SHARED" in SKIP_REASON
     assert "CHOREO_SHARED" in (REPO / "README.md").read_text()
+
+
+# 9. examples/batch.sh finds the project's venv, shows per-song progress and resumes
+def test_batch_script_finds_the_venv_shows_progress_and_resumes(song, tmp_path):
+    import os
+    import shutil
+    import subprocess
+    import sys
+
+    project = tmp_path / "project"
+    (project / "examples").mkdir(parents=True)
+    shutil.copy(REPO / "examples" / "batch.sh", project / "examples" / "batch.sh")
+    venv_bin = project / ".venv" / "bin"
+    venv_bin.mkdir(parents=True)
+    shim = venv_bin / "choreo"  # the README's install puts choreo here; this one runs the choreo under test
+    shim.write_text(f"#!/bin/sh\nexec {sys.executable} -m choreo.cli \"$@\"\n")
+    shim.chmod(0o755)
+    songs = tmp_path / "songs"
+    songs.mkdir()
+    shutil.copy(song, songs / "a.wav")
+    env = {k: v for k, v in os.environ.items() if k != "CHOREO"}
+    env["PATH"] = "/usr/bin:/bin"  # no choreo on PATH, no activated venv
+    env["PYTHONPATH"] = str(REPO)
+    run = lambda *args: subprocess.run(["bash", str(project / "examples" / "batch.sh"), *args], env=env, capture_output=True, text=True, timeout=300)  # noqa: E731
+    first = run(str(songs), str(tmp_path / "out"), "popping")
+    assert first.returncode == 0, first.stderr
+    assert "[1/1] popping" in first.stderr and "wrote" in first.stderr and "a.popping.mp4" in first.stderr
+    shutil.copy(song, songs / "b.wav")
+    again = run("--skip-existing", str(songs), str(tmp_path / "out"), "popping")
+    assert again.returncode == 0, again.stderr
+    assert "skipped" in again.stderr and "b.popping" in again.stderr
+    assert (tmp_path / "out" / "popping" / "b.popping.mp4").is_file()
