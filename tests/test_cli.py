@@ -85,3 +85,15 @@ def test_help_prose_is_reflowed_but_examples_keep_their_lines():
       choreo b
     """
     assert reflow_help(doc) == "Summary line.\n\nA paragraph wrapped in the source.\n\nExamples:\n\n  choreo a\n  choreo b"
+
+
+def test_help_lists_commands_by_use_and_generate_help_names_the_soundtrack():
+    import re
+
+    result = runner.invoke(app, ["--help"], env={"COLUMNS": "150"})
+    assert result.exit_code == 0
+    listed = re.findall(r"^│ ([a-z][a-z-]+) ", result.output, flags=re.M)
+    assert listed[:3] == ["generate", "render", "styles"], listed
+    assert listed[-1] == "train", listed
+    result = runner.invoke(app, ["generate", "--help"], env={"COLUMNS": "150"})
+    assert "soundtrack is the song" in " ".join(result.output.split())

@@ -31,7 +31,7 @@ def main(
     """
 
 
-# Registering the commands: import order is the order of `choreo --help`.
+# Registering the commands (the order of `choreo --help` is _common.COMMAND_ORDER, not this one).
 from . import extract, render, train, styles, generate, evaluate  # noqa: E402, F401, I001
 
 __all__ = ["app"]

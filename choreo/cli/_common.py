@@ -39,7 +39,20 @@ def _one_line_usage_errors() -> Iterator[None]:
         raise fail(exc.format_message().rstrip(".") + hint) from None
 
 
+# The order of `choreo --help`: by how often a user needs each command (the import order of the command
+# modules does not matter); a command not named here comes after these, in the order it was registered.
+COMMAND_ORDER = (
+    "generate", "render", "styles", "fit-style", "extract", "export", "evaluate",
+    "sample-style", "inspect-styles", "train",
+)
+
+
 class _Group(TyperGroup):
+    def list_commands(self, ctx):
+        names = list(super().list_commands(ctx))
+        rank = {name: i for i, name in enumerate(COMMAND_ORDER)}
+        return sorted(names, key=lambda name: (rank.get(name, len(rank)), names.index(name)))
+
     def parse_args(self, ctx, args):
         with _one_line_usage_errors():
             return super().parse_args(ctx, args)
