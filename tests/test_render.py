@@ -213,3 +213,32 @@ def test_follow_keeps_a_travelling_dancer_large(shared_data, tmp_path):
     assert followed.head_radius_px > 2 * whole.head_radius_px  # pixels per torso length
     sheet = render.render_sheet(poses, tmp_path / "followed.png", n=6, follow=True)
     assert cv2.imread(str(sheet)).shape == (240, 1200, 3)
+
+
+def test_sigterm_during_render_leaves_no_temp_file(tmp_path):
+    """Issue 13 item 14: `choreo render` stopped with SIGTERM cleans its .part.mp4 as on Ctrl-C."""
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    rng = np.random.default_rng(0)
+    poses = (rng.normal(0, 0.3, (1, 21, 2)) + np.cumsum(rng.normal(0, 0.01, (20000, 21, 2)), axis=0)).astype(np.float32)
+    dance = tmp_path / "long.npy"
+    np.save(dance, poses)
+    out = tmp_path / "out"
+    out.mkdir()
+    env = dict(os.environ, PYTHONPATH=str(Path(__file__).resolve().parents[1]))
+    proc = subprocess.Popen([sys.executable, "-m", "choreo.cli", "render", str(dance), "-o", str(out / "long.mp4"), "-q"],
+                            env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    deadline = time.monotonic() + 120
+    while not list(out.glob(".*.part.mp4")) and time.monotonic() < deadline and proc.poll() is None:
+        time.sleep(0.05)
+    assert list(out.glob(".*.part.mp4")), "the render never started its temp file"
+    time.sleep(0.3)
+    proc.send_signal(signal.SIGTERM)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 128 + signal.SIGTERM, err
+    assert "terminated" in err and "Traceback" not in err
+    assert list(out.iterdir()) == []

@@ -11,6 +11,8 @@ import contextlib
 import functools
 import inspect
 import os
+import signal
+import threading
 from pathlib import Path
 from typing import Annotated, Callable, Iterator, Optional
 
@@ -98,6 +100,26 @@ def reflow_help(doc: Optional[str]) -> Optional[str]:
     return "\n\n".join(flowed)
 
 
+class Terminated(KeyboardInterrupt):
+    """SIGTERM, raised where the program is, so every ``finally`` and temp-file cleanup runs as on Ctrl-C."""
+
+
+def _on_sigterm(signum, frame) -> None:
+    raise Terminated()
+
+
+@contextlib.contextmanager
+def _sigterm_as_interrupt() -> Iterator[None]:
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    previous = signal.signal(signal.SIGTERM, _on_sigterm)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+
+
 def command(*args, **kwargs) -> Callable:
     """``@app.command`` plus the error boundary (and help that wraps to the terminal)."""
 
@@ -107,9 +129,12 @@ def command(*args, **kwargs) -> Callable:
         @functools.wraps(func)
         def wrapper(*a, **kw):
             try:
-                return func(*a, **kw)
+                with _sigterm_as_interrupt():
+                    return func(*a, **kw)
             except ChoreoError as exc:
                 raise fail(str(exc)) from None
+            except Terminated:
+                raise fail("terminated (nothing half-written was left behind)", 128 + signal.SIGTERM) from None
             except KeyboardInterrupt:
                 raise fail("interrupted (nothing half-written was left behind)", 130) from None
             except (typer.Exit, typer.Abort, SystemExit):
