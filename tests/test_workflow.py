@@ -245,3 +245,13 @@ def test_batch_script_finds_the_venv_shows_progress_and_resumes(song, tmp_path):
     assert again.returncode == 0, again.stderr
     assert "skipped" in again.stderr and "b.popping" in again.stderr
     assert (tmp_path / "out" / "popping" / "b.popping.mp4").is_file()
+
+
+# 16. a fake .mp3 is "not an audio file", in plain words (no libsndfile "possibly a pipe?")
+def test_a_fake_mp3_is_not_an_audio_file(tmp_path):
+    fake = tmp_path / "fake.mp3"
+    fake.write_text("this is not music\n" * 50)
+    r = runner.invoke(app, ["generate", str(fake), "--style", "popping", "-o", str(tmp_path)])
+    assert r.exit_code == 1
+    said = " ".join(r.output.split())
+    assert "fake.mp3: not an audio file" in said and "pipe" not in said

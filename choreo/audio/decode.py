@@ -146,7 +146,13 @@ def _read_soundfile(path: Path, sr: int) -> tuple[np.ndarray, int, int]:
 def _libsndfile_reason(exc: Exception) -> str:
     text = str(exc)
     text = re.sub(r"^Error opening '.*?': ", "", text)
+    if "possibly a pipe" in text or "not a regular file" in text:
+        # libsndfile's words for "no decoder of mine recognises these bytes" (the file is there: checked)
+        return UNRECOGNISED
     return text.strip().rstrip(".") or type(exc).__name__
+
+
+UNRECOGNISED = "not a sound format it knows"
 
 
 def _check_wav_header(path: Path, handle) -> None:
@@ -303,7 +309,8 @@ def load_audio(path: str | os.PathLike, sr: int = SAMPLE_RATE) -> np.ndarray:
             if not attempts:
                 raise
             reason = getattr(exc, "reason", str(exc))
-            raise AudioError(f"{path}: not a readable audio file ({'; '.join(attempts)}; ffmpeg: {reason})") from None
+            what = "not an audio file" if attempts == [f"libsndfile: {UNRECOGNISED}"] else "not a readable audio file"
+            raise AudioError(f"{path}: {what} ({'; '.join(attempts)}; ffmpeg: {reason})") from None
     audio, frames_in, sr_in = result
     if frames_for_duration(frames_in, sr_in) < 1 or frames_in * FPS < sr_in:
         raise AudioError(
