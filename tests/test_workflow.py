@@ -255,3 +255,47 @@ def test_a_fake_mp3_is_not_an_audio_file(tmp_path):
     assert r.exit_code == 1
     said = " ".join(r.output.split())
     assert "fake.mp3: not an audio file" in said and "pipe" not in said
+
+
+# 11. tables: `evaluate` prints whole dance names (two mixes stay apart); `styles` keeps its whole "where"
+def test_tables_keep_whole_names(song, tmp_path):
+    for mix in ("popping=0.7,waltz=0.3", "popping=0.7,waltz=0.2"):
+        r = runner.invoke(app, ["generate", str(song), "--mix", mix, "--seed", "1", "-q", "-o", str(tmp_path)])
+        assert r.exit_code == 0, r.output
+    dances = sorted(tmp_path.glob("*.npy"))
+    r = runner.invoke(app, ["evaluate", *map(str, dances)], env={"COLUMNS": "150"})
+    assert r.exit_code == 0, r.output
+    for dance in dances:
+        assert dance.stem in r.output or dance.name in r.output, r.output
+    r = runner.invoke(app, ["styles"], env={"COLUMNS": "100"})
+    assert r.exit_code == 0
+    import choreo
+
+    shipped = str(choreo.load_model().choreo_styles_dir)
+    where = "".join(line.split("│")[2].strip() for line in r.output.splitlines() if line.count("│") == 6)
+    assert shipped in where, r.output  # folded over lines, never cut
+    assert "…" not in r.output
+
+
+# 12. progress of one song: its stages (music, dance, video) and the video in frames, not a bare 0/1 bar
+def test_progress_names_the_stages(song, tmp_path, monkeypatch):
+    import choreo.cli._common as common
+
+    seen = []
+    real = common.progress
+
+    def spy(quiet=False, transient=False):
+        bar = real(quiet, transient)
+        add, update = bar.add_task, bar.update
+        bar.add_task = lambda description, **kw: seen.append(description) or add(description, **kw)
+        bar.update = lambda task, **kw: (seen.append(kw["description"]) if "description" in kw else None) or update(task, **kw)
+        return bar
+
+    import choreo.cli.generate as gen
+
+    monkeypatch.setattr(gen, "progress", spy)
+    r = runner.invoke(app, ["generate", str(song), "--style", "popping", "--render", "--seed", "1", "-o", str(tmp_path)])
+    assert r.exit_code == 0, r.output
+    text = " | ".join(seen)
+    for stage in ("song.wav: music", "song.wav: popping: dance", "song.wav: popping: video", "frames"):
+        assert stage in text, text

@@ -159,7 +159,7 @@ def _table(names: list[str], result: dict) -> "Table":
     from rich.table import Table
 
     table = Table(box=box.SIMPLE_HEAD, show_edge=False, pad_edge=False, padding=(0, 1), collapse_padding=True)
-    table.add_column("dance", overflow="ellipsis", no_wrap=True, max_width=18)
+    table.add_column("dance", overflow="fold", min_width=12)  # whole names (folded when narrow): two mixes never print alike
     for header, width in (("BAS", 5), ("shifted", 7), ("gain", 5), ("tempo", 11), ("jerk", 4), ("frozen", 6), ("bone CV", 7)):
         table.add_column(header, justify="right", no_wrap=True, min_width=width)
 
