@@ -170,8 +170,12 @@ def motion_windows(poses: np.ndarray, window: int, hop: Optional[int] = None) ->
     return np.stack(windows).astype(np.float32)
 
 
-def read_clips(inputs: Iterable[Union[str, os.PathLike]], progress: Progress = None):
-    """Every coach clip under ``inputs`` (files or folders) -> list of (path, Motion) and failures."""
+def read_clips(inputs: Iterable[Union[str, os.PathLike]], progress: Progress = None, *, layout: Optional[str] = None,
+               source_fps: Optional[float] = None):
+    """Every coach clip under ``inputs`` (files or folders) -> list of (path, Motion) and failures.
+
+    ``layout`` and ``source_fps``: the joint order and frame rate of clips that do not store them (.npy,
+    OpenPose), as ``choreo extract``'s and ``render``'s ``--layout`` / ``--source-fps``."""
     from .motion_io import find_motion_inputs, read_motion
 
     paths: list[Path] = []
@@ -184,7 +188,7 @@ def read_clips(inputs: Iterable[Union[str, os.PathLike]], progress: Progress = N
     clips = []
     for i, path in enumerate(paths):
         try:
-            clips.append((path, read_motion(path)))
+            clips.append((path, read_motion(path, layout=layout, fps=source_fps)))
         except ChoreoError as exc:
             failures.append((str(path), str(exc)))
         if progress:
@@ -198,6 +202,9 @@ def fit_style(
     model="default",
     description: str = "",
     progress: Progress = None,
+    *,
+    layout: Optional[str] = None,
+    source_fps: Optional[float] = None,
 ):
     """Fit a style from coach clips: the Gaussian of the style learner's attention weights (paper 5.4).
 
@@ -210,7 +217,7 @@ def fit_style(
     from .styles import fit_style as _fit
 
     model = _as_model(model)
-    clips, failures = read_clips(inputs, progress)
+    clips, failures = read_clips(inputs, progress, layout=layout, source_fps=source_fps)
     windows, used = [], []
     for path, motion in clips:
         poses, _ = normalize(motion.poses)

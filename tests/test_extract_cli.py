@@ -185,7 +185,7 @@ def test_mp3_decoder_noise_never_reaches_the_terminal(tmp_path, clip):
 
 def test_bad_option_values_are_refused_before_any_file(tmp_path, clip):
     song = synth.write_wav(tmp_path / "tune.wav", clip, 22050)
-    for args, words in ((["--fps", "0"], "--fps"), (["--fps", "nan"], "--fps"), (["--layout", "bogus"], "bogus")):
+    for args, words in ((["--fps", "0"], "--source-fps"), (["--source-fps", "nan"], "--source-fps"), (["--layout", "bogus"], "bogus")):  # --fps: the old name
         result = extract(song, "-o", tmp_path / "out", "-q", *args)
         lines = [line for line in result.output.splitlines() if line.strip()]
         assert result.exit_code == 1 and len(lines) == 1 and words in lines[0], (args, result.output)

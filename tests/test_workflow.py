@@ -299,3 +299,24 @@ def test_progress_names_the_stages(song, tmp_path, monkeypatch):
     text = " | ".join(seen)
     for stage in ("song.wav: music", "song.wav: popping: dance", "song.wav: popping: video", "frames"):
         assert stage in text, text
+
+
+# 7. one name for one thing: --source-fps and --layout in extract, render and fit-style alike
+def test_source_fps_and_layout_are_the_same_options_everywhere(song, tmp_path):
+    r = runner.invoke(app, ["generate", str(song), "--style", "popping", "--seed", "1", "-q", "-o", str(tmp_path)])
+    assert r.exit_code == 0, r.output
+    clip = tmp_path / "clip.npy"
+    np.save(clip, np.load(tmp_path / "song.popping.npy"))  # a plain .npy clip, no frame rate inside
+    windows = {}
+    for fps in ("30", "15"):  # read at 15 fps, the clip lasts twice as long: more style windows
+        out = tmp_path / f"s{fps}.json"
+        r = runner.invoke(app, ["fit-style", str(clip), "--layout", "choreo21", "--source-fps", fps, "-o", str(out), "-q"])
+        assert r.exit_code == 0, r.output
+        windows[fps] = json.loads(out.read_text())["n_windows"]
+    assert windows["15"] > windows["30"]
+    for command in (["fit-style", str(clip), "-o", str(tmp_path / "x.json")], ["render", str(clip), "-o", str(tmp_path / "x.mp4")],
+                    ["extract", str(clip), "-o", str(tmp_path / "x")]):
+        r = runner.invoke(app, [*command, "--source-fps", "0"])
+        assert r.exit_code == 1 and "--source-fps" in r.output, (command, r.output)
+        r = runner.invoke(app, [*command, "--layout", "bogus"])
+        assert r.exit_code == 1 and "bogus" in r.output, (command, r.output)

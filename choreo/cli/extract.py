@@ -51,7 +51,7 @@ def extract_command(
         ),
     ] = None,
     fps: Annotated[
-        Optional[float], typer.Option("--fps", help="Frame rate of coach clips that do not store one (OpenPose, .npy).")
+        Optional[float], typer.Option("--source-fps", "--fps", help="Frame rate of coach clips that do not store one (OpenPose, .npy); the same option as in render and fit-style (--fps is its old name here).")
     ] = None,
     force: Force = False,
     quiet: Quiet = False,
@@ -69,7 +69,7 @@ def extract_command(
       choreo extract music/*.ogg coach/ -o features/ --force
     """  # noqa: E501
     if fps is not None and not (0 < fps < math.inf):
-        raise ChoreoError(f"--fps must be a number > 0, got {fps}")
+        raise ChoreoError(f"--source-fps must be a number > 0, got {fps}")
     if layout is not None:
         from ..skeleton import LAYOUTS
 

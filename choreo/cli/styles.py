@@ -82,6 +82,8 @@ def fit_style_command(
     out_path: Annotated[Optional[Path], typer.Option("--out", "-o", help="Style file to write (default: <name>.json in your style folder).")] = None,
     name: Annotated[Optional[str], typer.Option("--name", "-n", help="The style's name (default: the --out file's stem, else the first input's name).")] = None,
     description: Annotated[str, typer.Option("--description", "-d", help="One line shown by `choreo styles`.")] = "",
+    layout: Annotated[Optional[str], typer.Option("--layout", help="Joint order of plain .npy clips (choreo21, body25, coco17, coco18, mpi15), as in extract and render.")] = None,
+    source_fps: Annotated[Optional[float], typer.Option("--source-fps", help="Frame rate of clips that do not store one (OpenPose, .npy; default 30), as in extract and render.")] = None,
     model: ModelOpt = "default",
     force: Force = False,
     quiet: Quiet = False,
@@ -109,6 +111,13 @@ def fit_style_command(
         )
     if out_path is not None and out_path.suffix.lower() != ".json":
         raise StyleError(f"--out {out_path}: a style file must end in .json (that is how --style tells a file from a name)")
+    if source_fps is not None and not (0 < source_fps < float("inf")):
+        raise StyleError(f"--source-fps must be a number > 0, got {source_fps}")
+    if layout is not None:
+        from ..skeleton import LAYOUTS
+
+        if layout not in LAYOUTS:
+            raise StyleError(f"--layout {layout!r}: unknown layout (choose {', '.join(LAYOUTS)})")
     out_path = out_path or user_style_dir() / f"{name}.json"
     check_writable(out_path, force)
     loaded = api.load_model(model)
@@ -119,7 +128,8 @@ def fit_style_command(
                       f"the shipped one stays at {Path(shipped) / (out_path.stem + '.json')})", soft_wrap=True)
     with progress(quiet, transient=True) as bar:
         task = bar.add_task("reading clips", total=None)
-        style, failures = api.fit_style(coach, name, loaded, description, progress=lambda d, t: bar.update(task, completed=d, total=t))
+        style, failures = api.fit_style(coach, name, loaded, description, progress=lambda d, t: bar.update(task, completed=d, total=t),
+                                        layout=layout, source_fps=source_fps)
     style.save(out_path, force=force)
     for path, reason in failures:
         console.print(f"[yellow]skipped[/] {escape(failure_line(path, reason))}", soft_wrap=True)
