@@ -171,11 +171,12 @@ def motion_windows(poses: np.ndarray, window: int, hop: Optional[int] = None) ->
 
 
 def read_clips(inputs: Iterable[Union[str, os.PathLike]], progress: Progress = None, *, layout: Optional[str] = None,
-               source_fps: Optional[float] = None):
+               source_fps: Optional[float] = None, trim_start: Optional[float] = None, trim_end: Optional[float] = None):
     """Every coach clip under ``inputs`` (files or folders) -> list of (path, Motion) and failures.
 
     ``layout`` and ``source_fps``: the joint order and frame rate of clips that do not store them (.npy,
-    OpenPose), as ``choreo extract``'s and ``render``'s ``--layout`` / ``--source-fps``."""
+    OpenPose), as ``choreo extract``'s and ``render``'s ``--layout`` / ``--source-fps``. A BVH's calibration
+    T-pose is trimmed; ``trim_start``/``trim_end`` (seconds) override that, for every clip."""
     from .motion_io import find_motion_inputs, read_motion
 
     paths: list[Path] = []
@@ -188,7 +189,7 @@ def read_clips(inputs: Iterable[Union[str, os.PathLike]], progress: Progress = N
     clips = []
     for i, path in enumerate(paths):
         try:
-            clips.append((path, read_motion(path, layout=layout, fps=source_fps)))
+            clips.append((path, read_motion(path, layout=layout, fps=source_fps, trim_start=trim_start, trim_end=trim_end)))
         except ChoreoError as exc:
             failures.append((str(path), str(exc)))
         if progress:
@@ -205,6 +206,8 @@ def fit_style(
     *,
     layout: Optional[str] = None,
     source_fps: Optional[float] = None,
+    trim_start: Optional[float] = None,
+    trim_end: Optional[float] = None,
 ):
     """Fit a style from coach clips: the Gaussian of the style learner's attention weights (paper 5.4).
 
@@ -217,7 +220,7 @@ def fit_style(
     from .styles import fit_style as _fit
 
     model = _as_model(model)
-    clips, failures = read_clips(inputs, progress, layout=layout, source_fps=source_fps)
+    clips, failures = read_clips(inputs, progress, layout=layout, source_fps=source_fps, trim_start=trim_start, trim_end=trim_end)
     windows, used = [], []
     for path, motion in clips:
         poses, _ = normalize(motion.poses)

@@ -34,7 +34,8 @@ def _coach(shared_data) -> Path:
 def test_bvh_forward_kinematics_reproduces_the_pack(shared_data):
     """extra/bvh/<id>.bvh and <style>/<id>.npz are the same Motorica take: FK must give the same 3D joints."""
     coach = _coach(shared_data)
-    from_bvh = read_motion(coach / "extra/bvh/motorica-popping-d01.bvh")
+    # the whole take, its opening calibration T-pose included (read_motion trims it by default)
+    from_bvh = read_motion(coach / "extra/bvh/motorica-popping-d01.bvh", trim_start=0, trim_end=0)
     with np.load(coach / "popping/motorica-popping-d01.npz") as z:
         keypoints, names = z["keypoints"], [str(n) for n in z["joint_names"]]
     assert from_bvh.source == "bvh" and from_bvh.fps == 30.0

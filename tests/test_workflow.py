@@ -320,3 +320,42 @@ def test_source_fps_and_layout_are_the_same_options_everywhere(song, tmp_path):
         assert r.exit_code == 1 and "--source-fps" in r.output, (command, r.output)
         r = runner.invoke(app, [*command, "--layout", "bogus"])
         assert r.exit_code == 1 and "bogus" in r.output, (command, r.output)
+
+
+# 8. a BVH's calibration T-pose is found and trimmed; --trim-start/--trim-end override it
+def test_bvh_calibration_pose_is_trimmed(shared_data, tmp_path):
+    from choreo.motion_io import read_motion
+    from choreo.motion_io.calibration import t_pose_frames
+
+    bvh = shared_data / "coach-v1" / "extra" / "bvh" / "motorica-popping-d01.bvh"  # opens in a T-pose
+    whole = read_motion(bvh, trim_start=0, trim_end=0)
+    assert t_pose_frames(whole.poses)[:30].all()
+    trimmed = read_motion(bvh)
+    start, end = trimmed.trimmed
+    assert start >= 30 and len(trimmed.poses) == len(whole.poses) - start - end
+    assert not t_pose_frames(trimmed.poses)[0]
+    np.testing.assert_array_equal(trimmed.poses, whole.poses[start : len(whole.poses) - end])
+    assert read_motion(bvh, trim_start=1.0, trim_end=0).trimmed == (30, 0)
+    plain = shared_data / "coach-v1" / "popping" / "motorica-popping-d02.bvh"
+    assert not plain.exists() or read_motion(plain).trimmed == (0, 0)
+    windows = {}
+    for name, extra in (("auto", []), ("kept", ["--trim-start", "0", "--trim-end", "0"])):
+        out = tmp_path / f"{name}.json"
+        r = runner.invoke(app, ["fit-style", str(bvh), "-o", str(out), "-q", *extra])
+        assert r.exit_code == 0, r.output
+        windows[name] = json.loads(out.read_text())["n_windows"]
+    assert windows["auto"] < windows["kept"]
+    r = runner.invoke(app, ["fit-style", str(bvh), "-o", str(tmp_path / "x.json"), "--trim-start", "1000"])
+    assert r.exit_code == 1 and "leaves nothing" in r.output
+
+
+def test_extract_trims_a_bvh_calibration_pose_unless_told(shared_data, tmp_path):
+    from choreo.motion_io import read_motion
+
+    bvh = shared_data / "coach-v1" / "extra" / "bvh" / "motorica-popping-d01.bvh"
+    frames = {}
+    for name, extra in (("auto", []), ("kept", ["--trim-start", "0"])):
+        r = runner.invoke(app, ["extract", str(bvh), "-o", str(tmp_path / name), "-q", *extra])
+        assert r.exit_code == 0, r.output
+        frames[name] = len(read_motion(tmp_path / name / "motorica-popping-d01.motion.npz").poses)
+    assert frames["auto"] < frames["kept"]

@@ -53,6 +53,8 @@ def extract_command(
     fps: Annotated[
         Optional[float], typer.Option("--source-fps", "--fps", help="Frame rate of coach clips that do not store one (OpenPose, .npy); the same option as in render and fit-style (--fps is its old name here).")
     ] = None,
+    trim_start: Annotated[Optional[float], typer.Option("--trim-start", min=0.0, help="Seconds to cut from the start of every coach clip (default: a BVH's calibration T-pose is found and cut; 0 keeps it).")] = None,
+    trim_end: Annotated[Optional[float], typer.Option("--trim-end", min=0.0, help="Seconds to cut from the end of every coach clip (default: as --trim-start).")] = None,
     force: Force = False,
     quiet: Quiet = False,
 ) -> None:
@@ -89,7 +91,7 @@ def extract_command(
                 if not source.exists():
                     raise ChoreoError(f"{source}: no such file or folder")
                 if _is_motion_input(source):
-                    clip_failures, clips = _extract_motion(source, out_dir, force, layout, fps, bar, quiet)
+                    clip_failures, clips = _extract_motion(source, out_dir, force, layout, fps, bar, quiet, trim_start, trim_end)
                     total += clips
                     failures.extend(clip_failures)
                 else:
@@ -136,14 +138,15 @@ def _extract_song(song: Path, out_dir: Path, force: bool, written_by: dict[Path,
 
 
 def _extract_motion(
-    clip: Path, out_dir: Path, force: bool, layout, fps, bar, quiet: bool
+    clip: Path, out_dir: Path, force: bool, layout, fps, bar, quiet: bool, trim_start=None, trim_end=None
 ) -> tuple[list[tuple[str, str]], int]:
     """Hand a coach clip (or folder of clips) to choreo.motion_io; returns (failures, clips tried)."""
     try:
         from ..motion_io import extract_motion
     except ImportError:
         raise ChoreoError(f"{clip}: not an audio file (and motion clips cannot be read by this installation)") from None
-    options = {key: value for key, value in (("layout", layout), ("fps", fps)) if value is not None}
+    options = {key: value for key, value in (("layout", layout), ("fps", fps), ("trim_start", trim_start), ("trim_end", trim_end))
+               if value is not None}
     result = extract_motion(clip, out_dir, force, **options)
     written, failures = result if isinstance(result, tuple) else (result, [])
     if not quiet:

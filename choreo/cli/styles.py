@@ -84,6 +84,8 @@ def fit_style_command(
     description: Annotated[str, typer.Option("--description", "-d", help="One line shown by `choreo styles`.")] = "",
     layout: Annotated[Optional[str], typer.Option("--layout", help="Joint order of plain .npy clips (choreo21, body25, coco17, coco18, mpi15), as in extract and render.")] = None,
     source_fps: Annotated[Optional[float], typer.Option("--source-fps", help="Frame rate of clips that do not store one (OpenPose, .npy; default 30), as in extract and render.")] = None,
+    trim_start: Annotated[Optional[float], typer.Option("--trim-start", min=0.0, help="Seconds to cut from the start of every clip (default: a BVH's calibration T-pose is found and cut; 0 keeps it).")] = None,
+    trim_end: Annotated[Optional[float], typer.Option("--trim-end", min=0.0, help="Seconds to cut from the end of every clip (default: as --trim-start).")] = None,
     model: ModelOpt = "default",
     force: Force = False,
     quiet: Quiet = False,
@@ -129,7 +131,7 @@ def fit_style_command(
     with progress(quiet, transient=True) as bar:
         task = bar.add_task("reading clips", total=None)
         style, failures = api.fit_style(coach, name, loaded, description, progress=lambda d, t: bar.update(task, completed=d, total=t),
-                                        layout=layout, source_fps=source_fps)
+                                        layout=layout, source_fps=source_fps, trim_start=trim_start, trim_end=trim_end)
     style.save(out_path, force=force)
     for path, reason in failures:
         console.print(f"[yellow]skipped[/] {escape(failure_line(path, reason))}", soft_wrap=True)

@@ -47,6 +47,7 @@ class Motion:
     image_size: Optional[tuple[int, int]] = None  # (W, H) pixels of 2D video keypoints, when known
     music: Optional[Path] = None  # the clip's own song, when the pack's manifest has one
     music_offset_s: float = 0.0  # time in ``music`` at which frame 0 happens
+    trimmed: tuple[int, int] = (0, 0)  # frames cut from (start, end): a calibration pose (see calibration.py)
 
     @property
     def seconds(self) -> float:

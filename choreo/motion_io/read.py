@@ -20,7 +20,21 @@ from .npz import _read_npz, write_motion_features
 from .openpose import _openpose_files, _read_openpose
 
 
-def read_motion(path: PathLike, layout: Optional[str] = None, fps: Optional[float] = None) -> Motion:
+def read_motion(path: PathLike, layout: Optional[str] = None, fps: Optional[float] = None,
+                trim_start: Optional[float] = None, trim_end: Optional[float] = None) -> Motion:
+    """:func:`_read_motion`, then calibration frames cut: a BVH's opening (or closing) T-pose is detected
+    and trimmed; ``trim_start``/``trim_end`` seconds override the detection (0 keeps every frame), and
+    trim clips of any format."""
+    motion = _read_motion(path, layout, fps)
+    detect = Path(path).suffix.lower() == ".bvh"
+    if detect or trim_start is not None or trim_end is not None:
+        from .calibration import trim_motion
+
+        motion = trim_motion(motion, trim_start, trim_end, detect=detect)
+    return motion
+
+
+def _read_motion(path: PathLike, layout: Optional[str] = None, fps: Optional[float] = None) -> Motion:
     """Read one coach clip -> :class:`Motion` (21 joints, 30 fps, y up, gaps filled).
 
     ``path``: a pack ``.npz`` (2D pixels or 3D metres) or a ``.motion.npz`` of :func:`extract_motion`;
@@ -127,6 +141,8 @@ def extract_motion(
     layout: Optional[str] = None,
     fps: Optional[float] = None,
     progress: Progress = None,
+    trim_start: Optional[float] = None,
+    trim_end: Optional[float] = None,
 ) -> tuple[list[Path], list[tuple[str, str]]]:
     """Write ``<out_dir>/<clip name>.motion.npz`` (model space) for every clip of :func:`find_motion_inputs`.
 
@@ -150,7 +166,7 @@ def extract_motion(
             if out_path in seen:
                 raise MotionError(f"{clip}: same clip name as {seen[out_path]} (both would write {out_path.name})")
             check_writable(out_path, force)
-            motion = read_motion(clip, layout=layout, fps=fps)
+            motion = read_motion(clip, layout=layout, fps=fps, trim_start=trim_start, trim_end=trim_end)
             written.append(write_motion_features(motion, out_path, force=force))
             seen[out_path] = clip
         except ChoreoError as exc:
