@@ -135,13 +135,16 @@ class GraphGenerator(UsesStyleEncoder, BankFamily):
             inside = (beats >= 0) & (beats * FPS <= len(poses) - 2)
             beats, accented = beats[inside], accented[inside]
             windows = bank.window_embeddings[k]
+            step_speed = np.linalg.norm(np.diff(poses, axis=0), axis=-1).mean(-1)  # (T-1,) per frame step
+            cumulative = np.concatenate([[0.0], np.cumsum(step_speed)])  # mean speed of a span in O(1)
             for length in config.move_beats:
                 for i in range(len(beats) - length):
                     a, b = beats[i], beats[i + length]
-                    frames = poses[int(a * FPS) : int(np.ceil(b * FPS)) + 1]
-                    if len(frames) < 3:
+                    lo, hi = int(a * FPS), int(np.ceil(b * FPS)) + 1  # frames [lo, hi), hi - lo - 1 steps
+                    hi = min(hi, len(poses))
+                    if hi - lo < 3:
                         continue
-                    mean_speed = float(np.linalg.norm(np.diff(frames, axis=0), axis=-1).mean() * FPS)
+                    mean_speed = float((cumulative[hi - 1] - cumulative[lo]) / (hi - 1 - lo) * FPS)
                     if mean_speed < config.min_move_speed:
                         continue
                     centre = 0.5 * (a + b) * FPS
@@ -169,10 +172,8 @@ class GraphGenerator(UsesStyleEncoder, BankFamily):
             members = self.move_style == s
             self.move_energy[members] = _energy_ranks(speed[members])
         # first and last pose of every move, plain and mirrored (the mirrored move is move index + M)
-        first = np.stack([self._pose_at(k, t) for k, t in zip(self.move_clip, self.move_start)])
-        last = np.stack([self._pose_at(k, t) for k, t in zip(self.move_clip, self.move_end)])
-        step = 1.0 / FPS
-        first_velocity = np.stack([self._pose_at(k, t + step) for k, t in zip(self.move_clip, self.move_start)]) - first
+        first = self._poses_of_moves(self.move_start)
+        first_velocity = self._poses_of_moves(self.move_start + 1.0 / FPS) - first
         self.first_pose = np.concatenate([first, self._mirror(first)]).reshape(-1, NUM_JOINTS * 2)
         self.first_velocity = np.concatenate([first_velocity, self._mirror(first_velocity)]).reshape(-1, NUM_JOINTS * 2)
         # the move that starts where each move ends in the same clip ("just playing the clip on")
@@ -184,8 +185,13 @@ class GraphGenerator(UsesStyleEncoder, BankFamily):
         """(N, 21, 2) poses or velocities -> their mirror image (x negated, left and right swapped)."""
         return mirror(poses, axis=0.0)
 
-    def _pose_at(self, clip: int, seconds: float) -> np.ndarray:
-        return self._poses_at(clip, np.array([seconds]))[0]
+    def _poses_of_moves(self, seconds: np.ndarray) -> np.ndarray:
+        """The pose (M, 21, 2) of every move's clip at one time each (s), one lookup per clip."""
+        out = np.empty((self.n_moves, NUM_JOINTS, 2), np.float32)
+        for clip in np.unique(self.move_clip):
+            members = self.move_clip == clip
+            out[members] = self._poses_at(int(clip), seconds[members])
+        return out
 
     def _poses_at(self, clip: int, seconds: np.ndarray) -> np.ndarray:
         """Linearly interpolated poses (N, 21, 2) of a bank clip at times (s)."""
