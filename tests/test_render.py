@@ -242,3 +242,24 @@ def test_sigterm_during_render_leaves_no_temp_file(tmp_path):
     assert proc.returncode == 128 + signal.SIGTERM, err
     assert "terminated" in err and "Traceback" not in err
     assert list(out.iterdir()) == []
+
+
+def test_fast_preview_is_a_bigger_file_of_the_same_frames(tmp_path):
+    """`choreo render --fast` uses x264's ultrafast preset: the same frame count, a larger file."""
+    import imageio.v3 as iio
+    from typer.testing import CliRunner
+
+    from choreo.cli import app
+
+    t = np.arange(150) / 30.0
+    poses = np.zeros((150, 21, 2), np.float32)
+    poses[:, :, 1] = np.linspace(-1.5, 1.2, 21)[None]
+    poses[:, :, 0] = 0.3 * np.sin(2 * np.pi * t)[:, None] * np.linspace(0, 1, 21)[None]
+    np.save(tmp_path / "d.npy", poses)
+    runner = CliRunner()
+    for name, extra in (("slow.mp4", []), ("fast.mp4", ["--fast"])):
+        result = runner.invoke(app, ["render", str(tmp_path / "d.npy"), "-o", str(tmp_path / name), "--no-music", "-q", *extra])
+        assert result.exit_code == 0, result.output
+    frames = [len(iio.imread(tmp_path / n, index=None)) for n in ("slow.mp4", "fast.mp4")]
+    assert frames == [150, 150]
+    assert (tmp_path / "fast.mp4").stat().st_size > (tmp_path / "slow.mp4").stat().st_size

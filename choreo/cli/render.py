@@ -93,6 +93,10 @@ def render(
         bool,
         typer.Option("--follow", help="Follow the dancer across the floor (default: the whole clip fits in the frame)."),
     ] = False,
+    fast: Annotated[
+        bool,
+        typer.Option("--fast", help="A quick preview: the x264 'ultrafast' preset, about twice as fast and about 5x the file size."),
+    ] = False,
     force: Force = False,
     quiet: Quiet = False,
 ) -> None:
@@ -107,6 +111,8 @@ def render(
       choreo render clip.npz --music song.mp3 -o clip.mp4 --sheet clip.png
 
       choreo render openpose_out/ --source-fps 25
+
+      choreo render song.locking.npy --fast   (a preview: twice as fast, a bigger file)
     """
     from .. import skeleton
     from ..io_utils import check_writable
@@ -168,6 +174,7 @@ def render(
                 force=force,
                 progress=lambda done, total: bar.update(task, completed=done),
                 music_offset=offset,
+                preset="ultrafast" if fast else "veryfast",
                 **style,
             )
         out.print(str(video))
