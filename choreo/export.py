@@ -38,7 +38,6 @@ import json
 import math
 import os
 import shutil
-import subprocess
 import tempfile
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
@@ -533,34 +532,10 @@ def _write_images(
 def _write_video(
     path: Path, coco: np.ndarray, size: tuple[int, int], fps: float, progress: Progress, preset: str
 ) -> int:
-    from .video import ffmpeg_exe
+    from .video import encode_h264
 
-    w, h = size
-    T = len(coco)
-    rate = f"{fps:.6f}".rstrip("0").rstrip(".")
-    cmd = [ffmpeg_exe(), "-hide_banner", "-nostdin", "-loglevel", "error", "-y", "-f", "rawvideo", "-pix_fmt", "yuv420p",
-           "-s", f"{w}x{h}", "-r", rate, "-i", "pipe:0", "-c:v", "libx264", "-preset", preset, "-crf", "18",
-           "-pix_fmt", "yuv420p", "-movflags", "+faststart", "-f", "mp4", str(path)]  # fmt: skip
-    with tempfile.TemporaryFile() as errors:
-        proc = subprocess.Popen(cmd, stdin=subprocess.PIPE, stdout=subprocess.DEVNULL, stderr=errors)
-        try:
-            for t, frame in enumerate(_frames_bgr(coco, size)):
-                proc.stdin.write(cv2.cvtColor(frame, cv2.COLOR_BGR2YUV_I420).data)
-                if progress and (t % 100 == 99 or t == T - 1):
-                    progress(t + 1, T)
-            proc.stdin.close()
-        except BrokenPipeError:
-            pass
-        except BaseException:
-            proc.kill()
-            proc.wait()
-            raise
-        code = proc.wait()
-        if code != 0:
-            errors.seek(0)
-            lines = [x.strip() for x in errors.read().decode(errors="replace").splitlines() if x.strip()]
-            raise OutputError(f"{path.name}: ffmpeg failed ({lines[-1] if lines else f'exit code {code}'})")
-    return T
+    return encode_h264(_frames_bgr(coco, size), path, size, fps, len(coco), preset=preset, crf=18,
+                       progress=progress, progress_every=100, name=path.name)
 
 
 def _cell(v: float) -> str:

@@ -15,7 +15,7 @@ import subprocess
 import tempfile
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Callable, Mapping, Optional, Sequence, Union
+from typing import Callable, Iterable, Mapping, Optional, Sequence, Union
 
 import cv2
 import numpy as np
@@ -260,6 +260,61 @@ def _fps_arg(fps: float) -> str:
     return f"{fps:.6f}".rstrip("0").rstrip(".")
 
 
+def encode_h264(
+    frames: Iterable[np.ndarray],
+    out_file: PathLike,
+    size: tuple[int, int],
+    fps: float,
+    total: int,
+    preset: str = "veryfast",
+    crf: int = 23,
+    music: Optional[PathLike] = None,
+    music_offset: float = 0.0,
+    progress: Progress = None,
+    progress_every: int = 30,
+    name: Optional[str] = None,
+) -> int:
+    """Pipe ``total`` BGR uint8 frames ``(H, W, 3)`` to ffmpeg as an H.264 MP4 at ``out_file`` (the caller
+    makes it atomic), with ``music`` muxed in as AAC when given (frame 0 at ``music_offset`` s of the song;
+    negative delays it). The one encoder of choreo's videos (render, export). Returns the frame count."""
+    w, h = size
+    cmd = [ffmpeg_exe(), "-hide_banner", "-nostdin", "-loglevel", "error", "-y",
+           "-f", "rawvideo", "-pix_fmt", "yuv420p", "-s", f"{w}x{h}", "-r", _fps_arg(fps), "-i", "pipe:0"]  # fmt: skip
+    if music is not None:
+        if music_offset > 0:
+            cmd += ["-ss", f"{music_offset:.6f}"]
+        cmd += ["-i", str(music)]
+    cmd += ["-map", "0:v:0"]
+    if music is not None:
+        cmd += ["-map", "1:a:0", "-c:a", "aac", "-b:a", "160k"]
+        if music_offset < 0:
+            cmd += ["-af", f"adelay=delays={int(round(-music_offset * 1000))}:all=1"]
+    cmd += ["-c:v", "libx264", "-preset", preset, "-crf", str(int(crf)), "-pix_fmt", "yuv420p",
+            "-t", f"{total / fps:.6f}", "-movflags", "+faststart", "-f", "mp4", str(out_file)]  # fmt: skip
+    with tempfile.TemporaryFile() as errors:
+        proc = subprocess.Popen(cmd, stdin=subprocess.PIPE, stdout=subprocess.DEVNULL, stderr=errors)
+        try:
+            for t, frame in enumerate(frames):
+                # OpenCV's I420 conversion (BT.601, limited range, as ffmpeg assumes) is much cheaper
+                # than letting ffmpeg convert BGR, and halves the bytes through the pipe.
+                proc.stdin.write(cv2.cvtColor(frame, cv2.COLOR_BGR2YUV_I420).data)
+                if progress and (t % progress_every == progress_every - 1 or t == total - 1):
+                    progress(t + 1, total)
+            proc.stdin.close()
+        except BrokenPipeError:
+            pass
+        except BaseException:
+            proc.kill()
+            proc.wait()
+            raise
+        code = proc.wait()
+        if code != 0:
+            errors.seek(0)
+            lines = [x.strip() for x in errors.read().decode(errors="replace").splitlines() if x.strip()]
+            raise OutputError(f"{name or out_file}: ffmpeg failed ({lines[-1] if lines else f'exit code {code}'})")
+    return total
+
+
 def render_video(
     poses: np.ndarray,
     out_path: PathLike,
@@ -299,47 +354,19 @@ def render_video(
     fit = fit_frame(p, (w, h))
     pixels = fit.to_pixels(p)  # (T, 21, 2)
     lw = line_width or default_line_width((w, h))
-    total = len(p)
+    background_bgr = np.empty((h, w, 3), dtype=np.uint8)
+    background_bgr[:] = _bgr(parse_color(background))
+    canvas = np.empty_like(background_bgr)
+
+    def frames():
+        for t in range(len(p)):
+            np.copyto(canvas, background_bgr)
+            draw_frame(canvas, pixels[t], rgb, lw, fit.head_radius_px)
+            yield canvas
+
     with atomic_path(out_path, force) as tmp:
-        cmd = [ffmpeg_exe(), "-hide_banner", "-nostdin", "-loglevel", "error", "-y",
-               "-f", "rawvideo", "-pix_fmt", "yuv420p", "-s", f"{w}x{h}", "-r", _fps_arg(fps), "-i", "pipe:0"]  # fmt: skip
-        if music is not None:
-            if music_offset > 0:
-                cmd += ["-ss", f"{music_offset:.6f}"]
-            cmd += ["-i", str(music)]
-        cmd += ["-map", "0:v:0"]
-        if music is not None:
-            cmd += ["-map", "1:a:0", "-c:a", "aac", "-b:a", "160k"]
-            if music_offset < 0:
-                cmd += ["-af", f"adelay=delays={int(round(-music_offset * 1000))}:all=1"]
-        cmd += ["-c:v", "libx264", "-preset", preset, "-crf", str(int(crf)), "-pix_fmt", "yuv420p",
-                "-t", f"{total / fps:.6f}", "-movflags", "+faststart", "-f", "mp4", str(tmp)]  # fmt: skip
-        with tempfile.TemporaryFile() as errors:
-            proc = subprocess.Popen(cmd, stdin=subprocess.PIPE, stdout=subprocess.DEVNULL, stderr=errors)
-            background_bgr = np.empty((h, w, 3), dtype=np.uint8)
-            background_bgr[:] = _bgr(parse_color(background))
-            canvas = np.empty_like(background_bgr)
-            try:
-                for t in range(total):
-                    np.copyto(canvas, background_bgr)
-                    draw_frame(canvas, pixels[t], rgb, lw, fit.head_radius_px)
-                    # OpenCV's I420 conversion (BT.601, limited range, as ffmpeg assumes) is much cheaper
-                    # than letting ffmpeg convert BGR, and halves the bytes through the pipe.
-                    proc.stdin.write(cv2.cvtColor(canvas, cv2.COLOR_BGR2YUV_I420).data)
-                    if progress and (t % 30 == 29 or t == total - 1):
-                        progress(t + 1, total)
-                proc.stdin.close()
-            except BrokenPipeError:
-                pass
-            except BaseException:
-                proc.kill()
-                proc.wait()
-                raise
-            code = proc.wait()
-            if code != 0:
-                errors.seek(0)
-                lines = [x.strip() for x in errors.read().decode(errors="replace").splitlines() if x.strip()]
-                raise OutputError(f"{out_path}: ffmpeg failed ({lines[-1] if lines else f'exit code {code}'})")
+        encode_h264(frames(), tmp, (w, h), fps, len(p), preset=preset, crf=crf, music=music,
+                    music_offset=music_offset, progress=progress, name=str(out_path))
     return out_path
 
 
