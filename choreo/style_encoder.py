@@ -173,6 +173,21 @@ class StyleEncoder(nn.Module):
         return encoder
 
 
+def load_encoder(path) -> StyleEncoder:
+    """A style encoder file (``torch.save(encoder.payload())``, as ``scripts/train_encoder.py`` writes it),
+    loaded with ``weights_only=True``; a missing or corrupt file is a one-line ModelError."""
+    from pathlib import Path
+
+    path = Path(path)
+    if not path.is_file():
+        raise ModelError(f"{path}: style encoder file not found (train one with scripts/train_encoder.py)")
+    try:
+        payload = torch.load(path, map_location="cpu", weights_only=True)
+    except Exception as exc:  # noqa: BLE001 - truncated, not a zip, not torch, unsafe pickle...
+        raise ModelError(f"{path}: corrupt or not a style encoder file ({type(exc).__name__})") from None
+    return StyleEncoder.from_payload(payload, str(path))
+
+
 def train_style_encoder(
     data,
     config: EncoderConfig | None = None,

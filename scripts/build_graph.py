@@ -19,7 +19,7 @@ from choreo.errors import ChoreoError
 from choreo.generators import save_generator
 from choreo.generators.baseline import BaselineGenerator
 from choreo.generators.graph import GraphConfig, GraphGenerator
-from choreo.style_encoder import StyleEncoder
+from choreo.style_encoder import load_encoder
 
 
 def main(argv=None) -> None:
@@ -36,7 +36,7 @@ def main(argv=None) -> None:
     torch.set_num_threads(1)
     started = time.time()
     try:
-        encoder = StyleEncoder.from_payload(torch.load(args.encoder, weights_only=True), args.encoder)
+        encoder = load_encoder(args.encoder)
         data = TrainingData(args.data, TrainConfig(yaw_degrees=(0.0,)), cache_dir=args.cache, exclude_styles=tuple(args.exclude_style))
         if args.baseline:
             model = BaselineGenerator.build(data, encoder)

@@ -228,3 +228,13 @@ def test_stage_loop_trains_checkpoints_resumes_and_skips(tmp_path):
     torch.save(payload, tmp_path / "toy-stage.pt")
     run_stage(make(30)[1], tmp_path, config, log=lambda m: None)
     assert steps_seen == list(range(20, 30))
+
+
+def test_a_missing_or_corrupt_encoder_file_is_one_line(tmp_path):
+    from choreo.style_encoder import load_encoder
+
+    with pytest.raises(ModelError, match="style encoder file not found"):
+        load_encoder(tmp_path / "nope.pt")
+    (tmp_path / "junk.pt").write_bytes(b"junk")
+    with pytest.raises(ModelError, match="corrupt or not a style encoder file"):
+        load_encoder(tmp_path / "junk.pt")

@@ -28,7 +28,7 @@ import torch.nn.functional as F
 from ...config import TrainConfig
 from ...constants import HAS_AUDIO, NUM_AUDIO_FEATURES, POSE_DIM
 from ...errors import ChoreoError
-from ...style_encoder import StyleEncoder
+from ...style_encoder import StyleEncoder, load_encoder
 from ..base import save_generator
 from ..stages import LoopConfig, Stage, run_stage
 from .family import POSE_BANK, TokensConfig, TokensGenerator
@@ -273,9 +273,7 @@ def train_tokens(
     run_dir.mkdir(parents=True, exist_ok=True)
     torch.manual_seed(cfg.seed)
     encoder_path = Path(encoder_path)
-    if not encoder_path.is_file():
-        raise ChoreoError(f"{encoder_path}: style encoder file not found (train one with scripts/train_encoder.py)")
-    encoder = StyleEncoder.from_payload(torch.load(encoder_path, map_location="cpu", weights_only=True), str(encoder_path))
+    encoder = load_encoder(encoder_path)
     for p in encoder.parameters():
         p.requires_grad_(False)
     started = time.time()
