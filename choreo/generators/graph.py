@@ -163,6 +163,7 @@ class GraphGenerator(UsesStyleEncoder, BankFamily):
         self.move_end = np.asarray(end_s, np.float64)
         self.move_embedding = np.asarray(embedding, np.float32)
         self.move_style = bank.style_of[self.move_clip]
+        self.style_centroids = bank.style_centroids()  # (S, D): computed once, not per dance
         self.move_knots = knots  # each move's own (snapped) beats, s: every one lands on a song beat
         self.move_accent = np.asarray(accents)  # share of those beats that are a slow-down of the dancer
         # energy rank of each move within its style: loud music asks for the style's livelier moves
@@ -268,7 +269,7 @@ class GraphGenerator(UsesStyleEncoder, BankFamily):
         user's few clips draw on those clips, not on the many moves of other styles that lie near them."""
         config = self.config
         distance = ((self.move_embedding - style_embedding) ** 2).sum(-1)
-        centroids = self.bank.style_centroids()
+        centroids = self.style_centroids
         group = ((centroids - style_embedding) ** 2).sum(-1)
         group = (group - group.min()) / max(float(np.median(group)), 1e-9)
         score = config.style_weight * distance / max(float(np.median(distance)), 1e-9) + config.style_group_weight * group[self.move_style]
