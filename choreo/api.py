@@ -171,12 +171,15 @@ def motion_windows(poses: np.ndarray, window: int, hop: Optional[int] = None) ->
 
 
 def read_clips(inputs: Iterable[Union[str, os.PathLike]], progress: Progress = None, *, layout: Optional[str] = None,
-               source_fps: Optional[float] = None, trim_start: Optional[float] = None, trim_end: Optional[float] = None):
-    """Every coach clip under ``inputs`` (files or folders) -> list of (path, Motion) and failures.
+               source_fps: Optional[float] = None, trim_start: Optional[float] = None, trim_end: Optional[float] = None,
+               person=None):
+    """Every coach clip under ``inputs`` (files, videos or folders) -> list of (path, Motion) and failures.
 
     ``layout`` and ``source_fps``: the joint order and frame rate of clips that do not store them (.npy,
     OpenPose), as ``choreo extract``'s and ``render``'s ``--layout`` / ``--source-fps``. A BVH's calibration
-    T-pose is trimmed; ``trim_start``/``trim_end`` (seconds) override that, for every clip."""
+    T-pose is trimmed; ``trim_start``/``trim_end`` (seconds) override that, for every clip. ``person``: the
+    dancer of each video (default: the largest and most central; N: the N-th from the left); a video's
+    poses are extracted once and cached by its content hash."""
     from .motion_io import find_motion_inputs, read_motion
 
     paths: list[Path] = []
@@ -189,7 +192,8 @@ def read_clips(inputs: Iterable[Union[str, os.PathLike]], progress: Progress = N
     clips = []
     for i, path in enumerate(paths):
         try:
-            clips.append((path, read_motion(path, layout=layout, fps=source_fps, trim_start=trim_start, trim_end=trim_end)))
+            clips.append((path, read_motion(path, layout=layout, fps=source_fps, trim_start=trim_start, trim_end=trim_end,
+                                            person=person)))
         except ChoreoError as exc:
             failures.append((str(path), str(exc)))
         if progress:
@@ -208,8 +212,9 @@ def fit_style(
     source_fps: Optional[float] = None,
     trim_start: Optional[float] = None,
     trim_end: Optional[float] = None,
+    person=None,
 ):
-    """Fit a style from coach clips: the Gaussian of the style learner's attention weights (paper 5.4).
+    """Fit a style from coach clips (or dance videos: ``person`` picks the dancer): the Gaussian of the style learner's attention weights (paper 5.4).
 
     Each clip is normalised to model space, cut into the style learner's windows (half overlap),
     and every window's attention weights (4 heads x 10 prototypes) are collected.
@@ -220,7 +225,8 @@ def fit_style(
     from .styles import fit_style as _fit
 
     model = _as_model(model)
-    clips, failures = read_clips(inputs, progress, layout=layout, source_fps=source_fps, trim_start=trim_start, trim_end=trim_end)
+    clips, failures = read_clips(inputs, progress, layout=layout, source_fps=source_fps, trim_start=trim_start,
+                                 trim_end=trim_end, person=person)
     windows, used = [], []
     for path, motion in clips:
         poses, _ = normalize(motion.poses)

@@ -230,6 +230,8 @@ def list_sources(data_dir: str | Path) -> list[ClipSource]:
         for motion_path in found:
             motion_path = Path(motion_path)
             stem = motion_path.with_suffix("") if motion_path.is_file() else motion_path
+            if stem.name.endswith(".motion"):  # <clip>.motion.npz pairs with <clip>.<audio>
+                stem = stem.with_name(stem.name[: -len(".motion")])
             audio = next((stem.with_suffix(ext) for ext in AUDIO_EXTENSIONS if stem.with_suffix(ext).is_file()), None)
             sources.append(ClipSource(f"{style_dir.name}/{stem.name}", style_dir.name, motion_path, audio, 0.0 if audio else None))
     if not sources:
@@ -328,12 +330,14 @@ class TrainingData:
         mask = np.repeat(measured.astype(np.float32), 2, axis=1)  # (T, 42), x and y of each joint
 
         features = beats = None
-        offset = source.audio_offset_s
+        audio_path, offset = source.audio_path, source.audio_offset_s
+        if audio_path is None and motion.music is not None:  # a video's own sound, or the soundtrack it names
+            audio_path, offset = Path(motion.music), motion.music_offset_s
         alignment = None
         music = None
-        if source.audio_path is not None:
+        if audio_path is not None:
             try:
-                music = load_music_features(source.audio_path, self.cache_dir)
+                music = load_music_features(audio_path, self.cache_dir)
             except ChoreoError as exc:  # keep the dance, train it without music, and say so
                 self.warnings.append((source.name, f"music not used: {exc}"))
         if music is not None:
@@ -355,7 +359,7 @@ class TrainingData:
         raw = raw_music_input(features, beats, n, audio_mask)
         return Clip(
             name=source.name, style=source.style, style_id=self.styles.index(source.style), poses=views, mask=mask,
-            music=raw, features=features, beat_times=beats, audio_path=source.audio_path, audio_offset_s=offset,
+            music=raw, features=features, beat_times=beats, audio_path=audio_path, audio_offset_s=offset,
             train_end=split_point(n, self.config.test_fraction), alignment=alignment,
         )
 

@@ -25,6 +25,12 @@ def _is_motion_input(path: Path) -> bool:
     return path.is_dir() or path.suffix.lower() in MOTION_SUFFIXES
 
 
+def _is_video_input(path: Path) -> bool:
+    from ..pose.video import IMAGE_SUFFIXES, VIDEO_SUFFIXES
+
+    return path.is_file() and path.suffix.lower() in VIDEO_SUFFIXES | IMAGE_SUFFIXES
+
+
 def _split_message(message: str, name: str) -> tuple[str, str]:
     """``"<file>: <reason>"`` -> (file, reason) for the batch summary; (name, message) when no file leads it."""
     subject, sep, reason = message.partition(": ")
@@ -38,8 +44,8 @@ def extract_command(
     inputs: Annotated[
         List[Path],
         typer.Argument(
-            help="Songs (wav, flac, ogg, mp3, m4a, aac, ... any rate, any channels), or coach clips "
-            "(.npz, .bvh, .npy, OpenPose .json or folders).",
+            help="Songs (wav, flac, ogg, mp3, m4a, aac, ... any rate, any channels), dance videos "
+            "(mp4, mov, webm, mkv, avi), or coach clips (.npz, .bvh, .npy, OpenPose .json or folders).",
             show_default=False,
         ),
     ],
@@ -55,12 +61,15 @@ def extract_command(
     ] = None,
     trim_start: Annotated[Optional[float], typer.Option("--trim-start", min=0.0, help="Seconds to cut from the start of every coach clip (default: a BVH's calibration T-pose is found and cut; 0 keeps it).")] = None,
     trim_end: Annotated[Optional[float], typer.Option("--trim-end", min=0.0, help="Seconds to cut from the end of every coach clip (default: as --trim-start).")] = None,
+    person: Annotated[Optional[str], typer.Option("--person", help="Which dancer of a video: N (1 = the leftmost), or 'all' for one clip each. Default: the largest and most central.")] = None,
+    start: Annotated[Optional[float], typer.Option("--start", min=0.0, help="Seconds into each video where the clip begins.")] = None,
+    end: Annotated[Optional[float], typer.Option("--end", min=0.0, help="Seconds into each video where the clip ends.")] = None,
     force: Force = False,
     quiet: Quiet = False,
 ) -> None:
-    """Extract features: 36 music channels at 30 fps per song, model-space poses per coach clip.
+    """Extract features: 36 music channels at 30 fps per song, dancers' poses from videos, model-space poses per coach clip.
 
-    Each song becomes [bold]<DIR>/<song>.music.npz[/]: the (T, 36) matrix (20 MFCC, 12 constant-Q chroma, pitch, RMS, beat, onset strength; frame t = audio time t/30 s), the channel names, the beat times in seconds, the tempo and the duration. Each coach clip becomes [bold]<DIR>/<clip>.motion.npz[/].
+    Each song becomes [bold]<DIR>/<song>.music.npz[/]: the (T, 36) matrix (20 MFCC, 12 constant-Q chroma, pitch, RMS, beat, onset strength; frame t = audio time t/30 s), the channel names, the beat times in seconds, the tempo and the duration. Each video becomes [bold]<DIR>/<video>.motion.npz[/]: the dancer's 21 joints in the video's pixels at 30 fps (found by MediaPipe BlazePose, offline), and its soundtrack [bold]<video>.soundtrack.m4a[/] beside it, so the clip is music-paired for `choreo train`. Each coach clip becomes [bold]<DIR>/<clip>.motion.npz[/].
 
     A bad file does not stop the others: they are listed at the end and the exit code is 1. Existing outputs are kept unless --force.
 
@@ -69,6 +78,10 @@ def extract_command(
       choreo extract song.mp3                          (writes ./song.music.npz)
 
       choreo extract music/*.ogg coach/ -o features/ --force
+
+      choreo extract class.mp4 --person all --start 5 --end 65   (one clip per dancer)
+
+    Check a video's extraction with: choreo render class.motion.npz --over class.mp4
     """  # noqa: E501
     if fps is not None and not (0 < fps < math.inf):
         raise ChoreoError(f"--source-fps must be a number > 0, got {fps}")
@@ -90,7 +103,10 @@ def extract_command(
             try:
                 if not source.exists():
                     raise ChoreoError(f"{source}: no such file or folder")
-                if _is_motion_input(source):
+                if _is_video_input(source):
+                    clips = _extract_video(source, out_dir, force, person, start, end, bar, quiet)
+                    total += clips
+                elif _is_motion_input(source):
                     clip_failures, clips = _extract_motion(source, out_dir, force, layout, fps, bar, quiet, trim_start, trim_end)
                     total += clips
                     failures.extend(clip_failures)
@@ -135,6 +151,36 @@ def _extract_song(song: Path, out_dir: Path, force: bool, written_by: dict[Path,
             f"{music.tempo:.1f} BPM, {len(music.beat_times)} beats)",
             soft_wrap=True,
         )
+
+
+def _extract_video(video: Path, out_dir: Path, force: bool, person, start, end, bar, quiet: bool) -> int:
+    """One video -> its dancers' clips and soundtrack; returns the number of clips written."""
+    import time
+
+    from ..pose.clip import extract_video
+
+    task = bar.add_task(f"  {video.name}", total=None, transient=True)
+    stage_began: dict[str, float] = {}
+
+    def report(stage: str, done: int, total: int) -> None:
+        began = stage_began.setdefault(stage, time.perf_counter())
+        rate = f" ({done / (time.perf_counter() - began):.0f} frames/s)" if done > 1 else ""
+        bar.update(task, description=f"  {video.name}: {stage}{rate}", completed=done, total=total)
+
+    try:
+        result = extract_video(video, out_dir, person=person, start=start, end=end, force=force, progress=report)
+    finally:
+        bar.remove_task(task)
+    if not quiet:
+        p = result.poses
+        how = "from the cache" if p.from_cache else f"{p.frames_per_second:.0f} frames/s"
+        for path, share in zip(result.written, p.found or [1.0] * len(result.written)):
+            bar.console.print(f"[green]wrote[/] {path}  (pose found in {100 * share:.0f}% of the frames; {how})", soft_wrap=True)
+        if result.soundtrack is not None:
+            bar.console.print(f"[green]soundtrack[/] {result.soundtrack}", soft_wrap=True)
+        if result.message:
+            bar.console.print(result.message, soft_wrap=True)
+    return len(result.written)
 
 
 def _extract_motion(

@@ -49,8 +49,8 @@ def render(
     dance: Annotated[
         Path,
         typer.Argument(
-            help="The dance: a .npy of `choreo generate`, a coach clip (.npz, .bvh, .npy, OpenPose .json) "
-            "or an OpenPose output folder.",
+            help="The dance: a .npy of `choreo generate`, a coach clip (.npz, .bvh, .npy, OpenPose .json), "
+            "an OpenPose output folder, or a dance video (its dancer's poses are extracted, and cached).",
             show_default=False,
         ),
     ],
@@ -93,6 +93,10 @@ def render(
         bool,
         typer.Option("--follow", help="Follow the dancer across the floor (default: the whole clip fits in the frame)."),
     ] = False,
+    over: Annotated[
+        Optional[Path],
+        typer.Option("--over", help="Draw the clip over this video, its source, to check an extraction (writes <clip>.over.mp4, with the video's sound)."),
+    ] = None,
     fast: Annotated[
         bool,
         typer.Option("--fast", help="A quick preview: the x264 'ultrafast' preset, about twice as fast and about 5x the file size."),
@@ -113,6 +117,8 @@ def render(
       choreo render openpose_out/ --source-fps 25
 
       choreo render song.locking.npy --fast   (a preview: twice as fast, a bigger file)
+
+      choreo render class.motion.npz --over class.mp4   (the extracted skeleton over its video)
     """
     from .. import skeleton
     from ..io_utils import check_writable
@@ -131,6 +137,8 @@ def render(
     if music_offset is not None and not math.isfinite(music_offset):
         raise OutputError(f"--music-offset must be a finite number of seconds, got {music_offset}")
     name = _clip_name(dance)
+    if over is not None:
+        return _render_over(dance, over, output, name, layout, source_fps, fast, force, quiet)
     video = None if no_video else (output or Path.cwd() / f"{name}.mp4")
     if video is not None:
         if video.suffix.lower() != ".mp4":
@@ -181,3 +189,25 @@ def render(
     if sheet is not None:
         render_sheet(poses, sheet, fps=fps, force=force, **style)
         out.print(str(sheet))
+
+
+def _render_over(dance: Path, over: Path, output: Optional[Path], name: str, layout, source_fps, fast: bool,
+                 force: bool, quiet: bool) -> None:
+    """``render CLIP --over VIDEO``: the clip's skeleton drawn on its source video."""
+    from ..io_utils import check_writable
+    from ..motion_io import read_motion
+    from ..pose.overlay import render_overlay
+
+    target = output or Path.cwd() / f"{name}.over.mp4"
+    if target.suffix.lower() != ".mp4":
+        raise OutputError(f"{target}: the video must be an .mp4 file")
+    if target.resolve() == over.resolve():
+        raise OutputError(f"{target}: is the source video; choose another -o")
+    check_writable(target, force)
+    motion = read_motion(dance, layout=layout.value if layout else None, fps=source_fps)
+    with progress(quiet, transient=True) as bar:
+        task = bar.add_task(f"drawing {name} over {over.name}", total=None)
+        render_overlay(over, [(motion.poses, motion.music_offset_s)], target, image_size=motion.image_size, force=force,
+                       progress=lambda done, total: bar.update(task, completed=done, total=total),
+                       preset="ultrafast" if fast else "veryfast", name=str(dance))
+    out.print(str(target))

@@ -78,7 +78,7 @@ def _later(dirs, folder, list_styles):
 
 @command("fit-style")
 def fit_style_command(
-    coach: Annotated[List[Path], typer.Argument(help="Coach clips or folders of clips (pack .npz, BVH, OpenPose folders, .npy).", show_default=False)],
+    coach: Annotated[List[Path], typer.Argument(help="Coach clips or folders of clips: dance videos (mp4, mov, webm, mkv, avi), pack .npz, BVH, OpenPose folders, .npy.", show_default=False)],
     out_path: Annotated[Optional[Path], typer.Option("--out", "-o", help="Style file to write (default: <name>.json in your style folder).")] = None,
     name: Annotated[Optional[str], typer.Option("--name", "-n", help="The style's name (default: the --out file's stem, else the first input's name).")] = None,
     description: Annotated[str, typer.Option("--description", "-d", help="One line shown by `choreo styles`.")] = "",
@@ -86,6 +86,7 @@ def fit_style_command(
     source_fps: Annotated[Optional[float], typer.Option("--source-fps", help="Frame rate of clips that do not store one (OpenPose, .npy; default 30), as in extract and render.")] = None,
     trim_start: Annotated[Optional[float], typer.Option("--trim-start", min=0.0, help="Seconds to cut from the start of every clip (default: a BVH's calibration T-pose is found and cut; 0 keeps it).")] = None,
     trim_end: Annotated[Optional[float], typer.Option("--trim-end", min=0.0, help="Seconds to cut from the end of every clip (default: as --trim-start).")] = None,
+    person: Annotated[Optional[str], typer.Option("--person", help="The dancer of each video: N (1 = the leftmost). Default: the largest and most central.")] = None,
     model: ModelOpt = "default",
     force: Force = False,
     quiet: Quiet = False,
@@ -100,6 +101,8 @@ def fit_style_command(
       choreo fit-style coach/popping/ --out popping.json
 
       choreo fit-style my-clips/*.bvh --name robot      (then: choreo generate song.wav --style robot)
+
+      choreo fit-style coach-class.mp4 --name coach     (poses from the video: extracted once, then cached)
     """
     from .. import api
     from ..io_utils import check_writable
@@ -131,7 +134,8 @@ def fit_style_command(
     with progress(quiet, transient=True) as bar:
         task = bar.add_task("reading clips", total=None)
         style, failures = api.fit_style(coach, name, loaded, description, progress=lambda d, t: bar.update(task, completed=d, total=t),
-                                        layout=layout, source_fps=source_fps, trim_start=trim_start, trim_end=trim_end)
+                                        layout=layout, source_fps=source_fps, trim_start=trim_start, trim_end=trim_end,
+                                        person=person)
     style.save(out_path, force=force)
     for path, reason in failures:
         console.print(f"[yellow]skipped[/] {escape(failure_line(path, reason))}", soft_wrap=True)

@@ -79,13 +79,19 @@ def _read_npz(path: Path, fps: Optional[float]) -> Motion:
         candidate = Path(entry["_root"]) / entry["audio"]
         if candidate.is_file():
             music, offset = candidate, float(entry.get("audio_offset_s") or 0.0)
+    elif "music_file" in data:  # a clip extracted from a video names its soundtrack beside it
+        candidate = path.parent / str(np.asarray(data["music_file"]).reshape(-1)[0])
+        if candidate.is_file():
+            music = candidate
+    if "start_s" in data and not entry:  # a video clip: the video time of frame 0 (and of its soundtrack)
+        offset = float(np.asarray(data["start_s"]).reshape(-1)[0])
     return _finish(
         path,
         kp,
         names,
         conf,
         clip_fps,
-        "npz-3d" if kp.shape[2] == 3 else "npz-2d",
+        "npz-3d" if kp.shape[2] == 3 else ("video-npz" if "source_video" in data else "npz-2d"),
         name=_clip_name(path),
         style=entry.get("style"),
         image_size=image_size,

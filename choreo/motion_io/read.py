@@ -21,17 +21,31 @@ from .openpose import _openpose_files, _read_openpose
 
 
 def read_motion(path: PathLike, layout: Optional[str] = None, fps: Optional[float] = None,
-                trim_start: Optional[float] = None, trim_end: Optional[float] = None) -> Motion:
+                trim_start: Optional[float] = None, trim_end: Optional[float] = None, person=None) -> Motion:
     """:func:`_read_motion`, then calibration frames cut: a BVH's opening (or closing) T-pose is detected
     and trimmed; ``trim_start``/``trim_end`` seconds override the detection (0 keeps every frame), and
-    trim clips of any format."""
-    motion = _read_motion(path, layout, fps)
+    trim clips of any format. ``person`` picks the dancer of a video (default: the largest and most
+    central; ``N``: the N-th from the left)."""
+    if _is_video(Path(path)):
+        from ..pose.clip import read_video_motion
+
+        if not Path(path).exists():
+            raise MotionError(f"{path}: no such file or folder")
+        motion = read_video_motion(path, person=person)
+    else:
+        motion = _read_motion(path, layout, fps)
     detect = Path(path).suffix.lower() == ".bvh"
     if detect or trim_start is not None or trim_end is not None:
         from .calibration import trim_motion
 
         motion = trim_motion(motion, trim_start, trim_end, detect=detect)
     return motion
+
+
+def _is_video(path: Path) -> bool:
+    from ..pose.video import VIDEO_SUFFIXES
+
+    return path.suffix.lower() in VIDEO_SUFFIXES and not path.is_dir()
 
 
 def _read_motion(path: PathLike, layout: Optional[str] = None, fps: Optional[float] = None) -> Motion:
@@ -73,9 +87,13 @@ def _read_motion(path: PathLike, layout: Optional[str] = None, fps: Optional[flo
             return _read_openpose(path, fps)
     except MemoryError:
         raise MotionError(f"{path}: too large to read into memory") from None
+    from ..pose.video import IMAGE_SUFFIXES
+
+    if suffix in IMAGE_SUFFIXES:
+        raise MotionError(f"{path}: a still image, not a dance (give a video, or a clip of poses)")
     raise MotionError(
         f"{path}: unknown motion format {suffix or '(no extension)'!r} "
-        "(expected .npz, .npy, .bvh, an OpenPose .json or an OpenPose output folder)"
+        "(expected a video (.mp4, .mov, .webm, .mkv, .avi), .npz, .npy, .bvh, an OpenPose .json or an OpenPose output folder)"
     )
 
 
@@ -156,12 +174,24 @@ def extract_motion(
     clips = find_motion_inputs(path)
     single = path.is_file() or clips == [path]
     if not clips:
-        raise MotionError(f"{path}: no motion clips found (.npz, .npy, .bvh, OpenPose .json or folders)")
+        raise MotionError(f"{path}: no motion clips found (videos, .npz, .npy, .bvh, OpenPose .json or folders)")
     written: list[Path] = []
     failures: list[tuple[str, str]] = []
     seen: dict[Path, Path] = {}
     for i, clip in enumerate(clips):
         out_path = motion_output_path(clip, out_dir)
+        if _is_video(clip):
+            try:
+                from ..pose.clip import extract_video
+
+                written.extend(extract_video(clip, out_dir, force=force).written)
+            except ChoreoError as exc:
+                if single:
+                    raise
+                failures.append((str(clip), str(exc)))
+            if progress:
+                progress(i + 1, len(clips))
+            continue
         try:
             if out_path in seen:
                 raise MotionError(f"{clip}: same clip name as {seen[out_path]} (both would write {out_path.name})")

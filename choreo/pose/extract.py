@@ -1,0 +1,327 @@
+"""A dance video -> one coach clip per dancer (:func:`read_video`), cached by the video's content hash.
+
+Two passes over the frames:
+
+1. **Scan** (every ``1/SCAN_RATE`` s): the multi-person landmarker finds everyone; :mod:`.people`
+   links them into numbered people and picks the default dancer, the largest and most central.
+2. **Track** (every frame, chosen dancers only): a crop that follows the dancer's box goes to a
+   single-person BlazePose tracker; a pose is kept only where its torso is the chosen dancer's
+   (:func:`~choreo.pose.people.owner`), else the frame is a gap for the readers' rules to fill.
+
+The raw landmarks (pixels of the source frames, at the source frame rate) are cached in
+``<cache>/poses/<sha256>-<options>.npz``, so a second ``fit-style`` or ``train`` on the same video
+reads them back instead of running the models again.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import os
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Callable, Optional, Union
+
+import numpy as np
+
+from ..errors import MotionError
+from .blazepose import BLAZEPOSE_NAMES, CHOREO_VOCABULARY, PersonScanner, PoseTracker, to_choreo_names
+from .people import OWNER_GATE, Detection, appearance, Person, deduplicate, detection, link_tracks, merge_tracks, people_from_tracks
+from .video import VideoInfo, frame_range, frames, probe, quiet_stderr
+
+CACHE_VERSION = 1  # bump when the extraction's output changes
+SCAN_RATE = 5.0  # scans per second of video
+CROP_MARGIN = 1.6  # crop side / the person's box size
+CROP_SIDE = 384  # pixels of the crop handed to the tracker
+MAX_PEOPLE = 6
+RESCANS = 2  # scans of the same frame with the people found so far masked out (the detector misses
+#              a dancer standing close to another: its non-maximum suppression keeps one of them)
+HOLD_SECONDS = 0.25  # the tracker's own last pose places the next crop for this long
+
+PersonSpec = Union[None, int, str]  # None/"auto": the most prominent; N (1 = leftmost); "all"
+StageProgress = Optional[Callable[[str, int, int], None]]  # (stage, done, total)
+
+
+def cache_root() -> Path:
+    """choreo's cache: ``$CHOREO_CACHE_DIR``, else ``$XDG_CACHE_HOME/choreo``, else ``~/.cache/choreo``."""
+    if os.environ.get("CHOREO_CACHE_DIR"):
+        return Path(os.environ["CHOREO_CACHE_DIR"])
+    base = os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache"
+    return Path(base) / "choreo"
+
+
+@dataclass
+class VideoPoses:
+    """What :func:`read_video` found: every person seen, the ones extracted, and their raw landmarks."""
+
+    info: VideoInfo
+    people: list[dict]  # {"number", "seen_share", "mean_size", "mean_x", "prominence"} per person seen
+    chosen: list[int]  # person numbers extracted, in ``landmarks`` order
+    auto: bool  # True when the dancer was chosen by prominence (no --person)
+    first_frame: int
+    landmarks: list[np.ndarray]  # per chosen person: (T, 33, 2) pixels of the source frames, NaN where not found
+    visibility: list[np.ndarray]  # per chosen person: (T, 33)
+    from_cache: bool = False
+    seconds: float = 0.0  # time the extraction took (0 from the cache)
+    frames_per_second: float = 0.0
+    sha256: str = ""
+    found: list[float] = field(default_factory=list)  # share of frames with a pose, per chosen person
+
+    def motion(self, k: int = 0, name: Optional[str] = None):
+        """Chosen person ``k`` as a :class:`~choreo.motion_io.Motion` (21 joints, 30 fps, pixels y up)."""
+        from ..motion_io.common import _finish
+
+        kp, conf = to_choreo_names(self.landmarks[k], self.visibility[k])
+        kp = kp.astype(np.float64)
+        kp[..., 1] = -kp[..., 1]  # pixels, y down -> y up, as the pack's 2D clips
+        path = self.info.path
+        return _finish(
+            path, kp, CHOREO_VOCABULARY, conf, self.info.fps, "video",
+            name=name or path.stem, image_size=(self.info.width, self.info.height),
+            music=path if self.info.audio_codec else None,
+            music_offset_s=self.first_frame / self.info.fps,
+        )
+
+
+def _person_key(person: PersonSpec) -> str:
+    if person is None or person == "auto":
+        return "auto"
+    if person == "all":
+        return "all"
+    if isinstance(person, int) or (isinstance(person, str) and person.isdigit()):
+        number = int(person)
+        if number < 1:
+            raise MotionError(f"--person {person}: dancers are numbered from 1 (the leftmost)")
+        return str(number)
+    raise MotionError(f"--person {person!r}: give a dancer's number (1 = leftmost), or 'all'")
+
+
+def _cache_file(sha: str, start: Optional[float], end: Optional[float], key: str) -> Path:
+    tag = f"{start or 0:g}-{'end' if end is None else f'{end:g}'}-{key}-v{CACHE_VERSION}"
+    return cache_root() / "poses" / f"{sha[:32]}-{tag}.npz"
+
+
+def _load_cached(path: Path, info: VideoInfo, sha: str) -> Optional[VideoPoses]:
+    try:
+        with np.load(path, allow_pickle=False) as z:
+            meta = json.loads(str(z["meta"]))
+            n = len(meta["chosen"])
+            lms = [np.asarray(z[f"landmarks_{k}"], np.float32) for k in range(n)]
+            vis = [np.asarray(z[f"visibility_{k}"], np.float32) for k in range(n)]
+    except (OSError, ValueError, KeyError, TypeError):
+        return None  # unreadable or old: extract again
+    return VideoPoses(info, meta["people"], meta["chosen"], meta["auto"], meta["first_frame"], lms, vis,
+                      from_cache=True, sha256=sha, found=meta.get("found", []))
+
+
+def _from_cache(path: Path, info: VideoInfo, sha: str, key: str, all_path: Path) -> Optional[VideoPoses]:
+    """The cached extraction for ``key``; a single dancer can also come from an ``all`` extraction."""
+    if path.is_file():
+        hit = _load_cached(path, info, sha)
+        if hit is not None:
+            return hit
+    if key == "all" or not all_path.is_file():
+        return None
+    every = _load_cached(all_path, info, sha)
+    if every is None or not every.people:
+        return None
+    if key == "auto":
+        number = max(every.people, key=lambda p: p["prominence"])["number"]
+    elif int(key) <= len(every.people):
+        number = int(key)
+    else:
+        return None  # let the extraction say that there is no such dancer
+    k = every.chosen.index(number)
+    return VideoPoses(info, every.people, [number], key == "auto", every.first_frame, [every.landmarks[k]],
+                      [every.visibility[k]], from_cache=True, sha256=sha, found=every.found[k : k + 1])
+
+
+def _save_cached(path: Path, poses: VideoPoses) -> None:
+    meta = {"people": poses.people, "chosen": poses.chosen, "auto": poses.auto, "first_frame": poses.first_frame,
+            "found": poses.found, "source": str(poses.info.path)}
+    arrays = {"meta": np.array(json.dumps(meta))}
+    for k in range(len(poses.chosen)):
+        arrays[f"landmarks_{k}"] = poses.landmarks[k].astype(np.float32)
+        arrays[f"visibility_{k}"] = poses.visibility[k].astype(np.float32)
+    tmp = path.with_name(f".{path.stem}.{os.getpid()}.part.npz")
+    with contextlib.suppress(OSError):  # a cache that cannot be written is only slower next time
+        path.parent.mkdir(parents=True, exist_ok=True)
+        try:
+            np.savez(tmp, **arrays)
+            os.replace(tmp, path)
+        finally:
+            with contextlib.suppress(OSError):
+                tmp.unlink()
+
+
+def read_video(
+    path: os.PathLike | str,
+    person: PersonSpec = None,
+    start: Optional[float] = None,
+    end: Optional[float] = None,
+    progress: StageProgress = None,
+    use_cache: bool = True,
+) -> VideoPoses:
+    """Find the dancers of a video and extract one (``person`` None: the largest and most central;
+    ``N``: the N-th from the left; ``"all"``: each of them) between ``start`` and ``end`` seconds."""
+    from ..io_utils import sha256_file
+
+    info = probe(path)
+    key = _person_key(person)
+    first, stop = frame_range(info, start, end)
+    sha = sha256_file(info.path)
+    cached = _cache_file(sha, start, end, key)
+    if use_cache:
+        hit = _from_cache(cached, info, sha, key, _cache_file(sha, start, end, "all"))
+        if hit is not None:
+            return hit
+    began = time.perf_counter()
+    with quiet_stderr():
+        people, last = _scan(info, first, stop, progress)
+        if not people:
+            raise MotionError(f"{info.path}: no person found in the video")
+        if key == "auto":
+            chosen = [max(people, key=lambda p: p.prominence)]
+        elif key == "all":
+            chosen = list(people)
+        else:
+            number = int(key)
+            if number > len(people):
+                raise MotionError(f"{info.path}: --person {number}, but only {len(people)} dancer(s) were seen "
+                                  f"(numbered 1 to {len(people)} from the left)")
+            chosen = [people[number - 1]]
+        lms, vis, n_frames = _track(info, first, last, chosen, people, progress)
+    elapsed = time.perf_counter() - began
+    found = [float(np.isfinite(lm[:, 0, 0]).mean()) for lm in lms]
+    poses = VideoPoses(
+        info,
+        [{"number": p.number, "seen_share": round(p.seen_share, 3), "mean_size": round(p.mean_size, 1),
+          "mean_x": round(p.mean_x, 1), "prominence": round(float(p.prominence), 4)} for p in people],
+        [p.number for p in chosen], key == "auto", first, lms, vis,
+        seconds=elapsed, frames_per_second=n_frames / max(elapsed, 1e-9), sha256=sha, found=found,
+    )
+    if use_cache:
+        _save_cached(cached, poses)
+    return poses
+
+
+def _scan(info: VideoInfo, first: int, stop: Optional[int], progress: StageProgress) -> tuple[list[Person], int]:
+    import cv2
+
+    every = max(1, int(round(info.fps / SCAN_RATE)))
+    total = ((stop or info.n_frames or 0) - first) // every + 1
+    scanner = PersonScanner(cache_root(), max_people=MAX_PEOPLE)
+    scans, last = [], first
+    try:
+        for i, (index, frame) in enumerate(frames(info, first, stop, every=every)):
+            scans.append(_scan_frame(scanner, index, cv2.cvtColor(frame, cv2.COLOR_BGR2RGB)))
+            last = index
+            if progress:
+                progress("finding dancers", i + 1, max(total, i + 1))
+    finally:
+        scanner.close()
+    tracks = merge_tracks(link_tracks(scans, info.fps), info.fps)
+    last_frame = (stop - 1) if stop is not None else max(last, (info.n_frames or last + 1) - 1)
+    return people_from_tracks(tracks, len(scans), every, info.fps, first, last_frame, info.width, info.height), last_frame
+
+
+def _scan_frame(scanner: PersonScanner, index: int, rgb: np.ndarray) -> list[Detection]:
+    """Everyone in one frame: a scan, then up to RESCANS more with the people found so far painted grey."""
+    import cv2
+
+    hsv = cv2.cvtColor(rgb, cv2.COLOR_RGB2HSV)
+
+    def found(image):
+        out = []
+        for lm, v in scanner.scan(image):
+            d = detection(index, lm, v)
+            if d is not None:
+                d.look = appearance(hsv, lm, v, d.size)
+                out.append(d)
+        return out
+
+    dets = deduplicate(found(rgb))
+    for _ in range(RESCANS if dets else 0):
+        masked = rgb.copy()
+        for d in dets:
+            pad = 0.05 * d.size
+            x0, y0 = int(max(0, d.box[0] - pad)), int(max(0, d.box[1] - pad))
+            masked[y0 : int(d.box[3] + pad) + 1, x0 : int(d.box[2] + pad) + 1] = 127
+        new = found(masked)
+        if not new:
+            break
+        dets = deduplicate(dets + new)
+    return dets
+
+
+def _is_mine(center: np.ndarray, index: int, me: Person, people: list[Person], last: Optional[Detection]) -> bool:
+    """Whether a tracked pose with torso ``center`` is ``me``: near my scanned torso centre (else my last
+    tracked pose), and no other dancer's scanned centre nearer."""
+    mine = me.at(index)
+    ref, size = (mine[0], _box_size(mine[1])) if mine is not None else (last.center, last.size)
+    d_me = np.linalg.norm(center - ref) / size
+    if d_me > OWNER_GATE:
+        return False
+    for other in people:
+        theirs = other.at(index) if other is not me else None
+        if theirs is not None and np.linalg.norm(center - theirs[0]) / _box_size(theirs[1]) < d_me:
+            return False
+    return True
+
+
+def _box_size(box: np.ndarray) -> float:
+    return float(max(box[2] - box[0], box[3] - box[1], 1.0))
+
+
+def _track(info: VideoInfo, first: int, last: int, chosen: list[Person], people: list[Person],
+           progress: StageProgress) -> tuple[list[np.ndarray], list[np.ndarray], int]:
+    import cv2
+
+    n = last - first + 1
+    lms = [np.full((n, len(BLAZEPOSE_NAMES), 2), np.nan, np.float32) for _ in chosen]
+    vis = [np.zeros((n, len(BLAZEPOSE_NAMES)), np.float32) for _ in chosen]
+    trackers = [PoseTracker() for _ in chosen]
+    prev: list[Optional[Detection]] = [None for _ in chosen]  # each dancer's last tracked pose
+    hold = max(1, int(round(HOLD_SECONDS * info.fps)))
+    decoded = 0
+    try:
+        for index, frame in frames(info, first, last + 1):
+            decoded += 1
+            t = index - first
+            for k, (me, tracker) in enumerate(zip(chosen, trackers)):
+                recent = prev[k] if prev[k] is not None and index - prev[k].frame <= hold else None
+                where = me.at(index)
+                if recent is not None:
+                    box = recent.box
+                elif where is not None:
+                    box = where[1]
+                else:
+                    continue
+                side = max(CROP_MARGIN * max(box[2] - box[0], box[3] - box[1]), 96.0)
+                x0 = 0.5 * (box[0] + box[2]) - side / 2
+                y0 = 0.5 * (box[1] + box[3]) - side / 2
+                scale = CROP_SIDE / side
+                warp = np.array([[scale, 0.0, -x0 * scale], [0.0, scale, -y0 * scale]])
+                crop = cv2.warpAffine(frame, warp, (CROP_SIDE, CROP_SIDE), flags=cv2.INTER_LINEAR,
+                                      borderMode=cv2.BORDER_CONSTANT)
+                found = tracker.track(cv2.cvtColor(crop, cv2.COLOR_BGR2RGB))
+                if found is None:
+                    continue
+                xy, v = found
+                xy = xy / scale + np.array([x0, y0])
+                det = detection(index, xy, v)
+                if det is None or not _is_mine(det.center, index, me, people, recent):
+                    tracker.reset()  # it locked onto someone else: look again next frame
+                    continue
+                lms[k][t], vis[k][t] = xy, v
+                prev[k] = det
+            if progress:
+                progress("tracking", t + 1, n)
+    finally:
+        for tracker in trackers:
+            tracker.close()
+    if decoded < n:  # the container said more frames than there were
+        lms = [lm[:decoded] for lm in lms]
+        vis = [v[:decoded] for v in vis]
+    return lms, vis, decoded
