@@ -36,3 +36,16 @@ def _few_threads():
         torch.set_num_threads(1)
     except ImportError:
         pass
+
+
+@pytest.fixture(autouse=True, scope="session")
+def _private_cache(tmp_path_factory):
+    # choreo's cache (video poses, MediaPipe's task bundle) goes to a folder of this run, never the
+    # user's ~/.cache/choreo.
+    previous = os.environ.get("CHOREO_CACHE_DIR")
+    os.environ["CHOREO_CACHE_DIR"] = str(tmp_path_factory.mktemp("choreo-cache"))
+    yield
+    if previous is None:
+        os.environ.pop("CHOREO_CACHE_DIR", None)
+    else:
+        os.environ["CHOREO_CACHE_DIR"] = previous
