@@ -350,3 +350,25 @@ def test_render_over_draws_the_clip_on_its_video_with_its_sound(both_dancers, tm
     other = _write_video(tmp_path / "small.mp4", 10)
     _one_line_error(_run("render", out / "two-dancers.p1.motion.npz", "--over", other, "-o", "x.mp4", cwd=tmp_path, env_cache=tmp_path),
                     "not its source video")
+
+
+@needs_video
+def test_a_video_in_a_training_folder_is_a_music_paired_clip(both_dancers, cache, tmp_path, monkeypatch):
+    import os
+
+    from choreo.config import tiny_train_config
+    from choreo.data import TrainingData
+
+    monkeypatch.setenv("CHOREO_CACHE_DIR", str(cache))
+    out, _ = both_dancers
+    for style, source in (("jazz", TWO_DANCERS), ("street", out / "two-dancers.p2.motion.npz")):
+        (tmp_path / "data" / style).mkdir(parents=True)
+        os.symlink(source, tmp_path / "data" / style / source.name)
+    if True:  # the extracted clip names its soundtrack, which lives beside it
+        os.symlink(out / "two-dancers.soundtrack.m4a", tmp_path / "data" / "street" / "two-dancers.soundtrack.m4a")
+    data = TrainingData(tmp_path / "data", tiny_train_config(), cache_dir=tmp_path / "features")
+    assert not data.skipped, data.skipped
+    assert sorted(c.style for c in data.clips) == ["jazz", "street"]
+    for clip in data.clips:
+        assert clip.features is not None and clip.audio_path is not None  # music-paired: the video's own sound
+        assert len(clip.beat_times) > 5

@@ -101,6 +101,10 @@ def _looks_like_clip(path: Path) -> bool:
     """Cheap check that a file in a folder scan is a clip (broken files count, so they get reported)."""
     suffix = path.suffix.lower()
     try:
+        from ..pose.video import VIDEO_SUFFIXES
+
+        if suffix in VIDEO_SUFFIXES:
+            return True
         if suffix == ".bvh":
             return True
         if suffix == ".npz":
@@ -122,7 +126,7 @@ def _looks_like_clip(path: Path) -> bool:
 
 def find_motion_inputs(path: PathLike) -> list[Path]:
     """The clips under ``path``: a file -> [file]; an OpenPose folder -> [folder]; a folder -> every clip
-    inside it (recursively, sorted: .npz/.npy that hold keypoints, .bvh, OpenPose .json files and
+    inside it (recursively, sorted: videos, .npz/.npy that hold keypoints, .bvh, OpenPose .json files and
     OpenPose output folders). Hidden files and folders are skipped. A missing path raises MotionError.
     """
     path = Path(path)

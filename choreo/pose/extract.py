@@ -31,12 +31,13 @@ from .people import OWNER_GATE, Detection, appearance, Person, deduplicate, dete
 from .video import VideoInfo, frame_range, frames, probe, quiet_stderr
 
 CACHE_VERSION = 1  # bump when the extraction's output changes
-SCAN_RATE = 5.0  # scans per second of video
+SCAN_RATE = 4.0  # scans per second of video
 CROP_MARGIN = 1.6  # crop side / the person's box size
 CROP_SIDE = 384  # pixels of the crop handed to the tracker
 MAX_PEOPLE = 6
 RESCANS = 2  # scans of the same frame with the people found so far masked out (the detector misses
-#              a dancer standing close to another: its non-maximum suppression keeps one of them)
+#              a dancer standing close to another: its non-maximum suppression keeps one of them),
+RESCAN_EVERY = 1.0  # ... done every this many seconds, and whenever a scan finds fewer people than the last
 HOLD_SECONDS = 0.25  # the tracker's own last pose places the next crop for this long
 
 PersonSpec = Union[None, int, str]  # None/"auto": the most prominent; N (1 = leftmost); "all"
@@ -213,9 +214,12 @@ def _scan(info: VideoInfo, first: int, stop: Optional[int], progress: StageProgr
     total = ((stop or info.n_frames or 0) - first) // every + 1
     scanner = PersonScanner(cache_root(), max_people=MAX_PEOPLE)
     scans, last = [], first
+    rescan_every = max(1, int(round(RESCAN_EVERY * SCAN_RATE)))
     try:
         for i, (index, frame) in enumerate(frames(info, first, stop, every=every)):
-            scans.append(_scan_frame(scanner, index, cv2.cvtColor(frame, cv2.COLOR_BGR2RGB)))
+            known = len(scans[-1]) if scans else 0
+            scans.append(_scan_frame(scanner, index, cv2.cvtColor(frame, cv2.COLOR_BGR2RGB), known,
+                                     always=i % rescan_every == 0))
             last = index
             if progress:
                 progress("finding dancers", i + 1, max(total, i + 1))
@@ -226,8 +230,9 @@ def _scan(info: VideoInfo, first: int, stop: Optional[int], progress: StageProgr
     return people_from_tracks(tracks, len(scans), every, info.fps, first, last_frame, info.width, info.height), last_frame
 
 
-def _scan_frame(scanner: PersonScanner, index: int, rgb: np.ndarray) -> list[Detection]:
-    """Everyone in one frame: a scan, then up to RESCANS more with the people found so far painted grey."""
+def _scan_frame(scanner: PersonScanner, index: int, rgb: np.ndarray, known: int = 0, always: bool = True) -> list[Detection]:
+    """Everyone in one frame: a scan, then (``always``, or when it found fewer than the ``known`` people
+    of the scan before) up to RESCANS more with the people found so far painted grey."""
     import cv2
 
     hsv = cv2.cvtColor(rgb, cv2.COLOR_RGB2HSV)
@@ -242,7 +247,7 @@ def _scan_frame(scanner: PersonScanner, index: int, rgb: np.ndarray) -> list[Det
         return out
 
     dets = deduplicate(found(rgb))
-    for _ in range(RESCANS if dets else 0):
+    for _ in range(RESCANS if dets and (always or len(dets) < known) else 0):
         masked = rgb.copy()
         for d in dets:
             pad = 0.05 * d.size

@@ -1,0 +1,74 @@
+"""Speed of pose extraction from videos (choreo.pose), on this machine, one thread.
+
+    python benchmarks/bench_video.py [--video PATH ...] [--size 640x480]
+
+Each video (default: the four of ../shared/data/video) is first scaled and padded to --size with
+ffmpeg, so every row is measured at the same resolution; then the default dancer and every dancer
+(`--person all`) are extracted without the cache. Prints a markdown table: frames, wall seconds,
+frames per second overall, and the seconds of each pass (scan: finding the dancers 4 times a second;
+tracking: the per-dancer pass over every frame).
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parents[1]
+SHARED = Path(os.environ.get("CHOREO_SHARED", REPO.parent / "shared"))
+
+
+def resized(video: Path, size: str, work: Path) -> Path:
+    import imageio_ffmpeg
+
+    w, h = size.split("x")
+    out = work / f"{video.stem}-{size}.mp4"
+    vf = f"scale={w}:{h}:force_original_aspect_ratio=decrease,pad={w}:{h}:(ow-iw)/2:(oh-ih)/2"
+    subprocess.run([imageio_ffmpeg.get_ffmpeg_exe(), "-loglevel", "error", "-y", "-i", str(video), "-vf", vf,
+                    "-c:v", "libx264", "-preset", "veryfast", "-crf", "18", "-c:a", "copy", str(out)], check=True)
+    return out
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--video", type=Path, action="append")
+    parser.add_argument("--size", default="640x480")
+    args = parser.parse_args()
+    videos = args.video or sorted((SHARED / "data" / "video").glob("*.mp4"))
+    if not videos:
+        sys.exit(f"no videos: give --video, or set CHOREO_SHARED (looked in {SHARED / 'data' / 'video'})")
+    import torch  # noqa: F401  (as choreo would have it loaded)
+
+    from choreo.pose import read_video
+
+    print(f"| video ({args.size}) | dancers | extracted | frames | wall s | frames/s | scan s | tracking s |")
+    print("|---|---|---|---|---|---|---|---|")
+    with tempfile.TemporaryDirectory() as tmp:
+        os.environ["CHOREO_CACHE_DIR"] = tmp
+        for video in videos:
+            clip = resized(video, args.size, Path(tmp))
+            for person in (None, "all"):
+                stages: dict[str, list[float]] = {}
+
+                def progress(stage, done, total):
+                    now = time.perf_counter()
+                    entry = stages.setdefault(stage, [now, now, 0])
+                    entry[1], entry[2] = now, done
+
+                began = time.perf_counter()
+                poses = read_video(clip, person=person, use_cache=False, progress=progress)
+                wall = time.perf_counter() - began
+                frames = len(poses.landmarks[0])
+                took = {k: v[1] - v[0] for k, v in stages.items()}
+                print(f"| {video.name} | {len(poses.people)} | {'default' if person is None else 'all'} "
+                      f"({len(poses.chosen)}) | {frames} | {wall:.1f} | {frames / wall:.1f} | "
+                      f"{took.get('finding dancers', 0):.1f} | {took.get('tracking', 0):.1f} |", flush=True)
+
+
+if __name__ == "__main__":
+    main()
