@@ -331,7 +331,8 @@ class TrainingData:
 
         features = beats = None
         audio_path, offset = source.audio_path, source.audio_offset_s
-        if audio_path is None and motion.music is not None:  # a video's own sound, or the soundtrack it names
+        if audio_path is None and motion.music is not None and motion.source in ("video", "video-npz"):
+            # a video's own sound, or the soundtrack that a clip extracted from a video names
             audio_path, offset = Path(motion.music), motion.music_offset_s
         alignment = None
         music = None

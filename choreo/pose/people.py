@@ -27,6 +27,9 @@ OWNER_GATE = 0.5  # a dense pose must lie this close (person sizes) to its track
 
 
 APPEARANCE_WEIGHT = 1.0  # cost of a full appearance mismatch (Bhattacharyya distance 1), in gate units
+LOOK_MARGIN = 0.12  # a detection this much closer in looks to another known dancer is never given to a track
+LOOK_MERGE = 0.35  # two tracks that never meet are joined only when their looks are this close
+ESTABLISHED = 3  # clear detections before a track's look is trusted
 #: Bones whose pixels make a dancer's appearance: arms, torso sides, thighs (clothes), and the head (hair).
 _LOOK_BONES = [(_B[a], _B[b]) for a, b in (
     ("left_shoulder", "left_elbow"), ("left_elbow", "left_wrist"), ("right_shoulder", "right_elbow"),
@@ -99,13 +102,26 @@ def deduplicate(dets: list[Detection]) -> list[Detection]:
 @dataclass
 class Track:
     dets: list[Detection] = field(default_factory=list)
-    look: Optional[np.ndarray] = None  # running mean of the appearance of its clear detections
+    look_sum: Optional[np.ndarray] = None  # sum of the appearance of its clear detections
+    n_looks: int = 0
+
+    @property
+    def look(self) -> Optional[np.ndarray]:
+        return None if self.look_sum is None else self.look_sum / self.n_looks
+
+    @property
+    def established(self) -> bool:
+        return self.n_looks >= ESTABLISHED
 
     def add(self, det: Detection, clear: bool = True) -> None:
-        """Append a detection; its appearance updates the track's when the dancer stood clear of others."""
+        """Append a detection; its appearance counts for the track's when the dancer stood clear of others."""
         self.dets.append(det)
         if det.look is not None and clear:
-            self.look = det.look if self.look is None else 0.8 * self.look + 0.2 * det.look
+            self.look_sum = det.look.copy() if self.look_sum is None else self.look_sum + det.look
+            self.n_looks += 1
+
+    def frames(self) -> set[int]:
+        return {d.frame for d in self.dets}
 
     def predict(self, frame: int) -> np.ndarray:
         last = self.dets[-1]
@@ -133,14 +149,21 @@ def link_tracks(scans: list[list[Detection]], fps: float) -> list[Track]:
         matched_dets: set[int] = set()
         if open_tracks:
             cost = np.full((len(open_tracks), len(dets)), 1e6)
+            known = [t for t in open_tracks + closed if t.established]
             for i, t in enumerate(open_tracks):
                 lost = (frame - t.dets[-1].frame) / fps
                 gate = MATCH_GATE * (1.0 + lost)
                 pred, size = t.predict(frame), t.dets[-1].size
                 for j, d in enumerate(dets):
                     dist = np.linalg.norm(d.center - pred) / max(size, d.size)
-                    if dist < gate:
-                        cost[i, j] = dist / gate + APPEARANCE_WEIGHT * look_distance(t.look, d.look)
+                    if dist >= gate:
+                        continue
+                    mine = look_distance(t.look, d.look)
+                    if t.established and d.look is not None and any(
+                        look_distance(o.look, d.look) + LOOK_MARGIN < mine for o in known if o is not t
+                    ):
+                        continue  # it looks like another dancer we know: not this track's
+                    cost[i, j] = dist / gate + APPEARANCE_WEIGHT * mine
             rows, cols = linear_sum_assignment(cost)
             clear = [_clear_of_others(d, dets) for d in dets]
             for i, j in zip(rows, cols):
@@ -167,23 +190,42 @@ def _clear_of_others(det: Detection, dets: list[Detection]) -> bool:
 
 
 def merge_tracks(tracks: list[Track], fps: float) -> list[Track]:
-    """Join tracks that are one person lost for a while: B starts after A ends, near where A was last
-    seen (within half a person size, plus half per second apart); the nearest such pair first."""
+    """Join tracks that are one dancer, lost for a while or mixed up in a crowd: two tracks that never
+    share a scan are joined when their looks are close (within LOOK_MERGE), or, where a look is not
+    known, when one starts near where the other ended (half a person size, plus half per second apart);
+    the closest pair first (looks, plus a little for the jump between them)."""
     tracks = [t for t in tracks if t.dets]
     while True:
         best = None
         for i, a in enumerate(tracks):
-            for j, b in enumerate(tracks):
-                if i == j or b.dets[0].frame <= a.dets[-1].frame:
+            fa = a.frames()
+            for j in range(i + 1, len(tracks)):
+                b = tracks[j]
+                if fa & b.frames():
+                    continue  # seen at the same moment: two dancers
+                first, second = (a, b) if a.dets[0].frame <= b.dets[0].frame else (b, a)
+                end = max((d for d in first.dets if d.frame < second.dets[0].frame), key=lambda d: d.frame, default=first.dets[-1])
+                gap = abs(second.dets[0].frame - end.frame) / fps
+                jump = np.linalg.norm(second.dets[0].center - end.center) / max(end.size, second.dets[0].size)
+                if a.established and b.established:
+                    looks = look_distance(a.look, b.look)
+                    if looks >= LOOK_MERGE:
+                        continue
+                    cost = looks + 0.1 * min(jump / (1.0 + gap), 3.0)
+                elif jump < 0.5 + 0.5 * gap and second.dets[0].frame > first.dets[-1].frame:
+                    cost = LOOK_MERGE + jump
+                else:
                     continue
-                gap = (b.dets[0].frame - a.dets[-1].frame) / fps
-                dist = np.linalg.norm(b.dets[0].center - a.dets[-1].center) / max(a.dets[-1].size, b.dets[0].size)
-                if dist < 0.5 + 0.5 * gap and (best is None or dist < best[0]):
-                    best = (dist, i, j)
+                if best is None or cost < best[0]:
+                    best = (cost, i, j)
         if best is None:
             return tracks
         _, i, j = best
-        merged = Track(tracks[i].dets + tracks[j].dets, tracks[i].look if tracks[i].look is not None else tracks[j].look)
+        a, b = tracks[i], tracks[j]
+        merged = Track(sorted(a.dets + b.dets, key=lambda d: d.frame))
+        if a.look_sum is not None or b.look_sum is not None:
+            merged.look_sum = sum(x.look_sum for x in (a, b) if x.look_sum is not None)
+            merged.n_looks = a.n_looks + b.n_looks
         tracks[i] = merged
         del tracks[j]
 

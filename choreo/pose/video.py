@@ -21,7 +21,8 @@ from ..errors import MotionError
 
 VIDEO_SUFFIXES = frozenset({".mp4", ".mov", ".m4v", ".webm", ".mkv", ".avi", ".mpg", ".mpeg", ".wmv", ".flv"})
 IMAGE_SUFFIXES = frozenset({".png", ".jpg", ".jpeg", ".bmp", ".gif", ".webp", ".tif", ".tiff", ".heic"})
-TRUNCATED_SHARE = 0.9  # fewer decodable frames than this share of the container's count: a damaged file
+TRUNCATED_SHARE = 0.75  # fewer decodable frames than this share of the container's count: a damaged file
+#                        (not 0.9: a cut made by stream copy keeps frames before its first keyframe in the count)
 
 
 def is_video(path: os.PathLike | str) -> bool:
@@ -130,7 +131,7 @@ def frame_range(info: VideoInfo, start: Optional[float], end: Optional[float]) -
 def frames(info: VideoInfo, first: int = 0, stop: Optional[int] = None, every: int = 1) -> Iterator[tuple[int, np.ndarray]]:
     """``(index, BGR frame)`` for frames ``first <= index < stop`` (every ``every``-th, from ``first``).
 
-    Frames that are skipped are grabbed, not converted. A video that decodes to fewer than 90 % of the
+    Frames that are skipped are grabbed, not converted. A video that decodes to fewer than 75 % of the
     frames its container states (with no ``stop``) raises MotionError at the end: truncated or damaged.
     """
     cap = _capture(info.path)
