@@ -261,7 +261,7 @@ def test_both_dancers_are_extracted_upright_with_steady_bones(both_dancers):
         motion = read_motion(clip)
         assert motion.music == out / "two-dancers.soundtrack.m4a"
         p = motion.poses
-        assert abs(len(p) / 30.0 - 8.07) < 0.2
+        assert 7.0 < len(p) / 30.0 < 8.2  # the video is 8.07 s; the clip runs from the dancer's first pose to the last
         upright = (p[:, J["Neck"], 1] > p[:, J["MidHip"], 1]).mean()  # y up
         assert upright >= 0.95, f"{clip.name}: neck above the hips in {upright:.0%} of the frames"
         bones = skeleton.bone_lengths(p)
@@ -278,13 +278,19 @@ def test_a_clip_never_swaps_dancers(both_dancers):
     from choreo.motion_io import read_motion
 
     out, _ = both_dancers
-    a, b = (read_motion(out / f"two-dancers.p{n}.motion.npz").poses for n in (1, 2))
-    ca, cb = _torso_centres(a), _torso_centres(b)
-    size = np.median(np.linalg.norm(a[:, J["Neck"]] - a[:, J["MidHip"]], axis=1))
-    assert ca[:30, 0].mean() < cb[:30, 0].mean() - size and ca[-30:, 0].mean() > cb[-30:, 0].mean() + size
-    for c in (ca, cb):  # no jump from one dancer to the other (they stand about 0.7-1.5 torsos apart)
-        steps = np.linalg.norm(np.diff(c, axis=0), axis=1)
+    clips = [read_motion(out / f"two-dancers.p{n}.motion.npz") for n in (1, 2)]
+    size = np.median(np.linalg.norm(clips[0].poses[:, J["Neck"]] - clips[0].poses[:, J["MidHip"]], axis=1))
+    timeline = np.full((2, 260, 2), np.nan)  # torso centres on the video's clock (each clip starts at its offset)
+    for k, clip in enumerate(clips):
+        c = _torso_centres(clip.poses)
+        steps = np.linalg.norm(np.diff(c, axis=0), axis=1)  # no jump from one dancer to the other
         assert steps.max() < 0.35 * size, f"a jump of {steps.max() / size:.2f} torso lengths in one frame"
+        first = int(round(clip.music_offset_s * 30))
+        assert 0 <= first < 15  # both dancers are found from the start of the video
+        timeline[k, first : first + len(c)] = c
+    both = np.isfinite(timeline).all((0, 2))
+    ca, cb = timeline[0, both], timeline[1, both]
+    assert ca[:30, 0].mean() < cb[:30, 0].mean() - size and ca[-30:, 0].mean() > cb[-30:, 0].mean() + size
     apart = np.linalg.norm(ca - cb, axis=1) > 0.15 * size
     assert apart.mean() > 0.9  # the two clips are two people, not one person twice
 

@@ -98,7 +98,7 @@ def _write_clip(motion, target: Path, poses: VideoPoses, k: int, soundtrack: Opt
 
     keypoints = np.asarray(motion.poses, np.float32).copy()
     keypoints[..., 1] = -keypoints[..., 1]  # back to pixels, y down, as the pack stores 2D clips
-    start = poses.first_frame / poses.info.fps
+    start = motion.music_offset_s  # the video time of the clip's frame 0 (the dancer's first pose)
     arrays = {
         "keypoints": keypoints,
         "confidence": np.asarray(motion.confidence, np.float32),

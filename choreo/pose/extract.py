@@ -70,18 +70,24 @@ class VideoPoses:
     found: list[float] = field(default_factory=list)  # share of frames with a pose, per chosen person
 
     def motion(self, k: int = 0, name: Optional[str] = None):
-        """Chosen person ``k`` as a :class:`~choreo.motion_io.Motion` (21 joints, 30 fps, pixels y up)."""
+        """Chosen person ``k`` as a :class:`~choreo.motion_io.Motion` (21 joints, 30 fps, pixels y up), from
+        the first frame the dancer is found in to the last; ``music_offset_s`` is the video time of frame 0."""
         from ..motion_io.common import _finish
 
-        kp, conf = to_choreo_names(self.landmarks[k], self.visibility[k])
+        lm, vis = self.landmarks[k], self.visibility[k]
+        seen = np.flatnonzero(np.isfinite(lm).all(-1).any(-1))
+        path = self.info.path
+        if len(seen) == 0:
+            raise MotionError(f"{path}: dancer {self.chosen[k]} was never found by the pose model")
+        lead, tail = int(seen[0]), int(seen[-1]) + 1  # the clip runs from the dancer's first pose to the last
+        kp, conf = to_choreo_names(lm[lead:tail], vis[lead:tail])
         kp = kp.astype(np.float64)
         kp[..., 1] = -kp[..., 1]  # pixels, y down -> y up, as the pack's 2D clips
-        path = self.info.path
         return _finish(
             path, kp, CHOREO_VOCABULARY, conf, self.info.fps, "video",
             name=name or path.stem, image_size=(self.info.width, self.info.height),
             music=path if self.info.audio_codec else None,
-            music_offset_s=self.first_frame / self.info.fps,
+            music_offset_s=(self.first_frame + lead) / self.info.fps,
         )
 
 
