@@ -239,6 +239,9 @@ def both_dancers(cache, tmp_path_factory):
     out = tmp_path_factory.mktemp("two")
     result = _run("extract", TWO_DANCERS, "--person", "all", "-o", out, cwd=out, env_cache=cache)
     assert result.returncode == 0, result.stderr
+    ours = ("wrote ", "soundtrack ", "2 dancers seen", "done: ")
+    noise = [x for x in result.stderr.splitlines() if x.strip() and "━" not in x and not x.startswith(ours)]
+    assert noise == []  # nothing from FFmpeg, OpenCV or MediaPipe's C++ on the user's terminal
     return out, result
 
 
@@ -370,11 +373,100 @@ def test_a_video_in_a_training_folder_is_a_music_paired_clip(both_dancers, cache
     for style, source in (("jazz", TWO_DANCERS), ("street", out / "two-dancers.p2.motion.npz")):
         (tmp_path / "data" / style).mkdir(parents=True)
         os.symlink(source, tmp_path / "data" / style / source.name)
-    if True:  # the extracted clip names its soundtrack, which lives beside it
-        os.symlink(out / "two-dancers.soundtrack.m4a", tmp_path / "data" / "street" / "two-dancers.soundtrack.m4a")
+    # the extracted clip names its soundtrack, which lives beside it
+    os.symlink(out / "two-dancers.soundtrack.m4a", tmp_path / "data" / "street" / "two-dancers.soundtrack.m4a")
     data = TrainingData(tmp_path / "data", tiny_train_config(), cache_dir=tmp_path / "features")
     assert not data.skipped, data.skipped
     assert sorted(c.style for c in data.clips) == ["jazz", "street"]
     for clip in data.clips:
         assert clip.features is not None and clip.audio_path is not None  # music-paired: the video's own sound
         assert len(clip.beat_times) > 5
+
+
+def _cut(video: Path, out: Path, *args: str) -> Path:
+    import imageio_ffmpeg
+
+    subprocess.run([imageio_ffmpeg.get_ffmpeg_exe(), "-loglevel", "error", "-y", "-i", str(video), *args, str(out)], check=True)
+    return out
+
+
+def test_a_song_in_an_mp4_is_still_a_song(tmp_path):
+    song = _cut(Path(__file__).resolve().parents[1] / "examples" / "song.wav", tmp_path / "song.mp4", "-t", "6", "-c:a", "aac")
+    result = _run("extract", "song.mp4", cwd=tmp_path, env_cache=tmp_path / "cache")
+    assert result.returncode == 0, result.stderr
+    assert (tmp_path / "song.music.npz").is_file() and not list(tmp_path.glob("*.motion.npz"))
+    with pytest.raises(MotionError, match="no video stream"):
+        from choreo.pose.video import probe
+
+        probe(song)
+
+
+@needs_video
+def test_start_and_end_cut_the_clip_and_its_offset_says_where(tmp_path):
+    from choreo.motion_io import read_motion
+
+    result = _run("extract", TWO_DANCERS, "--start", "2", "--end", "4.5", "--person", "1", cwd=tmp_path, env_cache=tmp_path / "c")
+    assert result.returncode == 0, result.stderr
+    clip = tmp_path / "two-dancers.p1.motion.npz"
+    with np.load(clip) as z:
+        assert abs(float(z["start_s"]) - 2.0) < 0.1 and int(z["person"]) == 1
+    motion = read_motion(clip)
+    assert abs(motion.music_offset_s - 2.0) < 0.1 and 2.2 < motion.seconds < 2.6
+    for args, needle in ((["--end", "1", "--start", "2"], "not after --start"), (["--start", "20"], "past the end"),
+                         (["--person", "left"], "--person"), (["--start", "8.05"], "at least 1 s")):
+        _one_line_error(_run("extract", TWO_DANCERS, *args, "-o", "x", cwd=tmp_path, env_cache=tmp_path / "c"), needle)
+
+
+@needs_video
+def test_two_inputs_never_write_over_each_other(tmp_path):
+    import os
+
+    for folder, source in (("a", TWO_DANCERS), ("b", DATA / "video" / "tiktok-trio.mp4")):
+        (tmp_path / folder).mkdir()
+        os.symlink(source, tmp_path / folder / "dance.mp4")
+    env = tmp_path / "c"
+    result = _run("extract", "a/dance.mp4", "b/dance.mp4", "--end", "1.5", "--force", "-o", "out", cwd=tmp_path, env_cache=env)
+    assert result.returncode == 1 and "same name as a/dance.mp4" in result.stderr
+    # the soundtrack beside a clip is this video's: another video's is refused, not reused or overwritten
+    result = _run("extract", "b/dance.mp4", "--person", "2", "--end", "1.5", "-o", "out", cwd=tmp_path, env_cache=env)
+    _one_line_error(result, "soundtrack", "from another video")
+    result = _run("extract", "a/dance.mp4", "--person", "1", "--end", "1.5", "-o", "out", cwd=tmp_path, env_cache=env)
+    assert result.returncode == 0, result.stderr  # the same video's soundtrack is reused
+    with np.load(tmp_path / "out" / "dance.p1.motion.npz") as z:
+        assert str(z["music_file"]) == "dance.soundtrack.m4a"
+
+
+@needs_video
+def test_the_first_fit_style_extracts_and_caches_the_second_reads_the_cache(tmp_path, monkeypatch):
+    from typer.testing import CliRunner
+
+    from choreo.cli import app
+    from choreo.pose import extract
+
+    video = _cut(TWO_DANCERS, tmp_path / "short.mp4", "-t", "4.5", "-c:v", "libx264", "-preset", "ultrafast", "-c:a", "copy")
+    monkeypatch.setenv("CHOREO_CACHE_DIR", str(tmp_path / "cache"))
+    calls = []
+    real_scan = extract._scan
+    monkeypatch.setattr(extract, "_scan", lambda *a, **k: calls.append(1) or real_scan(*a, **k))
+    runner = CliRunner()
+    for n in (1, 2):
+        result = runner.invoke(app, ["fit-style", str(video), "--name", "c", "-o", str(tmp_path / f"c{n}.json"), "-q"])
+        assert result.exit_code == 0, result.output
+        assert len(calls) == 1  # extracted by the first, read back by the second
+    cached = list((tmp_path / "cache" / "poses").glob("*.npz"))
+    assert len(cached) == 1
+    cached[0].write_bytes(cached[0].read_bytes()[:100])  # a cut cache file: extracted again, no error
+    result = runner.invoke(app, ["fit-style", str(video), "--name", "c", "-o", str(tmp_path / "c3.json"), "-q"])
+    assert result.exit_code == 0, result.output
+    assert len(calls) == 2
+    assert json.loads((tmp_path / "c1.json").read_text())["mean"] == json.loads((tmp_path / "c3.json").read_text())["mean"]
+
+
+@needs_video
+def test_render_over_refuses_another_video_of_the_same_size(both_dancers, tmp_path):
+    other = tmp_path / "other.mp4"
+    from choreo.video import encode_h264
+
+    encode_h264((np.full((360, 640, 3), 90, np.uint8) for _ in range(30)), other, (640, 360), 30.0, 30)
+    result = _run("render", both_dancers[0] / "two-dancers.p1.motion.npz", "--over", other, cwd=tmp_path, env_cache=tmp_path)
+    _one_line_error(result, "not its source video")

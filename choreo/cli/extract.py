@@ -26,9 +26,21 @@ def _is_motion_input(path: Path) -> bool:
 
 
 def _is_video_input(path: Path) -> bool:
-    from ..pose.video import IMAGE_SUFFIXES, VIDEO_SUFFIXES
+    """A dance video (or a still image, refused by the video reader with its reason); an .mp4 or .webm
+    that holds only sound is a song."""
+    from ..pose.video import IMAGE_SUFFIXES, has_video_stream, is_video
 
-    return path.is_file() and path.suffix.lower() in VIDEO_SUFFIXES | IMAGE_SUFFIXES
+    if not path.is_file():
+        return False
+    if path.suffix.lower() in IMAGE_SUFFIXES:
+        return True
+    return is_video(path) and (has_video_stream(path) or not _is_audio(path))
+
+
+def _is_audio(path: Path) -> bool:
+    from ..pose.video import _streams
+
+    return _streams(path).audio_codec is not None
 
 
 def _split_message(message: str, name: str) -> tuple[str, str]:
@@ -104,10 +116,11 @@ def extract_command(
                 if not source.exists():
                     raise ChoreoError(f"{source}: no such file or folder")
                 if _is_video_input(source):
-                    clips = _extract_video(source, out_dir, force, person, start, end, bar, quiet)
+                    clips = _extract_video(source, out_dir, force, person, start, end, bar, quiet, written_by)
                     total += clips
                 elif _is_motion_input(source):
-                    clip_failures, clips = _extract_motion(source, out_dir, force, layout, fps, bar, quiet, trim_start, trim_end)
+                    clip_failures, clips = _extract_motion(source, out_dir, force, layout, fps, bar, quiet, trim_start, trim_end,
+                                                           person, start, end)
                     total += clips
                     failures.extend(clip_failures)
                 else:
@@ -153,7 +166,7 @@ def _extract_song(song: Path, out_dir: Path, force: bool, written_by: dict[Path,
         )
 
 
-def _extract_video(video: Path, out_dir: Path, force: bool, person, start, end, bar, quiet: bool) -> int:
+def _extract_video(video: Path, out_dir: Path, force: bool, person, start, end, bar, quiet: bool, written_by: dict) -> int:
     """One video -> its dancers' clips and soundtrack; returns the number of clips written."""
     import time
 
@@ -168,7 +181,8 @@ def _extract_video(video: Path, out_dir: Path, force: bool, person, start, end, 
         bar.update(task, description=f"  {video.name}: {stage}{rate}", completed=done, total=total)
 
     try:
-        result = extract_video(video, out_dir, person=person, start=start, end=end, force=force, progress=report)
+        result = extract_video(video, out_dir, person=person, start=start, end=end, force=force, progress=report,
+                               claimed=written_by)
     finally:
         bar.remove_task(task)
     if not quiet:
@@ -184,14 +198,16 @@ def _extract_video(video: Path, out_dir: Path, force: bool, person, start, end, 
 
 
 def _extract_motion(
-    clip: Path, out_dir: Path, force: bool, layout, fps, bar, quiet: bool, trim_start=None, trim_end=None
+    clip: Path, out_dir: Path, force: bool, layout, fps, bar, quiet: bool, trim_start=None, trim_end=None,
+    person=None, start=None, end=None,
 ) -> tuple[list[tuple[str, str]], int]:
     """Hand a coach clip (or folder of clips) to choreo.motion_io; returns (failures, clips tried)."""
     try:
         from ..motion_io import extract_motion
     except ImportError:
         raise ChoreoError(f"{clip}: not an audio file (and motion clips cannot be read by this installation)") from None
-    options = {key: value for key, value in (("layout", layout), ("fps", fps), ("trim_start", trim_start), ("trim_end", trim_end))
+    options = {key: value for key, value in (("layout", layout), ("fps", fps), ("trim_start", trim_start), ("trim_end", trim_end),
+                                             ("person", person), ("start", start), ("end", end))
                if value is not None}
     result = extract_motion(clip, out_dir, force, **options)
     written, failures = result if isinstance(result, tuple) else (result, [])

@@ -209,5 +209,18 @@ def _render_over(dance: Path, over: Path, output: Optional[Path], name: str, lay
         task = bar.add_task(f"drawing {name} over {over.name}", total=None)
         render_overlay(over, [(motion.poses, motion.music_offset_s)], target, image_size=motion.image_size, force=force,
                        progress=lambda done, total: bar.update(task, completed=done, total=total),
-                       preset="ultrafast" if fast else "veryfast", name=str(dance))
+                       preset="ultrafast" if fast else "veryfast", name=str(dance), source_sha256=_source_sha256(dance))
     out.print(str(target))
+
+
+def _source_sha256(clip: Path) -> Optional[str]:
+    """The ``source_sha256`` a clip extracted from a video records (None for anything else)."""
+    if clip.suffix.lower() != ".npz" or not clip.is_file():
+        return None
+    import numpy as np
+
+    try:
+        with np.load(clip, allow_pickle=False) as z:
+            return str(z["source_sha256"]) if "source_sha256" in z.files else None
+    except Exception:  # noqa: BLE001 - not a readable .npz: read_motion says why
+        return None

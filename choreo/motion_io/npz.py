@@ -83,7 +83,7 @@ def _read_npz(path: Path, fps: Optional[float]) -> Motion:
         candidate = path.parent / str(np.asarray(data["music_file"]).reshape(-1)[0])
         if candidate.is_file():
             music = candidate
-    if "start_s" in data and not entry:  # a video clip: the video time of frame 0 (and of its soundtrack)
+    if "start_s" in data and not entry.get("audio"):  # a video clip: the video time of frame 0 (and of its soundtrack)
         offset = float(np.asarray(data["start_s"]).reshape(-1)[0])
     return _finish(
         path,

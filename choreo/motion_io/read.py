@@ -43,9 +43,9 @@ def read_motion(path: PathLike, layout: Optional[str] = None, fps: Optional[floa
 
 
 def _is_video(path: Path) -> bool:
-    from ..pose.video import VIDEO_SUFFIXES
+    from ..pose.video import is_video
 
-    return path.suffix.lower() in VIDEO_SUFFIXES and not path.is_dir()
+    return is_video(path)
 
 
 def _read_motion(path: PathLike, layout: Optional[str] = None, fps: Optional[float] = None) -> Motion:
@@ -165,6 +165,9 @@ def extract_motion(
     progress: Progress = None,
     trim_start: Optional[float] = None,
     trim_end: Optional[float] = None,
+    person=None,
+    start: Optional[float] = None,
+    end: Optional[float] = None,
 ) -> tuple[list[Path], list[tuple[str, str]]]:
     """Write ``<out_dir>/<clip name>.motion.npz`` (model space) for every clip of :func:`find_motion_inputs`.
 
@@ -173,6 +176,7 @@ def extract_motion(
     name in one call are a failure for the second). A clip that fails does not stop the others. When
     ``path`` is a single file (or OpenPose folder), its failure is raised as the MotionError/OutputError
     instead. A folder without any clip raises MotionError. ``progress(done, total)`` after each clip.
+    Videos are extracted by :func:`choreo.pose.clip.extract_video` (``person``, ``start``, ``end``).
     """
     path = Path(path)
     clips = find_motion_inputs(path)
@@ -188,7 +192,8 @@ def extract_motion(
             try:
                 from ..pose.clip import extract_video
 
-                written.extend(extract_video(clip, out_dir, force=force).written)
+                written.extend(extract_video(clip, out_dir, person=person, start=start, end=end, force=force,
+                                             claimed=seen).written)
             except ChoreoError as exc:
                 if single:
                     raise

@@ -18,7 +18,7 @@ from typing import Optional
 
 import numpy as np
 
-from ..errors import MotionError
+from ..errors import MotionError, OutputError
 from ..io_utils import check_writable, save_npz
 from .extract import PersonSpec, StageProgress, VideoPoses, _person_key, read_video
 
@@ -63,33 +63,55 @@ def video_outputs(video: Path, out_dir: Path, person: PersonSpec) -> Optional[li
     key = _person_key(person)
     if key == "all":
         return None
-    name = video.stem if key == "auto" else f"{video.stem}.p{key}"
-    return [Path(out_dir) / f"{name}.motion.npz"]
+    return [Path(out_dir) / f"{_clip_name(video, int(key) if key.isdigit() else 0, key == 'auto')}.motion.npz"]
+
+
+def _claim(targets: list[Path], video: Path, claimed: Optional[dict]) -> None:
+    """Refuse a file that another input of this run writes (two videos named alike, a video and a clip)."""
+    for target in targets:
+        if claimed is not None and target in claimed and claimed[target] != video:
+            raise OutputError(f"{video}: same name as {claimed[target]} (both would write {target}); "
+                              "use separate -o folders")
+
+
+def _soundtrack(poses: VideoPoses, out_dir: Path, force: bool) -> Path:
+    """``<out_dir>/<video>.soundtrack.m4a`` (or .flac): reused when an earlier run wrote it from this very
+    video (its tag holds the video's sha256); another video's is refused without --force."""
+    from .video import soundtrack_source, write_soundtrack
+
+    base = out_dir / f"{poses.info.path.stem}.soundtrack.m4a"
+    target = base if poses.info.audio_codec == "aac" else base.with_suffix(".flac")
+    if target.is_file() and not force:
+        if soundtrack_source(target) == poses.sha256:
+            return target
+        raise OutputError(f"{target}: already exists, from another video (use --force to overwrite, or another -o)")
+    return write_soundtrack(poses.info, target, poses.sha256, force=force)
 
 
 def extract_video(path, out_dir, person: PersonSpec = None, start: Optional[float] = None, end: Optional[float] = None,
-                  force: bool = False, progress: StageProgress = None) -> VideoExtraction:
-    """Write ``<out_dir>/<video>[.pN].motion.npz`` per dancer and the soundtrack beside them."""
-    from .video import write_soundtrack
+                  force: bool = False, progress: StageProgress = None, claimed: Optional[dict] = None) -> VideoExtraction:
+    """Write ``<out_dir>/<video>[.pN].motion.npz`` per dancer and the soundtrack beside them.
 
+    ``claimed``: output path -> input, shared by the inputs of one run, so that no input overwrites
+    what another one wrote (the outputs written here are added to it)."""
     video, out_dir = Path(path), Path(out_dir)
     planned = video_outputs(video, out_dir, person)
+    _claim(planned or [], video, claimed)
     for target in planned or []:
         check_writable(target, force)  # refuse before the work, not after
     poses = read_video(video, person=person, start=start, end=end, progress=progress)
     names = [_clip_name(video, n, poses.auto) for n in poses.chosen]
     targets = [out_dir / f"{name}.motion.npz" for name in names]
+    _claim(targets, video, claimed)
     for target in targets:
         check_writable(target, force)
-    soundtrack = None
-    if poses.info.audio_codec:
-        base = out_dir / f"{video.stem}.soundtrack.m4a"
-        existing = [p for p in (base, base.with_suffix(".flac")) if p.is_file()]  # ours, from an earlier run
-        soundtrack = existing[0] if existing and not force else write_soundtrack(poses.info, base)
     motions = [poses.motion(k, name=name) for k, name in enumerate(names)]  # all checked before any is written
+    soundtrack = _soundtrack(poses, out_dir, force) if poses.info.audio_codec else None
     written = []
     for k, (motion, target) in enumerate(zip(motions, targets)):
         written.append(_write_clip(motion, target, poses, k, soundtrack, force))
+        if claimed is not None:
+            claimed[target] = video
     return VideoExtraction(written, soundtrack, poses)
 
 

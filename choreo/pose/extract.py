@@ -6,7 +6,7 @@ Two passes over the frames:
    links them into numbered people and picks the default dancer, the largest and most central.
 2. **Track** (every frame, chosen dancers only): a crop that follows the dancer's box goes to a
    single-person BlazePose tracker; a pose is kept only where its torso is the chosen dancer's
-   (:func:`~choreo.pose.people.owner`), else the frame is a gap for the readers' rules to fill.
+   (:func:`_is_mine`), else the frame is a gap for the readers' rules to fill.
 
 The raw landmarks (pixels of the source frames, at the source frame rate) are cached in
 ``<cache>/poses/<sha256>-<options>.npz``, so a second ``fit-style`` or ``train`` on the same video
@@ -28,7 +28,7 @@ import numpy as np
 from ..errors import MotionError
 from .blazepose import BLAZEPOSE_NAMES, CHOREO_VOCABULARY, PersonScanner, PoseTracker, to_choreo_names
 from .people import OWNER_GATE, Detection, appearance, Person, deduplicate, detection, link_tracks, merge_tracks, people_from_tracks
-from .video import VideoInfo, frame_range, frames, probe, quiet_stderr
+from .video import MIN_CLIP_SECONDS, VideoInfo, frame_range, frames, native_stderr_silenced, probe
 
 CACHE_VERSION = 1  # bump when the extraction's output changes
 SCAN_RATE = 4.0  # scans per second of video
@@ -80,6 +80,9 @@ class VideoPoses:
         if len(seen) == 0:
             raise MotionError(f"{path}: dancer {self.chosen[k]} was never found by the pose model")
         lead, tail = int(seen[0]), int(seen[-1]) + 1  # the clip runs from the dancer's first pose to the last
+        if (tail - lead) / self.info.fps < MIN_CLIP_SECONDS:
+            raise MotionError(f"{path}: dancer {self.chosen[k]} is found for only {tail - lead} frame(s): "
+                              f"a clip needs at least {MIN_CLIP_SECONDS:g} s")
         kp, conf = to_choreo_names(lm[lead:tail], vis[lead:tail])
         kp = kp.astype(np.float64)
         kp[..., 1] = -kp[..., 1]  # pixels, y down -> y up, as the pack's 2D clips
@@ -116,8 +119,8 @@ def _load_cached(path: Path, info: VideoInfo, sha: str) -> Optional[VideoPoses]:
             n = len(meta["chosen"])
             lms = [np.asarray(z[f"landmarks_{k}"], np.float32) for k in range(n)]
             vis = [np.asarray(z[f"visibility_{k}"], np.float32) for k in range(n)]
-    except (OSError, ValueError, KeyError, TypeError):
-        return None  # unreadable or old: extract again
+    except Exception:  # noqa: BLE001 - cut, empty or old: extract again (and overwrite it)
+        return None
     return VideoPoses(info, meta["people"], meta["chosen"], meta["auto"], meta["first_frame"], lms, vis,
                       from_cache=True, sha256=sha, found=meta.get("found", []))
 
@@ -184,21 +187,8 @@ def read_video(
         if hit is not None:
             return hit
     began = time.perf_counter()
-    with quiet_stderr():
-        people, last = _scan(info, first, stop, progress)
-        if not people:
-            raise MotionError(f"{info.path}: no person found in the video")
-        if key == "auto":
-            chosen = [max(people, key=lambda p: p.prominence)]
-        elif key == "all":
-            chosen = list(people)
-        else:
-            number = int(key)
-            if number > len(people):
-                raise MotionError(f"{info.path}: --person {number}, but only {len(people)} dancer(s) were seen "
-                                  f"(numbered 1 to {len(people)} from the left)")
-            chosen = [people[number - 1]]
-        lms, vis, n_frames = _track(info, first, last, chosen, people, progress)
+    with native_stderr_silenced():  # MediaPipe's threads print start-up lines whenever they like
+        people, chosen, lms, vis, n_frames = _extract(info, key, first, stop, progress)
     elapsed = time.perf_counter() - began
     found = [float(np.isfinite(lm[:, 0, 0]).mean()) for lm in lms]
     poses = VideoPoses(
@@ -213,11 +203,30 @@ def read_video(
     return poses
 
 
+def _extract(info: VideoInfo, key: str, first: int, stop: Optional[int], progress: StageProgress):
+    """Scan, choose, track: (people, chosen, landmarks, visibility, frames decoded)."""
+    people, last = _scan(info, first, stop, progress)
+    if not people:
+        raise MotionError(f"{info.path}: no person found in the video")
+    if key == "auto":
+        chosen = [max(people, key=lambda p: p.prominence)]
+    elif key == "all":
+        chosen = list(people)
+    else:
+        number = int(key)
+        if number > len(people):
+            raise MotionError(f"{info.path}: --person {number}, but only {len(people)} dancer(s) were seen "
+                              f"(numbered 1 to {len(people)} from the left)")
+        chosen = [people[number - 1]]
+    lms, vis, n_frames = _track(info, first, last, chosen, people, progress)
+    return people, chosen, lms, vis, n_frames
+
+
 def _scan(info: VideoInfo, first: int, stop: Optional[int], progress: StageProgress) -> tuple[list[Person], int]:
     import cv2
 
     every = max(1, int(round(info.fps / SCAN_RATE)))
-    total = ((stop or info.n_frames or 0) - first) // every + 1
+    total = (stop or info.n_frames or 0) - first  # progress in video frames, as the tracking pass
     scanner = PersonScanner(cache_root(), max_people=MAX_PEOPLE)
     scans, last = [], first
     rescan_every = max(1, int(round(RESCAN_EVERY * SCAN_RATE)))
@@ -228,9 +237,11 @@ def _scan(info: VideoInfo, first: int, stop: Optional[int], progress: StageProgr
                                      always=i % rescan_every == 0))
             last = index
             if progress:
-                progress("finding dancers", i + 1, max(total, i + 1))
+                progress("finding dancers", index - first + 1, max(total, index - first + 1))
     finally:
         scanner.close()
+    if not scans:
+        raise MotionError(f"{info.path}: --start {first / info.fps:.2f} s is past the last frame that can be decoded")
     tracks = merge_tracks(link_tracks(scans, info.fps), info.fps)
     last_frame = (stop - 1) if stop is not None else max(last, (info.n_frames or last + 1) - 1)
     return people_from_tracks(tracks, len(scans), every, info.fps, first, last_frame, info.width, info.height), last_frame

@@ -32,14 +32,14 @@ def _check_clip(poses: np.ndarray, info: VideoInfo, image_size: Optional[tuple[i
 
 
 def overlay_frames(info: VideoInfo, clips: Sequence[tuple[np.ndarray, float]], line_width: Optional[int] = None,
-                   colors=None, stop: Optional[int] = None):
-    """``(index, BGR frame)`` of the video with each clip ``(poses, offset_s)`` drawn on it: clip frame
-    ``round((t - offset) * 30)`` at video time ``t``."""
+                   colors=None, first: int = 0, stop: Optional[int] = None):
+    """``(index, BGR frame)`` of the video from frame ``first`` with each clip ``(poses, offset_s)`` drawn
+    on it: clip frame ``round((t - offset) * 30)`` at video time ``t``."""
     from ..video import draw_frame
 
     pixels = [(_pixels(p), off) for p, off in clips]
     lw = line_width or max(2, int(round(info.height / 240)))
-    for index, frame in frames(info, 0, stop if stop is not None else _clips_end(info, clips)):
+    for index, frame in frames(info, first, stop if stop is not None else _clips_end(info, clips)):
         t = index / info.fps
         for p, off in pixels:
             k = int(round((t - off) * CLIP_FPS))
@@ -56,24 +56,32 @@ def _clips_end(info: VideoInfo, clips) -> int:
 
 def render_overlay(video: Path, clips: Sequence[tuple[np.ndarray, float]], out_path: Path,
                    image_size: Optional[tuple[int, int]] = None, force: bool = False, progress=None,
-                   preset: str = "veryfast", name: str = "clip") -> Path:
-    """Write ``out_path`` (.mp4, atomic): ``video`` with the clips' skeletons drawn on, and its sound."""
+                   preset: str = "veryfast", name: str = "clip", source_sha256: Optional[str] = None) -> Path:
+    """Write ``out_path`` (.mp4, atomic): ``video`` with the clips' skeletons drawn on, and its sound,
+    from the first clip frame to the last. ``source_sha256``: the hash of the video the clip was
+    extracted from (a clip file records it): another video is refused."""
+    from ..io_utils import sha256_file
     from ..video import encode_h264
 
     info = probe(video)
     for p, _ in clips:
         _check_clip(p, info, image_size, name)
+    if source_sha256 and sha256_file(info.path) != source_sha256:
+        raise MotionError(f"{name}: extracted from another video than {info.path} (its source_sha256 differs): "
+                          "not its source video")
     out_path = Path(out_path)
     if out_path.suffix.lower() != ".mp4":
         raise OutputError(f"{out_path}: the video must be an .mp4 file")
-    total = _clips_end(info, clips)
+    first = max(0, int(np.floor(min(off for _, off in clips) * info.fps)))
+    stop = _clips_end(info, clips)
     w, h = info.width - info.width % 2, info.height - info.height % 2  # H.264 4:2:0 needs even sizes
 
     def even():
-        for _, frame in overlay_frames(info, clips):
+        for _, frame in overlay_frames(info, clips, first=first, stop=stop):
             yield np.ascontiguousarray(frame[:h, :w])
 
     with atomic_path(out_path, force) as tmp:
-        encode_h264(even(), tmp, (w, h), info.fps, total, preset=preset,
-                    music=info.path if info.audio_codec else None, progress=progress, name=str(out_path))
+        encode_h264(even(), tmp, (w, h), info.fps, stop - first, preset=preset,
+                    music=info.path if info.audio_codec else None, music_offset=first / info.fps,
+                    progress=progress, name=str(out_path))
     return out_path

@@ -3,9 +3,10 @@
 The scan (:class:`~choreo.pose.blazepose.PersonScanner`, every few frames) gives every person's
 landmarks. :func:`link_tracks` links them frame to frame by torso position (Hungarian matching on the
 distance from each track's predicted torso centre, in units of the person's size), so a track is one
-person. :func:`people_from_tracks` drops short-lived tracks (false detections), numbers the people
+person (by position and by the colours of clothes and hair, :func:`appearance`); :func:`merge_tracks`
+joins the pieces of one dancer who was lost for a while. :func:`people_from_tracks` drops short-lived tracks (false detections), numbers the people
 left to right (1 = leftmost on average) and gives each a per-frame box to crop and a torso centre that
-the dense pass checks every pose against (:func:`owner`), so a clip never moves from one dancer to another.
+the tracking pass checks every pose against, so a clip never moves from one dancer to another.
 """
 
 from __future__ import annotations
@@ -23,7 +24,7 @@ DUPLICATE_GATE = 0.25  # two detections closer than this (person sizes) are one 
 MAX_LOST_SECONDS = 2.0  # a track unseen this long is closed; its person comes back as a new track
 MIN_TRACK_SHARE = 0.15  # a person must be seen in this share of the scanned frames of the clip ...
 MIN_TRACK_SCANS = 3  # ... and in at least this many scans
-OWNER_GATE = 0.5  # a dense pose must lie this close (person sizes) to its track's torso centre
+OWNER_GATE = 0.5  # a tracked pose must lie this close (person sizes) to its dancer's torso centre
 
 
 APPEARANCE_WEIGHT = 1.0  # cost of a full appearance mismatch (Bhattacharyya distance 1), in gate units
@@ -288,24 +289,3 @@ def people_from_tracks(tracks: list[Track], n_scans: int, every: int, fps: float
     for i, p in enumerate(people, start=1):
         p.number = i
     return people
-
-
-def owner(center: np.ndarray, frame: int, me: Person, people: list[Person]) -> bool:
-    """Whether a pose with torso ``center`` in ``frame`` is ``me``: near my torso centre, nearer than anyone else's."""
-    mine = me.at(frame)
-    if mine is None:
-        return False
-    size = max(mine[1][2] - mine[1][0], mine[1][3] - mine[1][1], 1.0)
-    d_me = np.linalg.norm(center - mine[0]) / size
-    if d_me > OWNER_GATE:
-        return False
-    for other in people:
-        if other is me:
-            continue
-        theirs = other.at(frame)
-        if theirs is None:
-            continue
-        other_size = max(theirs[1][2] - theirs[1][0], theirs[1][3] - theirs[1][1], 1.0)
-        if np.linalg.norm(center - theirs[0]) / other_size < d_me:
-            return False
-    return True

@@ -11,6 +11,7 @@ import math
 import os
 import re
 import subprocess
+import sys
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Iterator, Optional
@@ -21,13 +22,46 @@ from ..errors import MotionError
 
 VIDEO_SUFFIXES = frozenset({".mp4", ".mov", ".m4v", ".webm", ".mkv", ".avi", ".mpg", ".mpeg", ".wmv", ".flv"})
 IMAGE_SUFFIXES = frozenset({".png", ".jpg", ".jpeg", ".bmp", ".gif", ".webp", ".tif", ".tiff", ".heic"})
-TRUNCATED_SHARE = 0.75  # fewer decodable frames than this share of the container's count: a damaged file
-#                        (not 0.9: a cut made by stream copy keeps frames before its first keyframe in the count)
+TRUNCATED_SECONDS = 0.5  # decoding that stops this long (or 5 %) before the stated duration: a damaged file
+MIN_CLIP_SECONDS = 1.0  # a dancer found for less than this is not a clip
 
 
 def is_video(path: os.PathLike | str) -> bool:
-    """Whether ``path`` is named like a video (its suffix)."""
-    return Path(path).suffix.lower() in VIDEO_SUFFIXES
+    """Whether ``path`` is named like a video (its suffix) and is a file (or not there yet)."""
+    path = Path(path)
+    return path.suffix.lower() in VIDEO_SUFFIXES and not path.is_dir()
+
+
+@dataclass(frozen=True)
+class _Streams:
+    video: bool
+    audio_codec: Optional[str]
+    duration: Optional[float]  # seconds, as the container states it
+    comment: str = ""
+
+
+def _streams(path: Path) -> _Streams:
+    """What ``ffmpeg -i`` says of a file: a video stream?, the first audio codec, the duration, the comment tag."""
+    import imageio_ffmpeg
+
+    try:
+        text = subprocess.run([imageio_ffmpeg.get_ffmpeg_exe(), "-hide_banner", "-nostdin", "-i", str(path)],
+                              capture_output=True, text=True, errors="replace", timeout=60).stderr
+    except (OSError, subprocess.TimeoutExpired):
+        return _Streams(False, None, None)
+    audio = re.search(r"Stream #\S+.*?: Audio: (\w+)", text)
+    video = re.search(r"Stream #\S+.*?: Video: (\w+)", text)
+    still = video is not None and video.group(1) in ("png", "mjpeg", "bmp", "gif", "webp", "tiff") and "attached pic" in text
+    duration = re.search(r"Duration: (\d+):(\d+):(\d+(?:\.\d+)?)", text)
+    seconds = None if duration is None else int(duration.group(1)) * 3600 + int(duration.group(2)) * 60 + float(duration.group(3))
+    comment = re.search(r"^\s*comment\s*:\s*(.*)$", text, re.MULTILINE)
+    return _Streams(video is not None and not still, audio.group(1) if audio else None, seconds,
+                    comment.group(1).strip() if comment else "")
+
+
+def has_video_stream(path: os.PathLike | str) -> bool:
+    """Whether a file holds moving pictures (an ``.mp4`` of music only does not: it is a song)."""
+    return _streams(Path(path)).video
 
 
 @dataclass(frozen=True)
@@ -38,28 +72,70 @@ class VideoInfo:
     width: int
     height: int
     audio_codec: Optional[str]  # None: no soundtrack
+    duration: Optional[float] = None  # seconds, as the container states it
 
     @property
     def seconds(self) -> float:
         return self.n_frames / self.fps if self.n_frames else 0.0
 
 
+_DEVNULL: Optional[int] = None
+
+
 @contextlib.contextmanager
 def quiet_stderr():
     """Silence what native code (FFmpeg, OpenCV, MediaPipe's C++) prints on stderr while it runs:
-    choreo says what went wrong in one line of its own."""
+    choreo says what went wrong in one line of its own. Cheap (two dup2 calls), so it wraps single
+    decoder and model calls, and the progress bar keeps drawing between them."""
+    global _DEVNULL
     try:
-        fd = os.dup(2)
+        if _DEVNULL is None:
+            _DEVNULL = os.open(os.devnull, os.O_WRONLY)
+        saved = os.dup(2)
     except OSError:
         yield
         return
     try:
-        with open(os.devnull, "wb") as null:
-            os.dup2(null.fileno(), 2)
-            yield
+        os.dup2(_DEVNULL, 2)
+        yield
     finally:
-        os.dup2(fd, 2)
-        os.close(fd)
+        os.dup2(saved, 2)
+        os.close(saved)
+
+
+@contextlib.contextmanager
+def native_stderr_silenced():
+    """For a long native run (the pose models): file descriptor 2 goes to /dev/null, so whatever the C++
+    code prints, from any of its threads and at any time, is dropped; Python's ``sys.stderr`` (the
+    progress bar, messages) keeps writing to the real stderr through a copy of it."""
+    global _DEVNULL
+    try:
+        real = sys.stderr.fileno() == 2
+    except (AttributeError, OSError, ValueError):
+        real = False  # a test runner's capture: leave Python's stderr alone
+    try:
+        if _DEVNULL is None:
+            _DEVNULL = os.open(os.devnull, os.O_WRONLY)
+        sys.stderr.flush()
+        saved = os.dup(2)
+    except (OSError, ValueError):
+        yield
+        return
+    python_stderr = sys.stderr
+    copy = os.fdopen(os.dup(saved), "w", buffering=1, encoding=getattr(python_stderr, "encoding", None) or "utf-8",
+                     errors="replace") if real else None
+    try:
+        os.dup2(_DEVNULL, 2)
+        if copy is not None:
+            sys.stderr = copy
+        yield
+    finally:
+        if copy is not None:
+            sys.stderr = python_stderr
+            with contextlib.suppress(OSError, ValueError):
+                copy.close()
+        os.dup2(saved, 2)
+        os.close(saved)
 
 
 def _capture(path: Path):
@@ -73,19 +149,6 @@ def _capture(path: Path):
     return cap
 
 
-def _audio_codec(path: Path) -> Optional[str]:
-    """The first audio stream's codec name from ``ffmpeg -i`` (None: no audio stream)."""
-    import imageio_ffmpeg
-
-    try:
-        out = subprocess.run([imageio_ffmpeg.get_ffmpeg_exe(), "-hide_banner", "-i", str(path)],
-                             capture_output=True, text=True, errors="replace", timeout=60)
-    except (OSError, subprocess.TimeoutExpired):
-        return None
-    match = re.search(r"Stream #\S+.*?: Audio: (\w+)", out.stderr)
-    return match.group(1) if match else None
-
-
 def probe(path: os.PathLike | str) -> VideoInfo:
     """Open ``path`` and read its first frame: a :class:`VideoInfo`, or a MotionError saying why not."""
     import cv2
@@ -97,6 +160,9 @@ def probe(path: os.PathLike | str) -> VideoInfo:
         raise MotionError(f"{path}: a folder, not a video")
     if path.suffix.lower() in IMAGE_SUFFIXES:
         raise MotionError(f"{path}: a still image, not a video (a dance needs moving frames)")
+    streams = _streams(path)
+    if not streams.video and streams.audio_codec:
+        raise MotionError(f"{path}: no video stream (sound only): a song, not a dance video")
     cap = _capture(path)
     try:
         with quiet_stderr():
@@ -112,7 +178,7 @@ def probe(path: os.PathLike | str) -> VideoInfo:
     if not math.isfinite(fps) or fps <= 0 or fps > 1000:
         raise MotionError(f"{path}: the video states no usable frame rate ({fps})")
     h, w = frame.shape[:2]
-    return VideoInfo(path, fps, max(count, 0), int(w), int(h), _audio_codec(path))
+    return VideoInfo(path, fps, max(count, 0), int(w), int(h), streams.audio_codec, streams.duration)
 
 
 def frame_range(info: VideoInfo, start: Optional[float], end: Optional[float]) -> tuple[int, Optional[int]]:
@@ -131,9 +197,12 @@ def frame_range(info: VideoInfo, start: Optional[float], end: Optional[float]) -
 def frames(info: VideoInfo, first: int = 0, stop: Optional[int] = None, every: int = 1) -> Iterator[tuple[int, np.ndarray]]:
     """``(index, BGR frame)`` for frames ``first <= index < stop`` (every ``every``-th, from ``first``).
 
-    Frames that are skipped are grabbed, not converted. A video that decodes to fewer than 75 % of the
-    frames its container states (with no ``stop``) raises MotionError at the end: truncated or damaged.
+    Frames that are skipped are grabbed, not converted. When decoding stops more than 0.5 s (or 5 %)
+    before the end the container states (or before ``stop``), the video is truncated or damaged: a
+    MotionError at the end.
     """
+    import cv2
+
     cap = _capture(info.path)
     index = -1
     try:
@@ -141,40 +210,55 @@ def frames(info: VideoInfo, first: int = 0, stop: Optional[int] = None, every: i
             index += 1
             wanted = index >= first and (index - first) % every == 0
             if not wanted:
-                if not cap.grab():
+                with quiet_stderr():
+                    grabbed = cap.grab()
+                if not grabbed:
                     break
                 continue
-            ok, frame = cap.read()
+            with quiet_stderr():
+                ok, frame = cap.read()
             if not ok or frame is None:
                 break
             yield index, frame
+        else:
+            return  # reached stop
+        reached = index / info.fps  # frames 0 .. index-1 were decoded: the video ran to here
     finally:
         cap.release()
-    decoded = index  # frames 0 .. index-1 were decoded
-    if stop is None and info.n_frames and decoded < TRUNCATED_SHARE * info.n_frames:
+    expected = info.duration if info.duration else (info.n_frames / info.fps if info.n_frames else None)
+    if stop is not None:
+        expected = min(expected, stop / info.fps) if expected else stop / info.fps
+    if expected and reached < expected - max(TRUNCATED_SECONDS, 0.05 * expected):
         raise MotionError(
-            f"{info.path}: truncated or damaged video: only {decoded} of its {info.n_frames} frames could be decoded"
+            f"{info.path}: truncated or damaged video: it decodes to {reached:.1f} s of the {expected:.1f} s it states"
         )
 
 
-def write_soundtrack(info: VideoInfo, out_path: Path) -> Path:
-    """The video's whole soundtrack into ``out_path`` (atomic): an AAC track is copied into ``.m4a`` as it
-    is; any other codec is written losslessly as ``.flac``. Returns the path written (its suffix says which)."""
+SOURCE_TAG = "choreo-source-sha256="
+
+
+def soundtrack_source(path: os.PathLike | str) -> str:
+    """The sha256 of the video a soundtrack written by :func:`write_soundtrack` came from ("" if none)."""
+    comment = _streams(Path(path)).comment
+    return comment[len(SOURCE_TAG):] if comment.startswith(SOURCE_TAG) else ""
+
+
+def write_soundtrack(info: VideoInfo, out_path: Path, source_sha256: str, force: bool = False) -> Path:
+    """The video's whole soundtrack into ``out_path`` (atomic; tagged with the video's sha256): an AAC
+    track is copied into ``.m4a`` as it is; any other codec is written losslessly as ``.flac``.
+    Returns the path written (its suffix says which)."""
     import imageio_ffmpeg
+
+    from ..io_utils import atomic_path
 
     copy = info.audio_codec == "aac"
     out_path = Path(out_path).with_suffix(".m4a" if copy else ".flac")
-    tmp = out_path.with_name(f".{out_path.stem}.{os.getpid()}.part{out_path.suffix}")
-    cmd = [imageio_ffmpeg.get_ffmpeg_exe(), "-hide_banner", "-nostdin", "-loglevel", "error", "-y", "-i", str(info.path),
-           "-vn", "-map", "0:a:0", *(["-c:a", "copy"] if copy else ["-c:a", "flac"]), str(tmp)]
-    try:
-        out_path.parent.mkdir(parents=True, exist_ok=True)
+    with atomic_path(out_path, force) as tmp:
+        cmd = [imageio_ffmpeg.get_ffmpeg_exe(), "-hide_banner", "-nostdin", "-loglevel", "error", "-y", "-i",
+               str(info.path), "-vn", "-map", "0:a:0", *(["-c:a", "copy"] if copy else ["-c:a", "flac"]),
+               "-metadata", f"comment={SOURCE_TAG}{source_sha256}", str(tmp)]
         result = subprocess.run(cmd, capture_output=True, text=True, errors="replace")
-        if result.returncode != 0 or not tmp.is_file():
+        if result.returncode != 0:
             reason = (result.stderr.strip().splitlines() or ["ffmpeg failed"])[-1]
             raise MotionError(f"{info.path}: cannot extract its soundtrack ({reason})")
-        os.replace(tmp, out_path)
-    finally:
-        with contextlib.suppress(OSError):
-            tmp.unlink()
     return out_path
