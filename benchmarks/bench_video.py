@@ -5,7 +5,8 @@
 Each video (default: the four of ../shared/data/video) is first scaled and padded to --size with
 ffmpeg, so every row is measured at the same resolution; then the default dancer and every dancer
 (`--person all`) are extracted without the cache. Prints a markdown table: frames, wall seconds,
-frames per second overall, and the seconds of each pass (scan: finding the dancers 4 times a second;
+frames per second overall, CPU seconds (on a busy machine frames per CPU second is the fairer
+number: the wall time then includes waiting for a core), and the seconds of each pass (scan: finding the dancers 4 times a second;
 tracking: the per-dancer pass over every frame).
 """
 
@@ -34,6 +35,14 @@ def resized(video: Path, size: str, work: Path) -> Path:
     return out
 
 
+def _cpu() -> float:
+    """CPU seconds of this process and its threads (user + system)."""
+    import resource
+
+    usage = resource.getrusage(resource.RUSAGE_SELF)
+    return usage.ru_utime + usage.ru_stime
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--video", type=Path, action="append")
@@ -46,8 +55,9 @@ def main() -> None:
 
     from choreo.pose import read_video
 
-    print(f"| video ({args.size}) | dancers | extracted | frames | wall s | frames/s | scan s | tracking s |")
-    print("|---|---|---|---|---|---|---|---|")
+    print(f"| video ({args.size}) | dancers | extracted | frames | wall s | frames/s | CPU s | frames per CPU s | scan s | tracking s |")
+    print("|---|---|---|---|---|---|---|---|---|---|")
+    print(f"load average before: {os.getloadavg()[0]:.2f}\n")
     with tempfile.TemporaryDirectory() as tmp:
         os.environ["CHOREO_CACHE_DIR"] = tmp
         for video in videos:
@@ -60,13 +70,13 @@ def main() -> None:
                     entry = stages.setdefault(stage, [now, now, 0])
                     entry[1], entry[2] = now, done
 
-                began = time.perf_counter()
+                began, cpu0 = time.perf_counter(), _cpu()
                 poses = read_video(clip, person=person, use_cache=False, progress=progress)
-                wall = time.perf_counter() - began
+                wall, cpu = time.perf_counter() - began, _cpu() - cpu0
                 frames = len(poses.landmarks[0])
                 took = {k: v[1] - v[0] for k, v in stages.items()}
                 print(f"| {video.name} | {len(poses.people)} | {'default' if person is None else 'all'} "
-                      f"({len(poses.chosen)}) | {frames} | {wall:.1f} | {frames / wall:.1f} | "
+                      f"({len(poses.chosen)}) | {frames} | {wall:.1f} | {frames / wall:.1f} | {cpu:.1f} | {frames / cpu:.1f} | "
                       f"{took.get('finding dancers', 0):.1f} | {took.get('tracking', 0):.1f} |", flush=True)
 
 

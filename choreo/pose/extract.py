@@ -18,6 +18,7 @@ from __future__ import annotations
 import contextlib
 import json
 import os
+import threading
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -222,29 +223,84 @@ def _extract(info: VideoInfo, key: str, first: int, stop: Optional[int], progres
     return people, chosen, lms, vis, n_frames
 
 
-def _scan(info: VideoInfo, first: int, stop: Optional[int], progress: StageProgress) -> tuple[list[Person], int]:
-    import cv2
-
-    every = max(1, int(round(info.fps / SCAN_RATE)))
-    total = (stop or info.n_frames or 0) - first  # progress in video frames, as the tracking pass
-    scanner = PersonScanner(cache_root(), max_people=MAX_PEOPLE)
-    scans, last = [], first
-    rescan_every = max(1, int(round(RESCAN_EVERY * SCAN_RATE)))
+def workers() -> int:
+    """Threads for the two passes: one per core, at most 2 (``$CHOREO_VIDEO_WORKERS`` overrides). MediaPipe
+    runs its models without Python's lock, so each thread keeps a core busy."""
     try:
-        for i, (index, frame) in enumerate(frames(info, first, stop, every=every)):
-            known = len(scans[-1]) if scans else 0
-            scans.append(_scan_frame(scanner, index, cv2.cvtColor(frame, cv2.COLOR_BGR2RGB), known,
-                                     always=i % rescan_every == 0))
-            last = index
-            if progress:
-                progress("finding dancers", index - first + 1, max(total, index - first + 1))
+        return max(1, int(os.environ["CHOREO_VIDEO_WORKERS"]))
+    except (KeyError, ValueError):
+        return max(1, min(2, os.cpu_count() or 1))
+
+
+class _Counter:
+    """Frames done by all threads, reported as one progress stage."""
+
+    def __init__(self, progress: StageProgress, stage: str, total: int):
+        self.progress, self.stage, self.total, self.done = progress, stage, total, 0
+        self.lock = threading.Lock()
+
+    def add(self, n: int = 1) -> None:
+        if self.progress is None:
+            return
+        with self.lock:
+            self.done += n
+            self.progress(self.stage, self.done, max(self.total, self.done))
+
+
+def _segments(first: int, stop: int, n: int, align: int = 1) -> list[tuple[int, int]]:
+    """``[first, stop)`` cut into ``n`` contiguous parts (boundaries on multiples of ``align`` from ``first``)."""
+    cuts = [first + int(round((stop - first) * i / n / align)) * align for i in range(n)] + [stop]
+    return [(a, b) for a, b in zip(cuts[:-1], cuts[1:]) if b > a]
+
+
+def _in_threads(fn, parts: list):
+    """``[fn(*part) for part in parts]``, each part in its own thread (exceptions re-raised here)."""
+    if len(parts) == 1:
+        return [fn(*parts[0])]
+    from concurrent.futures import ThreadPoolExecutor
+
+    with ThreadPoolExecutor(len(parts)) as pool:
+        futures = [pool.submit(fn, *part) for part in parts]
+        return [f.result() for f in futures]
+
+
+def _scan(info: VideoInfo, first: int, stop: Optional[int], progress: StageProgress) -> tuple[list[Person], int]:
+    every = max(1, int(round(info.fps / SCAN_RATE)))
+    end = stop if stop is not None else (info.n_frames or first + 1)
+    counter = _Counter(progress, "finding dancers", end - first)  # in video frames, as the tracking pass
+    parts = _segments(first, end, workers(), align=every)
+    if stop is None:  # the last part runs to the end of what decodes, whatever the container says
+        parts[-1] = (parts[-1][0], None)
+    scanners = [PersonScanner(cache_root(), max_people=MAX_PEOPLE) for _ in parts]  # made here: one bundle file
+    try:
+        results = _in_threads(lambda a, b, scanner: _scan_part(info, a, b, every, scanner, counter),
+                              [(a, b, sc) for (a, b), sc in zip(parts, scanners)])
     finally:
-        scanner.close()
+        for scanner in scanners:
+            scanner.close()
+    scans = [scan for part in results for scan in part]
     if not scans:
         raise MotionError(f"{info.path}: --start {first / info.fps:.2f} s is past the last frame that can be decoded")
-    tracks = merge_tracks(link_tracks(scans, info.fps), info.fps)
+    last = max(d.frame for scan in scans for d in scan) if any(scans) else first
+    tracks = merge_tracks(link_tracks([s for s in scans if s], info.fps), info.fps)
     last_frame = (stop - 1) if stop is not None else max(last, (info.n_frames or last + 1) - 1)
     return people_from_tracks(tracks, len(scans), every, info.fps, first, last_frame, info.width, info.height), last_frame
+
+
+def _scan_part(info: VideoInfo, first: int, stop: Optional[int], every: int, scanner: PersonScanner,
+               counter: _Counter) -> list[list[Detection]]:
+    import cv2
+
+    scans: list[list[Detection]] = []
+    rescan_every = max(1, int(round(RESCAN_EVERY * SCAN_RATE)))
+    previous = first
+    for i, (index, frame) in enumerate(frames(info, first, stop, every=every)):
+        known = len(scans[-1]) if scans else 0
+        scans.append(_scan_frame(scanner, index, cv2.cvtColor(frame, cv2.COLOR_BGR2RGB), known,
+                                 always=i % rescan_every == 0))
+        counter.add(index - previous + 1 if i == 0 else index - previous)
+        previous = index
+    return scans
 
 
 def _scan_frame(scanner: PersonScanner, index: int, rgb: np.ndarray, known: int = 0, always: bool = True) -> list[Detection]:
@@ -292,24 +348,62 @@ def _is_mine(center: np.ndarray, index: int, me: Person, people: list[Person], l
     return True
 
 
+def _mask_others(crop: np.ndarray, index: int, me: Person, people: list[Person], mine: np.ndarray,
+                 x0: float, y0: float, scale: float) -> None:
+    """Paint the other dancers grey in ``me``'s crop (in place), except where they overlap ``mine`` (my
+    box): the tracker then cannot lock onto a neighbour standing in the crop."""
+    h, w = crop.shape[:2]
+    paint = np.zeros((h, w), bool)
+
+    def region(box: np.ndarray, pad: float) -> tuple[slice, slice]:
+        size = _box_size(box) * pad
+        xa, ya = int((box[0] - size - x0) * scale), int((box[1] - size - y0) * scale)
+        xb, yb = int(np.ceil((box[2] + size - x0) * scale)), int(np.ceil((box[3] + size - y0) * scale))
+        return slice(max(ya, 0), max(min(yb, h), 0)), slice(max(xa, 0), max(min(xb, w), 0))
+
+    for other in people:
+        theirs = other.at(index) if other is not me else None
+        if theirs is not None:
+            paint[region(theirs[1], 0.05)] = True
+    if paint.any():
+        paint[region(mine, 0.05)] = False
+        crop[paint] = 127
+
+
 def _box_size(box: np.ndarray) -> float:
     return float(max(box[2] - box[0], box[3] - box[1], 1.0))
 
 
 def _track(info: VideoInfo, first: int, last: int, chosen: list[Person], people: list[Person],
            progress: StageProgress) -> tuple[list[np.ndarray], list[np.ndarray], int]:
-    import cv2
-
+    """The chosen dancers in every frame ``first..last``: in as many contiguous parts as there are
+    workers, each part with its own trackers (a tracker finds its dancer again at the start of a part)."""
     n = last - first + 1
     lms = [np.full((n, len(BLAZEPOSE_NAMES), 2), np.nan, np.float32) for _ in chosen]
     vis = [np.zeros((n, len(BLAZEPOSE_NAMES)), np.float32) for _ in chosen]
+    counter = _Counter(progress, "tracking", n)
+    parts = _segments(first, last + 1, workers())
+    ends = _in_threads(lambda a, b: _track_part(info, first, a, b, chosen, people, lms, vis, counter), parts)
+    decoded = max(ends) - first  # the container may state more frames than there are
+    if decoded < n:
+        lms = [lm[:decoded] for lm in lms]
+        vis = [v[:decoded] for v in vis]
+    return lms, vis, decoded
+
+
+def _track_part(info: VideoInfo, first: int, a: int, b: int, chosen: list[Person], people: list[Person],
+                lms: list[np.ndarray], vis: list[np.ndarray], counter: _Counter) -> int:
+    """Frames ``a <= index < b`` into ``lms``/``vis`` (row ``index - first``); returns the frame after the
+    last one decoded."""
+    import cv2
+
     trackers = [PoseTracker() for _ in chosen]
     prev: list[Optional[Detection]] = [None for _ in chosen]  # each dancer's last tracked pose
     hold = max(1, int(round(HOLD_SECONDS * info.fps)))
-    decoded = 0
+    end = a
     try:
-        for index, frame in frames(info, first, last + 1):
-            decoded += 1
+        for index, frame in frames(info, a, b):
+            end = index + 1
             t = index - first
             for k, (me, tracker) in enumerate(zip(chosen, trackers)):
                 recent = prev[k] if prev[k] is not None and index - prev[k].frame <= hold else None
@@ -327,6 +421,7 @@ def _track(info: VideoInfo, first: int, last: int, chosen: list[Person], people:
                 warp = np.array([[scale, 0.0, -x0 * scale], [0.0, scale, -y0 * scale]])
                 crop = cv2.warpAffine(frame, warp, (CROP_SIDE, CROP_SIDE), flags=cv2.INTER_LINEAR,
                                       borderMode=cv2.BORDER_CONSTANT)
+                _mask_others(crop, index, me, people, box, x0, y0, scale)
                 found = tracker.track(cv2.cvtColor(crop, cv2.COLOR_BGR2RGB))
                 if found is None:
                     continue
@@ -338,12 +433,8 @@ def _track(info: VideoInfo, first: int, last: int, chosen: list[Person], people:
                     continue
                 lms[k][t], vis[k][t] = xy, v
                 prev[k] = det
-            if progress:
-                progress("tracking", t + 1, n)
+            counter.add()
     finally:
         for tracker in trackers:
             tracker.close()
-    if decoded < n:  # the container said more frames than there were
-        lms = [lm[:decoded] for lm in lms]
-        vis = [v[:decoded] for v in vis]
-    return lms, vis, decoded
+    return end
