@@ -155,7 +155,7 @@ def test_a_dancer_lost_for_a_moment_stays_one_track():
 def _run(*args, cwd: Path, env_cache: Path):
     import os
 
-    env = dict(os.environ, CHOREO_CACHE_DIR=str(env_cache))
+    env = dict(os.environ, CHOREO_CACHE_DIR=str(env_cache), CHOREO_VIDEO_WORKERS="2")  # the two-part path, always
     return subprocess.run([*CHOREO, *map(str, args)], cwd=cwd, capture_output=True, text=True, env=env)
 
 
@@ -470,3 +470,38 @@ def test_render_over_refuses_another_video_of_the_same_size(both_dancers, tmp_pa
     encode_h264((np.full((360, 640, 3), 90, np.uint8) for _ in range(30)), other, (640, 360), 30.0, 30)
     result = _run("render", both_dancers[0] / "two-dancers.p1.motion.npz", "--over", other, cwd=tmp_path, env_cache=tmp_path)
     _one_line_error(result, "not its source video")
+
+
+def test_the_passes_are_cut_into_contiguous_parts_and_workers_follow_free_cores(monkeypatch):
+    from choreo.pose import extract
+
+    assert extract._segments(0, 100, 2, align=7) == [(0, 49), (49, 100)]  # scan parts start on a scanned frame
+    assert extract._segments(10, 11, 2) == [(10, 11)]
+    parts = extract._segments(3, 250, 2)
+    assert parts[0][0] == 3 and parts[-1][1] == 250 and all(a[1] == b[0] for a, b in zip(parts, parts[1:]))
+    monkeypatch.setenv("CHOREO_VIDEO_WORKERS", "1")
+    assert extract.workers() == 1
+    monkeypatch.delenv("CHOREO_VIDEO_WORKERS")
+    monkeypatch.setattr(extract.os, "cpu_count", lambda: 2)
+    monkeypatch.setattr(extract.os, "getloadavg", lambda: (0.2, 0.2, 0.2))
+    assert extract.workers() == 2
+    monkeypatch.setattr(extract.os, "getloadavg", lambda: (1.8, 1.0, 1.0))  # another program has a core
+    assert extract.workers() == 1
+
+
+@needs_video
+def test_one_thread_and_two_threads_find_the_same_dancers(tmp_path, monkeypatch):
+    from choreo.pose import read_video
+
+    monkeypatch.setenv("CHOREO_CACHE_DIR", str(tmp_path))
+    results = {}
+    for n in ("1", "2"):
+        monkeypatch.setenv("CHOREO_VIDEO_WORKERS", n)
+        results[n] = read_video(TWO_DANCERS, person="all", end=3.0, use_cache=False)
+    one, two = results["1"], results["2"]
+    assert one.chosen == two.chosen == [1, 2]
+    for a, b in zip(one.landmarks, two.landmarks):
+        both = np.isfinite(a[:, 0, 0]) & np.isfinite(b[:, 0, 0])
+        assert both.mean() > 0.9
+        torso = np.median(np.linalg.norm(a[both, B["left_shoulder"]] - a[both, B["left_hip"]], axis=-1))
+        assert np.median(np.linalg.norm(a[both] - b[both], axis=-1)) < 0.05 * torso  # the same poses

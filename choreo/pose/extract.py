@@ -224,12 +224,20 @@ def _extract(info: VideoInfo, key: str, first: int, stop: Optional[int], progres
 
 
 def workers() -> int:
-    """Threads for the two passes: one per core, at most 2 (``$CHOREO_VIDEO_WORKERS`` overrides). MediaPipe
-    runs its models without Python's lock, so each thread keeps a core busy."""
+    """Threads for the two passes: one per free core, at most 2 (``$CHOREO_VIDEO_WORKERS`` overrides).
+    MediaPipe runs its models without Python's lock, so each thread keeps a core busy; a core that other
+    programs keep busy (the 1-minute load average) is not free, and two threads on one core are slower
+    than one."""
     try:
         return max(1, int(os.environ["CHOREO_VIDEO_WORKERS"]))
     except (KeyError, ValueError):
-        return max(1, min(2, os.cpu_count() or 1))
+        pass
+    cores = os.cpu_count() or 1
+    try:
+        busy = os.getloadavg()[0]
+    except (AttributeError, OSError):
+        busy = 0.0
+    return max(1, min(2, cores, int(round(cores - busy))))
 
 
 class _Counter:
