@@ -473,6 +473,8 @@ def test_render_over_refuses_another_video_of_the_same_size(both_dancers, tmp_pa
 
 
 def test_the_passes_are_cut_into_contiguous_parts_and_workers_follow_free_cores(monkeypatch):
+    import os
+
     from choreo.pose import extract
 
     assert extract._segments(0, 100, 2, align=7) == [(0, 49), (49, 100)]  # scan parts start on a scanned frame
@@ -483,10 +485,12 @@ def test_the_passes_are_cut_into_contiguous_parts_and_workers_follow_free_cores(
     assert extract.workers() == 1
     monkeypatch.delenv("CHOREO_VIDEO_WORKERS")
     monkeypatch.setattr(extract.os, "cpu_count", lambda: 2)
-    monkeypatch.setattr(extract.os, "getloadavg", lambda: (0.2, 0.2, 0.2))
+    monkeypatch.setattr(extract, "_busy_cores", lambda: 0.2)
     assert extract.workers() == 2
-    monkeypatch.setattr(extract.os, "getloadavg", lambda: (1.8, 1.0, 1.0))  # another program has a core
+    monkeypatch.setattr(extract, "_busy_cores", lambda: 0.9)  # another program keeps a core busy
     assert extract.workers() == 1
+    monkeypatch.undo()
+    assert 0.0 <= extract._busy_cores(0.05) <= (os.cpu_count() or 1) + 0.5
 
 
 @needs_video

@@ -226,18 +226,34 @@ def _extract(info: VideoInfo, key: str, first: int, stop: Optional[int], progres
 def workers() -> int:
     """Threads for the two passes: one per free core, at most 2 (``$CHOREO_VIDEO_WORKERS`` overrides).
     MediaPipe runs its models without Python's lock, so each thread keeps a core busy; a core that other
-    programs keep busy (the 1-minute load average) is not free, and two threads on one core are slower
-    than one."""
+    programs keep busy is not free, and two threads on one core are slower than one."""
     try:
         return max(1, int(os.environ["CHOREO_VIDEO_WORKERS"]))
     except (KeyError, ValueError):
         pass
     cores = os.cpu_count() or 1
+    return max(1, min(2, cores, int(round(cores - _busy_cores()))))
+
+
+def _busy_cores(seconds: float = 0.2) -> float:
+    """How many cores other programs keep busy now: /proc/stat sampled over ``seconds`` while this
+    process sleeps (elsewhere, or if /proc cannot be read: the 1-minute load average)."""
+    def sample() -> tuple[int, int]:
+        with open("/proc/stat") as f:
+            values = [int(v) for v in f.readline().split()[1:]]
+        idle = values[3] + (values[4] if len(values) > 4 else 0)  # idle + iowait
+        return sum(values) - idle, sum(values)
+
     try:
-        busy = os.getloadavg()[0]
-    except (AttributeError, OSError):
-        busy = 0.0
-    return max(1, min(2, cores, int(round(cores - busy))))
+        busy0, total0 = sample()
+        time.sleep(seconds)
+        busy1, total1 = sample()
+        return (busy1 - busy0) / max(total1 - total0, 1) * (os.cpu_count() or 1)
+    except (OSError, ValueError, IndexError):
+        try:
+            return os.getloadavg()[0]
+        except (AttributeError, OSError):
+            return 0.0
 
 
 class _Counter:
