@@ -178,28 +178,47 @@ def draw_frame(
     pts = np.asarray(points, dtype=np.float64)
     ok = np.isfinite(pts).all(-1)
     fixed = np.round(np.nan_to_num(pts) * (1 << _SHIFT)).astype(np.int64)
-    lw = max(1, int(line_width))
-    for b in _ORDER:
-        a, c = skeleton.BONES[b]
-        if ok[a] and ok[c]:
-            cv2.line(canvas, tuple(map(int, fixed[a])), tuple(map(int, fixed[c])), bgr[_ROLES[b]], lw, cv2.LINE_AA, _SHIFT)
-    if joint_dots:
-        dot = max(1, int(round(lw * 0.9))) << _SHIFT
-        for j in range(skeleton.NUM_JOINTS):
-            if ok[j]:
-                role = "left" if j in skeleton.LEFT else "right" if j in skeleton.RIGHT else "center"
-                cv2.circle(canvas, tuple(map(int, fixed[j])), dot, bgr[role], -1, cv2.LINE_AA, _SHIFT)
     head = [j for j in _HEAD if ok[j]]
+    centre = None
     if head:
         if head_radius is None:
             neck, hip = _J["Neck"], _J["MidHip"]
             torso = float(np.linalg.norm(pts[neck] - pts[hip])) if ok[neck] and ok[hip] else 0.0
             head_radius = HEAD_RADIUS * torso
         if head_radius > 1:
-            centre = np.round(pts[head].mean(0) * (1 << _SHIFT)).astype(np.int64)
-            cv2.circle(canvas, tuple(map(int, centre)), int(round(head_radius * (1 << _SHIFT))), bgr["center"], lw,
-                       cv2.LINE_AA, _SHIFT)  # fmt: skip
+            centre = tuple(map(int, np.round(pts[head].mean(0) * (1 << _SHIFT)).astype(np.int64)))
+    _draw_fixed(canvas, fixed.tolist(), ok.tolist(), centre, _head_fixed(head_radius), _bone_styles(bgr),
+                max(1, int(line_width)), joint_dots)
     return canvas
+
+
+def _head_fixed(head_radius: Optional[float]) -> int:
+    return int(round(head_radius * (1 << _SHIFT))) if head_radius else 0
+
+
+def _bone_styles(bgr: Mapping[str, tuple[int, int, int]]) -> tuple[list, list, tuple[int, int, int]]:
+    """(bones in drawing order as (a, b, colour), joints as (j, colour), head colour) for :func:`_draw_fixed`."""
+    bones = [(*skeleton.BONES[b], bgr[_ROLES[b]]) for b in _ORDER]
+    joints = [(j, bgr["left" if j in skeleton.LEFT else "right" if j in skeleton.RIGHT else "center"])
+              for j in range(skeleton.NUM_JOINTS)]  # fmt: skip
+    return bones, joints, bgr["center"]
+
+
+def _draw_fixed(canvas, fixed: list, ok: list, centre, head_fixed: int, styles, lw: int, joint_dots: bool = True) -> None:
+    """The OpenCV calls of :func:`draw_frame`, on joints already in fixed point (lists of ints):
+    bones, then joint dots, then the head circle (when ``centre`` is not None)."""
+    bones, joints, head_colour = styles
+    line, circle, aa = cv2.line, cv2.circle, cv2.LINE_AA
+    for a, c, colour in bones:
+        if ok[a] and ok[c]:
+            line(canvas, fixed[a], fixed[c], colour, lw, aa, _SHIFT)
+    if joint_dots:
+        dot = max(1, int(round(lw * 0.9))) << _SHIFT
+        for j, colour in joints:
+            if ok[j]:
+                circle(canvas, fixed[j], dot, colour, -1, aa, _SHIFT)
+    if centre is not None:
+        circle(canvas, centre, head_fixed, head_colour, lw, aa, _SHIFT)
 
 
 def default_line_width(size: tuple[int, int]) -> int:
@@ -260,23 +279,45 @@ def _fps_arg(fps: float) -> str:
     return f"{fps:.6f}".rstrip("0").rstrip(".")
 
 
+# The x264 settings of choreo's stick-figure videos (``preset="stick"``, the default): ultrafast plus the
+# few tools that pay on flat backgrounds with thin moving lines (CABAC, adaptive quantisation, B-frames,
+# the macroblock tree over a 10-frame lookahead, 8x8 transforms and partitions, deblocking). Measured on
+# a 3-minute dance (benchmarks/bench_render.py): about 2/3 of x264 veryfast's CPU time, 1.15x its file
+# size, and the same PSNR against the drawn frames (45.6 dB vs 46.0 dB).
+STICK_X264 = ("cabac=1:aq-mode=1:bframes=3:mbtree=1:rc-lookahead=10:partitions=i4x4,i8x8,p8x8,b8x8:"
+              "8x8dct=1:deblock=1")  # fmt: skip
+X264_PRESETS = ("stick", "ultrafast", "superfast", "veryfast", "faster", "fast", "medium", "slow", "slower", "veryslow")
+
+
+def _x264_args(preset: str) -> list[str]:
+    if preset not in X264_PRESETS:
+        raise OutputError(f"unknown x264 preset {preset!r} (one of {', '.join(X264_PRESETS)})")
+    if preset == "stick":
+        return ["-preset", "ultrafast", "-x264-params", STICK_X264]
+    return ["-preset", preset]
+
+
 def encode_h264(
     frames: Iterable[np.ndarray],
     out_file: PathLike,
     size: tuple[int, int],
     fps: float,
     total: int,
-    preset: str = "veryfast",
+    preset: str = "stick",
     crf: int = 23,
     music: Optional[PathLike] = None,
     music_offset: float = 0.0,
     progress: Progress = None,
     progress_every: int = 30,
     name: Optional[str] = None,
+    i420: bool = False,
 ) -> int:
     """Pipe ``total`` BGR uint8 frames ``(H, W, 3)`` to ffmpeg as an H.264 MP4 at ``out_file`` (the caller
     makes it atomic), with ``music`` muxed in as AAC when given (frame 0 at ``music_offset`` s of the song;
-    negative delays it). The one encoder of choreo's videos (render, export). Returns the frame count."""
+    negative delays it). With ``i420``, the frames are already I420 (``H * W * 3 / 2`` bytes each, as
+    ``cv2.COLOR_BGR2YUV_I420`` gives). ``preset``: an x264 preset, or "stick" (:data:`STICK_X264`). The one
+    encoder of choreo's videos (render, export). Returns the frame count."""
+    x264 = _x264_args(preset)
     w, h = size
     cmd = [ffmpeg_exe(), "-hide_banner", "-nostdin", "-loglevel", "error", "-y",
            "-f", "rawvideo", "-pix_fmt", "yuv420p", "-s", f"{w}x{h}", "-r", _fps_arg(fps), "-i", "pipe:0"]  # fmt: skip
@@ -289,7 +330,7 @@ def encode_h264(
         cmd += ["-map", "1:a:0", "-c:a", "aac", "-b:a", "160k"]
         if music_offset < 0:
             cmd += ["-af", f"adelay=delays={int(round(-music_offset * 1000))}:all=1"]
-    cmd += ["-c:v", "libx264", "-preset", preset, "-crf", str(int(crf)), "-pix_fmt", "yuv420p",
+    cmd += ["-c:v", "libx264", *x264, "-crf", str(int(crf)), "-pix_fmt", "yuv420p",
             "-t", f"{total / fps:.6f}", "-movflags", "+faststart", "-f", "mp4", str(out_file)]  # fmt: skip
     with tempfile.TemporaryFile() as errors:
         proc = subprocess.Popen(cmd, stdin=subprocess.PIPE, stdout=subprocess.DEVNULL, stderr=errors)
@@ -297,7 +338,7 @@ def encode_h264(
             for t, frame in enumerate(frames):
                 # OpenCV's I420 conversion (BT.601, limited range, as ffmpeg assumes) is much cheaper
                 # than letting ffmpeg convert BGR, and halves the bytes through the pipe.
-                proc.stdin.write(cv2.cvtColor(frame, cv2.COLOR_BGR2YUV_I420).data)
+                proc.stdin.write(frame if i420 else cv2.cvtColor(frame, cv2.COLOR_BGR2YUV_I420).data)
                 if progress and (t % progress_every == progress_every - 1 or t == total - 1):
                     progress(t + 1, total)
             proc.stdin.close()
@@ -328,7 +369,7 @@ def render_video(
     progress: Progress = None,
     music_offset: float = 0.0,
     follow: bool = False,
-    preset: str = "veryfast",
+    preset: str = "stick",
     crf: int = 23,
 ) -> Path:
     """Render ``poses (T, 21, 2)`` (y up, at ``fps``) to an H.264 MP4 of T frames, T/fps seconds.
@@ -337,14 +378,15 @@ def render_video(
     a negative offset delays the song), trimmed to the dance's length. ``colors``: left/right/centre
     RGB (mapping or 3-sequence, strings like '#ff8800' allowed); ``background`` RGB; ``line_width`` in
     pixels (default 3 at 480 lines). ``follow``: the camera follows the dancer across the floor (the
-    1-second average of the hips stays centred; still one scale for the whole clip). ``preset``: the x264 preset (veryfast: the same file size as
-    fast for stick figures at 2/3 of its CPU time, see benchmarks/bench_render.py). Refuses to overwrite ``out_path`` unless ``force``. Calls
+    1-second average of the hips stays centred; still one scale for the whole clip). ``preset``: "stick" (x264 tuned for stick figures,
+    :data:`STICK_X264`) or an x264 preset such as "ultrafast" for a quick preview. Refuses to overwrite ``out_path`` unless ``force``. Calls
     ``progress(done, total)`` as frames are written. Returns ``out_path``.
     """
     p = _following(_check_poses(poses), fps, follow)
     w, h = check_size(size)
     if not (np.isfinite(fps) and 1 <= fps <= 240):
         raise OutputError(f"fps must be between 1 and 240, got {fps}")
+    _x264_args(preset)  # an unknown preset fails before any work
     if music is not None:
         probe_audio(music)
     out_path = Path(out_path)
@@ -352,22 +394,73 @@ def render_video(
         raise OutputError(f"{out_path}: the video must be an .mp4 file")
     rgb = _colors(colors)
     fit = fit_frame(p, (w, h))
-    pixels = fit.to_pixels(p)  # (T, 21, 2)
     lw = line_width or default_line_width((w, h))
-    background_bgr = np.empty((h, w, 3), dtype=np.uint8)
-    background_bgr[:] = _bgr(parse_color(background))
-    canvas = np.empty_like(background_bgr)
-
-    def frames():
-        for t in range(len(p)):
-            np.copyto(canvas, background_bgr)
-            draw_frame(canvas, pixels[t], rgb, lw, fit.head_radius_px)
-            yield canvas
-
+    frames = _video_frames(fit.to_pixels(p), (w, h), rgb, parse_color(background), lw, fit.head_radius_px)
     with atomic_path(out_path, force) as tmp:
-        encode_h264(frames(), tmp, (w, h), fps, len(p), preset=preset, crf=crf, music=music,
-                    music_offset=music_offset, progress=progress, name=str(out_path))
+        encode_h264(frames, tmp, (w, h), fps, len(p), preset=preset, crf=crf, music=music,
+                    music_offset=music_offset, progress=progress, name=str(out_path), i420=True)
     return out_path
+
+
+def _video_frames(
+    pixels: np.ndarray, size: tuple[int, int], rgb: Mapping[str, RGB], background: RGB, lw: int, head_radius: float
+) -> Iterable[np.ndarray]:
+    """The I420 frames of :func:`draw_frame` for each of ``pixels (T, 21, 2)`` on a plain background, drawn
+    incrementally: each frame only clears, redraws and converts the box around the figure now and in the
+    previous frame (the rest of a stick-figure frame is background). The same bytes as a full redraw and
+    conversion of every frame (tested), at a fraction of the cost. Yields one reused buffer."""
+    w, h = size
+    bgr = {role: _bgr(c) for role, c in rgb.items()}
+    styles = _bone_styles(bgr)
+    bg = _bgr(background)
+    ok = np.isfinite(pixels).all(-1)  # (T, 21)
+    fixed = np.round(np.nan_to_num(pixels) * (1 << _SHIFT)).astype(np.int64)
+    head_ok = ok[:, _HEAD]
+    n_head = head_ok.sum(1)
+    head_sum = np.where(head_ok[..., None], pixels[:, _HEAD], 0.0).sum(1)  # the mean of draw_frame, per frame
+    with np.errstate(invalid="ignore", divide="ignore"):
+        centres = np.round(head_sum / np.maximum(n_head, 1)[:, None] * (1 << _SHIFT)).astype(np.int64)
+    draw_head = (n_head > 0) & (head_radius > 1)
+    head_fixed = _head_fixed(head_radius)
+    # The box each figure is drawn in: its joints and head circle, plus the line width and anti-aliasing.
+    pad = lw + max(1, int(round(lw * 0.9))) + 4
+    lo = np.where(ok[..., None], pixels, np.inf).min(axis=1) - pad  # (T, 2); inf when no joint is drawn
+    hi = np.where(ok[..., None], pixels, -np.inf).max(axis=1) + pad
+    r = head_radius + lw + 4
+    centre_px = head_sum / np.maximum(n_head, 1)[:, None]
+    lo = np.where(draw_head[:, None], np.minimum(lo, centre_px - r), lo)
+    hi = np.where(draw_head[:, None], np.maximum(hi, centre_px + r), hi)
+    empty = ~ok.any(1)[:, None]
+    lo = np.where(empty, 0.0, np.clip(lo, 0, [w, h]))
+    hi = np.where(empty, 0.0, np.clip(hi, 0, [w, h]))
+    boxes = np.concatenate([np.floor(lo / 2) * 2, np.ceil(hi / 2) * 2], axis=1).astype(np.int64)  # x0 y0 x1 y1, even
+    boxes[:, 2:] = np.maximum(boxes[:, 2:], boxes[:, :2])
+
+    canvas = np.empty((h, w, 3), dtype=np.uint8)
+    canvas[:] = bg
+    frame = cv2.cvtColor(canvas, cv2.COLOR_BGR2YUV_I420).reshape(-1)
+    y_plane = frame[: w * h].reshape(h, w)
+    u_plane, v_plane = frame[w * h :].reshape(2, h // 2, w // 2)
+    fixed_list, ok_list, centres_list, draw_list = fixed.tolist(), ok.tolist(), centres.tolist(), draw_head.tolist()
+    previous = (0, 0, 0, 0)
+    for t, box in enumerate(boxes.tolist()):
+        x0, y0 = min(box[0], previous[0]), min(box[1], previous[1])
+        x1, y1 = max(box[2], previous[2]), max(box[3], previous[3])
+        if box[2] == box[0]:  # nothing to draw now: clear the previous figure
+            x0, y0, x1, y1 = previous
+        elif previous[2] == previous[0]:
+            x0, y0, x1, y1 = box
+        previous = box
+        if x1 > x0 and y1 > y0:
+            cv2.rectangle(canvas, (x0, y0), (x1 - 1, y1 - 1), bg, -1)
+            _draw_fixed(canvas, fixed_list[t], ok_list[t], centres_list[t] if draw_list[t] else None, head_fixed, styles, lw)
+            yuv = cv2.cvtColor(canvas[y0:y1, x0:x1], cv2.COLOR_BGR2YUV_I420)
+            rw, rh = x1 - x0, y1 - y0
+            y_plane[y0:y1, x0:x1] = yuv[:rh]
+            chroma = yuv[rh:].reshape(2, rh // 2, rw // 2)
+            u_plane[y0 // 2 : y1 // 2, x0 // 2 : x1 // 2] = chroma[0]
+            v_plane[y0 // 2 : y1 // 2, x0 // 2 : x1 // 2] = chroma[1]
+        yield frame
 
 
 # ----------------------------------------------------------------------------------------------- sheet

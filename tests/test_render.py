@@ -263,3 +263,44 @@ def test_fast_preview_is_a_bigger_file_of_the_same_frames(tmp_path):
     frames = [len(iio.imread(tmp_path / n, index=None)) for n in ("slow.mp4", "fast.mp4")]
     assert frames == [150, 150]
     assert (tmp_path / "fast.mp4").stat().st_size > (tmp_path / "slow.mp4").stat().st_size
+
+
+def _full_redraw_i420(pixels, size, head_radius, lw=3) -> list[np.ndarray]:
+    """What every frame was before the incremental drawing: a fresh canvas, draw_frame, a whole-frame I420."""
+    w, h = size
+    out = []
+    for t in range(len(pixels)):
+        canvas = np.empty((h, w, 3), np.uint8)
+        canvas[:] = render.DEFAULT_BACKGROUND[::-1]
+        render.draw_frame(canvas, pixels[t], None, lw, head_radius)
+        out.append(cv2.cvtColor(canvas, cv2.COLOR_BGR2YUV_I420).reshape(-1))
+    return out
+
+
+def test_incremental_frames_are_the_bytes_of_a_full_redraw(dance):
+    """_video_frames redraws only the box around the figure; the frames must be byte-identical to drawing
+    and converting every whole frame, also with joints missing, the head missing, a frame with no joint,
+    and a figure that leaves the frame (a travelling dancer, or a fit from another clip)."""
+    size = (320, 240)
+    fit = render.fit_frame(dance, size)
+    pixels = fit.to_pixels(dance).copy()
+    pixels[5:9, J["LWrist"]] = np.nan  # a missing hand
+    pixels[12, :] = np.nan  # a frame with nothing to draw
+    pixels[13:15, [J["Nose"], J["REar"], J["LEar"]]] = np.nan  # no head
+    pixels[20:30] += np.linspace(0, 260, 10)[:, None, None]  # walks out of the frame to the right
+    pixels[30:33] -= 400  # entirely outside (up-left)
+    expected = _full_redraw_i420(pixels, size, fit.head_radius_px)
+    got = [f.copy() for f in render._video_frames(pixels, size, render._colors(None), render.DEFAULT_BACKGROUND, 3, fit.head_radius_px)]
+    assert len(got) == len(expected) == FRAMES
+    bad = [t for t in range(FRAMES) if not np.array_equal(got[t], expected[t])]
+    assert bad == []
+
+
+def test_x264_presets_are_checked_and_the_default_is_the_stick_tuning(dance, tmp_path):
+    with pytest.raises(OutputError, match="unknown x264 preset"):
+        render.render_video(dance, tmp_path / "a.mp4", preset="warp")
+    assert not (tmp_path / "a.mp4").exists()
+    assert render._x264_args("stick") == ["-preset", "ultrafast", "-x264-params", render.STICK_X264]
+    assert render._x264_args("veryfast") == ["-preset", "veryfast"]
+    out = render.render_video(dance, tmp_path / "b.mp4", preset="veryfast")
+    assert imageio_ffmpeg.count_frames_and_secs(str(out))[0] == FRAMES

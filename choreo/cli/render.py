@@ -174,7 +174,7 @@ def render(
                 force=force,
                 progress=lambda done, total: bar.update(task, completed=done),
                 music_offset=offset,
-                preset="ultrafast" if fast else "veryfast",
+                preset="ultrafast" if fast else "stick",
                 **style,
             )
         out.print(str(video))
