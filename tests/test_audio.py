@@ -368,3 +368,73 @@ def test_block_wise_helpers_equal_librosa(monkeypatch):
     mean = audio.features._mean_tempogram(envelope, 60, 480)
     expected = librosa.feature.tempogram(onset_envelope=envelope, sr=SR, hop_length=256, win_length=480).mean(axis=1)
     np.testing.assert_allclose(mean, expected, rtol=1e-5, atol=1e-7)
+
+
+# ------------------------------------------------------------------------- the cached beat tracker
+
+
+def test_beat_tracker_copy_equals_librosa():
+    """choreo.audio.beats is librosa's tracker with numba's disk cache: the same beats, bit for bit, for
+    float32 and float64 envelopes, sparse and dense onsets, trailing silence, several frame rates."""
+    import librosa
+
+    from choreo.audio.beats import beat_track
+
+    rng = np.random.default_rng(0)
+    for trial in range(40):
+        n = int(rng.integers(50, 6000))
+        envelope = np.abs(rng.normal(size=n)).astype(np.float32 if trial % 2 else np.float64)
+        envelope[rng.random(n) < rng.uniform(0.2, 0.98)] = 0
+        if trial % 5 == 0:
+            envelope[-int(rng.integers(1, n)) :] = 0
+        bpm = float(rng.uniform(40, 240))
+        hop = int(rng.choice([256, 367, 512, 735]))
+        expected = librosa.beat.beat_track(onset_envelope=envelope, sr=SR, hop_length=hop, bpm=bpm, units="frames")[1]
+        np.testing.assert_array_equal(beat_track(envelope, SR / hop, bpm), expected)
+    assert len(beat_track(np.zeros(100, np.float32), 60.0, 120.0)) == 0
+
+
+def _configure_in_fresh_process(env: dict, tmp_path: Path) -> dict:
+    """Run numba_cache.configure() in a fresh interpreter with ``env``, then a cached numba function ->
+    what configure returned, the NUMBA_CACHE_DIR numba then sees, and whether the function ran."""
+    import json
+    import os
+    import sys
+
+    (tmp_path / "kernel.py").write_text("import numba\n@numba.njit(cache=True)\ndef twice(x):\n    return 2 * x\n")
+    code = (
+        "import json, os, sys\n"
+        "from choreo.audio.numba_cache import configure\n"
+        "got = configure()\n"
+        f"sys.path.insert(0, {str(tmp_path)!r})\n"
+        "import numba, kernel\n"
+        "print(json.dumps({'got': str(got) if got else None, 'env': os.environ.get('NUMBA_CACHE_DIR'),"
+        " 'numba': numba.config.CACHE_DIR, 'ok': kernel.twice(21) == 42}))\n"
+    )
+    base = {k: v for k, v in os.environ.items() if k not in ("NUMBA_CACHE_DIR", "XDG_CACHE_HOME")}
+    result = subprocess.run([sys.executable, "-c", code], env={**base, **env}, capture_output=True, text=True, timeout=120)
+    assert result.returncode == 0, result.stderr
+    return json.loads(result.stdout.strip().splitlines()[-1])
+
+
+def test_numba_cache_goes_to_the_user_cache_dir(tmp_path):
+    out = _configure_in_fresh_process({"XDG_CACHE_HOME": str(tmp_path / "cache")}, tmp_path)
+    folder = tmp_path / "cache" / "choreo" / "numba"
+    assert out == {"got": str(folder), "env": str(folder), "numba": str(folder), "ok": True}
+    assert folder.is_dir() and (folder.stat().st_mode & 0o777) == 0o700
+    assert list(folder.rglob("kernel.twice-*.nbi"))  # numba wrote its cache there
+
+
+def test_numba_cache_dir_unusable_falls_back_to_numba_defaults(tmp_path):
+    """A cache dir that cannot be created (here under a regular file, which fails even for root) leaves
+    numba alone: no NUMBA_CACHE_DIR, and cached numba functions still work."""
+    blocker = tmp_path / "not-a-dir"
+    blocker.write_text("x")
+    out = _configure_in_fresh_process({"XDG_CACHE_HOME": str(blocker)}, tmp_path)
+    assert out["got"] is None and out["env"] is None and out["numba"] == "" and out["ok"]
+
+
+def test_numba_cache_dir_given_by_the_user_is_kept(tmp_path):
+    out = _configure_in_fresh_process({"NUMBA_CACHE_DIR": str(tmp_path / "mine"), "XDG_CACHE_HOME": str(tmp_path / "x")}, tmp_path)
+    assert out["got"] == out["env"] == out["numba"] == str(tmp_path / "mine") and out["ok"]
+    assert not (tmp_path / "x").exists()

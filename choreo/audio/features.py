@@ -206,7 +206,7 @@ def _estimate_tuning(y: np.ndarray, gain: float) -> float:
 
     For songs up to 2 minutes it is exactly what ``chroma_cqt(tuning=None)`` would compute.
     """
-    import librosa
+    librosa = _librosa()
 
     sr = SAMPLE_RATE
     n = len(y)
@@ -235,7 +235,7 @@ def _local_features(segment: np.ndarray, tuning: float) -> tuple[np.ndarray, np.
     Returns mel power at 60 fps ``(128, 2m)``, chroma ``(12, m)``, YIN f0 in Hz ``(m,)`` and RMS ``(m,)``,
     where m = 1 + len(segment) // HOP_LENGTH.
     """
-    import librosa
+    librosa = _librosa()
 
     sr = SAMPLE_RATE
     spectrum = np.abs(librosa.stft(segment, n_fft=N_FFT, hop_length=HOP_LENGTH // ONSET_OVERSAMPLE, center=True)) ** 2
@@ -289,7 +289,7 @@ def _mean_tempogram(onset_envelope: np.ndarray, frame_rate: int, win_length: int
     ``win_length // 2`` frames of context each side gives exactly the whole-song columns; memory stays
     at one block instead of ``win_length`` x T (1.3 GB for an hour at 60 fps).
     """
-    import librosa
+    librosa = _librosa()
 
     n = len(onset_envelope)
     half = win_length // 2 + 1
@@ -317,7 +317,7 @@ def _track_beats(onset_envelope: np.ndarray, frame_rate: int) -> tuple[float, np
     extended by two beat periods of zero onset strength (the song is over: no onsets), the path ends
     on a phantom beat there, librosa's trim removes it, and beats beyond the real envelope are dropped.
     """
-    import librosa
+    librosa = _librosa()
 
     hop = SAMPLE_RATE // frame_rate
     if not np.any(onset_envelope):
@@ -329,9 +329,20 @@ def _track_beats(onset_envelope: np.ndarray, frame_rate: int) -> tuple[float, np
         return 0.0, np.zeros(0, dtype=np.int64)
     pad = int(np.ceil(2 * 60.0 * frame_rate / tempo)) + 2
     padded = np.concatenate([onset_envelope, np.zeros(pad, dtype=onset_envelope.dtype)])
-    _, beats = librosa.beat.beat_track(onset_envelope=padded, sr=SAMPLE_RATE, hop_length=hop, bpm=tempo, units="frames")
-    beats = np.asarray(beats, dtype=np.int64)
+    from .beats import beat_track  # librosa.beat.beat_track's tracker, with numba's disk cache (see beats.py)
+
+    beats = np.asarray(beat_track(padded, SAMPLE_RATE / hop, tempo), dtype=np.int64)
     return tempo, beats[beats < len(onset_envelope)]
+
+
+def _librosa():
+    """librosa, imported after numba's disk cache is pointed at the user cache dir (see numba_cache.py)."""
+    from .numba_cache import configure
+
+    configure()
+    import librosa
+
+    return librosa
 
 
 def _take(array: np.ndarray, start: int, count: int) -> np.ndarray:
@@ -354,7 +365,7 @@ def music_features(
     ``TARGET_RMS`` first. Silence gives finite features, no beats and tempo 0. ``progress(done, total)``
     is called with frame counts as the chunks finish.
     """
-    import librosa
+    librosa = _librosa()
 
     audio = np.asarray(audio)
     if audio.ndim != 1:

@@ -1,0 +1,61 @@
+"""numba's on-disk cache in the user's cache folder, so a fresh process loads the compiled kernels of
+librosa and :mod:`choreo.audio.beats` instead of compiling them again.
+
+:func:`configure` sets ``NUMBA_CACHE_DIR`` to ``$XDG_CACHE_HOME/choreo/numba`` (default
+``~/.cache/choreo/numba``) before numba is imported, creating it (mode 0700) when needed. A
+``NUMBA_CACHE_DIR`` the user set is kept. When the folder cannot be created or written (a read-only home,
+a sandbox), nothing is set and numba does what it does without us: cache next to the installed sources
+when that is writable, else in its own user-wide folder, else compile in memory each time.
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+import tempfile
+from pathlib import Path
+from typing import Optional
+
+_configured: Optional[Path] = None
+_done = False
+
+
+def cache_dir() -> Path:
+    """Where choreo keeps numba's cache: ``$XDG_CACHE_HOME/choreo/numba`` or ``~/.cache/choreo/numba``."""
+    base = os.environ.get("XDG_CACHE_HOME") or ""
+    root = Path(base) if os.path.isabs(base) else Path.home() / ".cache"
+    return root / "choreo" / "numba"
+
+
+def _usable(folder: Path) -> bool:
+    """Create ``folder`` (0700) if needed and check that a file can be written in it."""
+    try:
+        folder.mkdir(mode=0o700, parents=True, exist_ok=True)
+        if not folder.is_dir():
+            return False
+        with tempfile.TemporaryFile(dir=folder):
+            pass
+        return True
+    except (OSError, RuntimeError, ValueError):  # RuntimeError: Path.home() without a home
+        return False
+
+
+def configure() -> Optional[Path]:
+    """Point numba's cache at :func:`cache_dir` (once per process; before numba is imported, since numba
+    reads ``NUMBA_CACHE_DIR`` then; if it is imported already, its config is updated). Returns the cache folder in use, or None if numba is left alone."""
+    global _configured, _done
+    if _done:
+        return _configured
+    _done = True
+    given = os.environ.get("NUMBA_CACHE_DIR")
+    if given:
+        _configured = Path(given)
+        return _configured
+    folder = cache_dir()
+    if _usable(folder):
+        os.environ["NUMBA_CACHE_DIR"] = str(folder)
+        numba = sys.modules.get("numba")
+        if numba is not None:  # imported already (by the user): numba reads its config at import
+            numba.config.CACHE_DIR = str(folder)
+        _configured = folder
+    return _configured
