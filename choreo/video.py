@@ -327,7 +327,7 @@ def encode_h264(
         cmd += ["-i", str(music)]
     cmd += ["-map", "0:v:0"]
     if music is not None:
-        cmd += ["-map", "1:a:0", "-c:a", "aac", "-b:a", "160k"]
+        cmd += ["-map", "1:a:0", "-c:a", "aac", "-aac_coder", "fast", "-b:a", "160k"]  # fast: better and much faster at high bitrates (ffmpeg docs)
         if music_offset < 0:
             cmd += ["-af", f"adelay=delays={int(round(-music_offset * 1000))}:all=1"]
     cmd += ["-c:v", "libx264", *x264, "-crf", str(int(crf)), "-pix_fmt", "yuv420p",
