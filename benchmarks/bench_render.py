@@ -7,7 +7,8 @@ The dance is a real mocap clip from ../shared/data (motorica-hiphop-d02, 4403 fr
 then backwards to 5400 frames) in model space, as `choreo generate` writes it; the music is a real
 4-minute mp3 of the pack (dwm-rumba-06), trimmed to the dance by the renderer. Without the data, a
 synthetic dancing figure and no music. Each row is the whole render_video call (fit, drawing, I420
-conversion, x264, AAC, mux, atomic rename). "draw only" is the OpenCV part alone. The machine is shared
+conversion, x264, AAC, mux, atomic rename) with the default x264 tuning 'stick' (see choreo.video.STICK_X264),
+veryfast (the default before) and ultrafast (`render --fast`). "draw + I420" rows are the OpenCV part alone. The machine is shared
 with other jobs (the load average is printed), so the times are upper bounds.
 """
 
@@ -80,11 +81,17 @@ def main() -> None:
             render.draw_frame(canvas, pixels[t], None, 3, fit.head_radius_px)
             cv2.cvtColor(canvas, cv2.COLOR_BGR2YUV_I420)
 
-    configs = [("draw + I420 only (no encoding)", draw_only, None)]
+    def draw_incremental():  # what render_video does: only the box around the figure is redrawn
+        for _ in render._video_frames(pixels, size, render._colors(None), render.DEFAULT_BACKGROUND, 3, fit.head_radius_px):
+            pass
+
+    configs = [("draw + I420 of whole frames (no encoding)", draw_only, None),
+               ("draw + I420, incremental as render_video (no encoding)", draw_incremental, None)]  # fmt: skip
     with tempfile.TemporaryDirectory() as tmp:
-        for preset in ("veryfast", "fast"):
+        for preset in ("stick", "veryfast", "ultrafast"):
             for music in (None, song) if song else (None,):
-                label = f"render_video, x264 {preset}, " + ("music muxed (mp3 -> AAC)" if music else "no music")
+                name = "'stick' (the default)" if preset == "stick" else preset
+                label = f"render_video, x264 {name}, " + ("music muxed (mp3 -> AAC)" if music else "no music")
                 out = Path(tmp) / f"{preset}-{bool(music)}.mp4"
 
                 def run(music=music, out=out, preset=preset):
