@@ -95,7 +95,7 @@ def render(
     ] = False,
     fast: Annotated[
         bool,
-        typer.Option("--fast", help="A quick preview: the x264 'ultrafast' preset, about twice as fast and about 5x the file size."),
+        typer.Option("--fast", help="A quick preview: the x264 'ultrafast' preset, faster and about 4x the file size."),
     ] = False,
     force: Force = False,
     quiet: Quiet = False,
@@ -112,7 +112,7 @@ def render(
 
       choreo render openpose_out/ --source-fps 25
 
-      choreo render song.locking.npy --fast   (a preview: twice as fast, a bigger file)
+      choreo render song.locking.npy --fast   (a preview: faster, a bigger file)
     """
     from .. import skeleton
     from ..io_utils import check_writable
