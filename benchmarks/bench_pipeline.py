@@ -1,11 +1,13 @@
 """Speed and memory of the whole pipeline for a 3-minute song, as a user runs it (one process each).
 
-    python benchmarks/bench_pipeline.py [--model default] [--style locking] [--seconds 180]
+    python benchmarks/bench_pipeline.py [--model default] [--style locking] [--seconds 180] [--repeat 3] [--fresh-only]
 
 Prints a markdown table: wall time and peak RSS of `choreo extract`, `choreo generate` on the extracted
 features, `choreo render`, and the whole `choreo generate song.wav --render`; then, in one process, the
 model load, generation alone (features already extracted), and ten songs in one call vs ten calls.
-The song is synthesised (choreo.synth.example_song), so anyone can rerun this.
+The song is synthesised (choreo.synth.example_song), so anyone can rerun this. With ``--repeat N`` each
+fresh-process row is run N times, interleaved (extract, generate, render, whole, extract, ...), and the
+best and the median are printed: the machine is shared with other jobs, whose load the header states.
 """
 
 from __future__ import annotations
@@ -39,6 +41,8 @@ def main() -> None:
     parser.add_argument("--model", default="default")
     parser.add_argument("--style", default="locking")
     parser.add_argument("--seconds", type=float, default=180.0)
+    parser.add_argument("--repeat", type=int, default=1, help="runs of each fresh-process row (best and median shown)")
+    parser.add_argument("--fresh-only", action="store_true", help="only the fresh-process table (skip the in-process rows)")
     args = parser.parse_args()
 
 
@@ -53,21 +57,44 @@ def main() -> None:
         song = work / "song.wav"
         write_wav(song, example_song(seconds=args.seconds, bpm=120, sr=22050, seed=0), 22050)
         m = ["--model", args.model]
-        rows = []
-        rows.append(("choreo extract song.wav", *timed([*CHOREO, "extract", "song.wav", "-q"], work)))
-        rows.append(("choreo generate song.music.npz (features given)", *timed([*CHOREO, "generate", "song.music.npz", "--style", args.style, "--seed", "0", "-q", *m], work)))
-        rows.append(("choreo render song.<style>.npy --music song.wav", *timed([*CHOREO, "render", f"song.{args.style}.npy", "--music", "song.wav", "-q"], work)))
         whole = work / "whole"
         whole.mkdir()
         shutil.copy(song, whole / "song.wav")
-        rows.append(("choreo generate song.wav --render (everything)", *timed([*CHOREO, "generate", "song.wav", "--style", args.style, "--seed", "0", "--render", "-q", *m], whole)))
+        commands = [
+            ("choreo extract song.wav", [*CHOREO, "extract", "song.wav", "-q", "--force"], work),
+            ("choreo generate song.music.npz (features given)",
+             [*CHOREO, "generate", "song.music.npz", "--style", args.style, "--seed", "0", "-q", "--force", *m], work),
+            ("choreo render song.<style>.npy --music song.wav",
+             [*CHOREO, "render", f"song.{args.style}.npy", "--music", "song.wav", "-q", "--force"], work),
+            ("choreo generate song.wav --render (everything)",
+             [*CHOREO, "generate", "song.wav", "--style", args.style, "--seed", "0", "--render", "-q", "--force", *m], whole),
+        ]  # fmt: skip
+        load_before = os.getloadavg()
+        runs: dict[str, list[tuple[float, float]]] = {name: [] for name, _, _ in commands}
+        for _ in range(max(1, args.repeat)):
+            for name, cmd, cwd in commands:
+                runs[name].append(timed(cmd, cwd))
+        load_after = os.getloadavg()
 
-        print(f"\n### Pipeline for a {args.seconds / 60:.0f}-minute song ({os.cpu_count()} cores)\n")
-        print("| command (fresh process) | wall s | peak RSS MB |")
-        print("|---|---:|---:|")
-        for name, wall, peak in rows:
-            print(f"| `{name}` | {wall:.2f} | {peak:.0f} |")
+        print(f"\n### Pipeline for a {args.seconds / 60:.0f}-minute song ({os.cpu_count()} cores, load average "
+              f"{load_before[0]:.1f} before, {load_after[0]:.1f} after)\n")  # fmt: skip
+        if args.repeat > 1:
+            print(f"| command (fresh process) | best of {args.repeat}, wall s | median wall s | peak RSS MB |")
+            print("|---|---:|---:|---:|")
+        else:
+            print("| command (fresh process) | wall s | peak RSS MB |")
+            print("|---|---:|---:|")
+        for name, results in runs.items():
+            walls = sorted(w for w, _ in results)
+            peak = max(p for _, p in results)
+            median = walls[len(walls) // 2] if len(walls) % 2 else (walls[len(walls) // 2 - 1] + walls[len(walls) // 2]) / 2
+            if args.repeat > 1:
+                print(f"| `{name}` | {walls[0]:.2f} | {median:.2f} | {peak:.0f} |")
+            else:
+                print(f"| `{name}` | {walls[0]:.2f} | {peak:.0f} |")
 
+        if args.fresh_only:
+            return
         # In one process: the pieces a Python user pays.
         t = time.perf_counter()
         model = choreo.load_model(args.model)
