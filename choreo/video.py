@@ -281,9 +281,10 @@ def _fps_arg(fps: float) -> str:
 
 # The x264 settings of choreo's stick-figure videos (``preset="stick"``, the default): ultrafast plus the
 # few tools that pay on flat backgrounds with thin moving lines (CABAC, adaptive quantisation, B-frames,
-# the macroblock tree over a 10-frame lookahead, 8x8 transforms and partitions, deblocking). Measured on
-# a 3-minute dance (benchmarks/bench_render.py): about 2/3 of x264 veryfast's CPU time, 1.15x its file
-# size, and the same PSNR against the drawn frames (45.6 dB vs 46.0 dB).
+# the macroblock tree over a 10-frame lookahead, 8x8 transforms and partitions, deblocking). On a
+# 3-minute dance: a whole render takes ~3/4 of the CPU time of x264 veryfast (the default before) for
+# 1.15x the file size (benchmarks/bench_render.py); x264 alone ~2/3 of veryfast's CPU, and about the
+# same PSNR against the drawn frames (ffmpeg's psnr filter on a generated dance: 45.6 dB vs 46.0 dB).
 STICK_X264 = ("cabac=1:aq-mode=1:bframes=3:mbtree=1:rc-lookahead=10:partitions=i4x4,i8x8,p8x8,b8x8:"
               "8x8dct=1:deblock=1")  # fmt: skip
 X264_PRESETS = ("stick", "ultrafast", "superfast", "veryfast", "faster", "fast", "medium", "slow", "slower", "veryslow")
