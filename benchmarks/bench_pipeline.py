@@ -1,6 +1,7 @@
 """Speed and memory of the whole pipeline for a 3-minute song, as a user runs it (one process each).
 
     python benchmarks/bench_pipeline.py [--model default] [--style locking] [--seconds 180] [--repeat 3] [--fresh-only]
+    python benchmarks/bench_pipeline.py --repeat 3 --compare ../main   (A/B against another checkout)
 
 Prints a markdown table: wall time and peak RSS of `choreo extract`, `choreo generate` on the extracted
 features, `choreo render`, and the whole `choreo generate song.wav --render`; then, in one process, the
@@ -25,10 +26,10 @@ from pathlib import Path
 CHOREO = [str(Path(sys.executable).with_name("choreo"))]  # the console script of this interpreter
 
 
-def timed(cmd: list[str], cwd: Path) -> tuple[float, float]:
+def timed(cmd: list[str], cwd: Path, env: dict | None = None) -> tuple[float, float]:
     """Wall seconds and peak RSS (MB, from GNU time) of one command in a fresh process."""
     start = time.perf_counter()
-    result = subprocess.run(["/usr/bin/time", "-v", *cmd], cwd=cwd, capture_output=True, text=True)
+    result = subprocess.run(["/usr/bin/time", "-v", *cmd], cwd=cwd, capture_output=True, text=True, env=env)
     wall = time.perf_counter() - start
     if result.returncode != 0:
         raise SystemExit(f"failed: {' '.join(cmd)}\n{result.stderr[-2000:]}")
@@ -43,6 +44,8 @@ def main() -> None:
     parser.add_argument("--seconds", type=float, default=180.0)
     parser.add_argument("--repeat", type=int, default=1, help="runs of each fresh-process row (best and median shown)")
     parser.add_argument("--fresh-only", action="store_true", help="only the fresh-process table (skip the in-process rows)")
+    parser.add_argument("--compare", type=Path, help="another checkout (e.g. main): each fresh-process run is repeated "
+                        "with PYTHONPATH=COMPARE right after, so both see the same load (implies --fresh-only)")  # fmt: skip
     args = parser.parse_args()
 
 
@@ -70,30 +73,37 @@ def main() -> None:
              [*CHOREO, "generate", "song.wav", "--style", args.style, "--seed", "0", "--render", "-q", "--force", *m], whole),
         ]  # fmt: skip
         load_before = os.getloadavg()
-        runs: dict[str, list[tuple[float, float]]] = {name: [] for name, _, _ in commands}
+        trees: dict[str, dict | None] = {"this": None}  # without --compare: choreo as the environment finds it
+        if args.compare is not None:  # this script's checkout vs the other, each first on PYTHONPATH
+            repo = Path(__file__).resolve().parents[1]
+            trees = {str(path): {**os.environ, "PYTHONPATH": str(path)} for path in (repo, args.compare.resolve())}
+        runs: dict[tuple[str, str], list[tuple[float, float]]] = {(t, n): [] for n, _, _ in commands for t in trees}
         for _ in range(max(1, args.repeat)):
             for name, cmd, cwd in commands:
-                runs[name].append(timed(cmd, cwd))
+                for tree, env in trees.items():  # interleaved: A, B, A, B, ...
+                    runs[(tree, name)].append(timed(cmd, cwd, env))
         load_after = os.getloadavg()
 
         print(f"\n### Pipeline for a {args.seconds / 60:.0f}-minute song ({os.cpu_count()} cores, load average "
               f"{load_before[0]:.1f} before, {load_after[0]:.1f} after)\n")  # fmt: skip
+        code = "| code " if len(trees) > 1 else ""
         if args.repeat > 1:
-            print(f"| command (fresh process) | best of {args.repeat}, wall s | median wall s | peak RSS MB |")
-            print("|---|---:|---:|---:|")
+            print(f"| command (fresh process) {code}| best of {args.repeat}, wall s | median wall s | peak RSS MB |")
+            print("|---|" + "---|" * bool(code) + "---:|---:|---:|")
         else:
-            print("| command (fresh process) | wall s | peak RSS MB |")
-            print("|---|---:|---:|")
-        for name, results in runs.items():
+            print(f"| command (fresh process) {code}| wall s | peak RSS MB |")
+            print("|---|" + "---|" * bool(code) + "---:|---:|")
+        for (tree, name), results in runs.items():
             walls = sorted(w for w, _ in results)
             peak = max(p for _, p in results)
             median = walls[len(walls) // 2] if len(walls) % 2 else (walls[len(walls) // 2 - 1] + walls[len(walls) // 2]) / 2
+            label = f"| `{name}` " + (f"| {tree} " if code else "")
             if args.repeat > 1:
-                print(f"| `{name}` | {walls[0]:.2f} | {median:.2f} | {peak:.0f} |")
+                print(f"{label}| {walls[0]:.2f} | {median:.2f} | {peak:.0f} |")
             else:
-                print(f"| `{name}` | {walls[0]:.2f} | {peak:.0f} |")
+                print(f"{label}| {walls[0]:.2f} | {peak:.0f} |")
 
-        if args.fresh_only:
+        if args.fresh_only or args.compare is not None:
             return
         # In one process: the pieces a Python user pays.
         t = time.perf_counter()
