@@ -99,7 +99,7 @@ def render(
     ] = None,
     fast: Annotated[
         bool,
-        typer.Option("--fast", help="A quick preview: the x264 'ultrafast' preset, about twice as fast and about 5x the file size."),
+        typer.Option("--fast", help="A quick preview: the x264 'ultrafast' preset, faster and about 4x the file size."),
     ] = False,
     force: Force = False,
     quiet: Quiet = False,
@@ -116,7 +116,7 @@ def render(
 
       choreo render openpose_out/ --source-fps 25
 
-      choreo render song.locking.npy --fast   (a preview: twice as fast, a bigger file)
+      choreo render song.locking.npy --fast   (a preview: faster, a bigger file)
 
       choreo render class.motion.npz --over class.mp4   (the extracted skeleton over its video)
     """
@@ -182,7 +182,7 @@ def render(
                 force=force,
                 progress=lambda done, total: bar.update(task, completed=done),
                 music_offset=offset,
-                preset="ultrafast" if fast else "veryfast",
+                preset="ultrafast" if fast else "stick",
                 **style,
             )
         out.print(str(video))
