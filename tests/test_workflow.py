@@ -359,3 +359,15 @@ def test_extract_trims_a_bvh_calibration_pose_unless_told(shared_data, tmp_path)
         assert r.exit_code == 0, r.output
         frames[name] = len(read_motion(tmp_path / name / "motorica-popping-d01.motion.npz").poses)
     assert frames["auto"] < frames["kept"]
+
+
+def test_generate_fast_renders_a_preview_and_needs_render(song, tmp_path):
+    import cv2
+
+    r = runner.invoke(app, ["generate", str(song), "--style", "popping", "--seed", "0", "--render", "--fast", "-o", str(tmp_path), "-q"])
+    assert r.exit_code == 0, r.output
+    cap = cv2.VideoCapture(str(tmp_path / "song.popping.mp4"))
+    assert int(cap.get(cv2.CAP_PROP_FRAME_COUNT)) == len(np.load(tmp_path / "song.popping.npy"))
+    cap.release()
+    r = runner.invoke(app, ["generate", str(song), "--style", "popping", "--fast", "-o", str(tmp_path / "b")])
+    assert r.exit_code == 1 and "--fast is for the video" in r.output

@@ -67,6 +67,7 @@ def generate_command(
     init_pose: Annotated[Optional[str], typer.Option("--init-pose", help="'random' (a pose-VAE sample) or a dance/pose file whose first frame starts the dance.")] = None,
     render: Annotated[bool, typer.Option("--render", "-r", help="Also render each dance to a stick-figure MP4 whose soundtrack is the song (for a .music.npz: the song it was extracted from, when it is still there).")] = False,
     sheet: Annotated[bool, typer.Option("--sheet", help="Also write a contact sheet of 12 frames, <song>.<style>.png, for a quick look.")] = False,
+    fast: Annotated[bool, typer.Option("--fast", help="With --render: a quick preview video (x264 ultrafast, as `render --fast`): faster, about 3-4x the file size.")] = False,
     out: Annotated[Optional[Path], typer.Option("--out", "-o", help="Output folder (default: here), or a .npy file name for one song.")] = None,
     skip_existing: Annotated[bool, typer.Option("--skip-existing", help="Skip a song whose outputs are all there already (to resume a batch), instead of refusing.")] = False,
     model: ModelOpt = "default",
@@ -103,6 +104,8 @@ def generate_command(
         check_export_options(export, "512x768", 0.05, "body25", None, option="--export")
     if skip_existing and force:
         raise ChoreoError("--skip-existing and --force contradict each other: give one")
+    if fast and not render:
+        raise ChoreoError("--fast is for the video: give it with --render")
     if not (0 <= spread < math.inf):
         raise ChoreoError(f"--spread must be a finite number >= 0, got {spread}")
     if not (0 <= style_strength < math.inf):
@@ -179,14 +182,15 @@ def generate_command(
                 continue
             for spec, npy, mp4, png in todo:
                 try:
-                    _one_dance(api, bar, task, where, song, music, spec, npy, mp4, png, loaded, seed, spread, init_pose, style_strength, force or skip_existing, quiet, export)
+                    _one_dance(api, bar, task, where, song, music, spec, npy, mp4, png, loaded, seed, spread, init_pose, style_strength, force or skip_existing, quiet, export, fast)
                 except ChoreoError as exc:
                     failures.append((str(song) if len(specs) == 1 else f"{song} ({api.style_label(spec)})", str(exc)))
                 bar.advance(task)
     report_batch(failures, total, "dance" if len(specs) > 1 else "song")
 
 
-def _one_dance(api, bar, task, where, song, music, spec, npy, mp4, png, loaded, seed, spread, init_pose, style_strength, force, quiet, export=None) -> None:
+def _one_dance(api, bar, task, where, song, music, spec, npy, mp4, png, loaded, seed, spread, init_pose, style_strength, force, quiet, export=None,
+               fast: bool = False) -> None:
     label = api.style_label(spec)
     bar.update(task, description=f"{where}: {label}: dance")
     dance = api.generate(song, spec, model=loaded, seed=seed, spread=spread, init_pose=init_pose, music=music,
@@ -207,7 +211,8 @@ def _one_dance(api, bar, task, where, song, music, spec, npy, mp4, png, loaded, 
         bar.update(task, description=f"{where}: {label}: video")
         frames = bar.add_task("  frames", total=len(dance.poses), transient=True)
         try:
-            api.render(dance.poses, mp4, music=soundtrack, force=force, progress=lambda d, t: bar.update(frames, completed=d, total=t))
+            api.render(dance.poses, mp4, music=soundtrack, force=force, progress=lambda d, t: bar.update(frames, completed=d, total=t),
+                       preset="ultrafast" if fast else "stick")
         finally:
             bar.remove_task(frames)
         written.append(mp4)
