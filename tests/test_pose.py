@@ -245,6 +245,16 @@ def both_dancers(cache, tmp_path_factory):
     return out, result
 
 
+def _count_scans(monkeypatch) -> list:
+    """A list that grows by one each time a video is scanned (extracted, not read from the cache)."""
+    from choreo.pose import extract
+
+    calls: list = []
+    real_scan = extract._scan
+    monkeypatch.setattr(extract, "_scan", lambda *a, **k: calls.append(1) or real_scan(*a, **k))
+    return calls
+
+
 def _torso_centres(poses: np.ndarray) -> np.ndarray:
     return poses[:, [J["RShoulder"], J["LShoulder"], J["RHip"], J["LHip"]]].mean(1)
 
@@ -313,12 +323,9 @@ def test_fit_style_on_the_video_extracts_once_and_the_style_dances(both_dancers,
     from typer.testing import CliRunner
 
     from choreo.cli import app
-    from choreo.pose import extract
 
     monkeypatch.setenv("CHOREO_CACHE_DIR", str(cache))
-    calls = []
-    real_scan = extract._scan
-    monkeypatch.setattr(extract, "_scan", lambda *a, **k: calls.append(1) or real_scan(*a, **k))
+    calls = _count_scans(monkeypatch)
     runner = CliRunner()
     for n in (1, 2):
         result = runner.invoke(app, ["fit-style", str(TWO_DANCERS), "--name", "coach", "-o", str(tmp_path / f"coach{n}.json"), "-q"])
@@ -441,13 +448,10 @@ def test_the_first_fit_style_extracts_and_caches_the_second_reads_the_cache(tmp_
     from typer.testing import CliRunner
 
     from choreo.cli import app
-    from choreo.pose import extract
 
     video = _cut(TWO_DANCERS, tmp_path / "short.mp4", "-t", "4.5", "-c:v", "libx264", "-preset", "ultrafast", "-c:a", "copy")
     monkeypatch.setenv("CHOREO_CACHE_DIR", str(tmp_path / "cache"))
-    calls = []
-    real_scan = extract._scan
-    monkeypatch.setattr(extract, "_scan", lambda *a, **k: calls.append(1) or real_scan(*a, **k))
+    calls = _count_scans(monkeypatch)
     runner = CliRunner()
     for n in (1, 2):
         result = runner.invoke(app, ["fit-style", str(video), "--name", "c", "-o", str(tmp_path / f"c{n}.json"), "-q"])

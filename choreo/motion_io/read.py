@@ -188,26 +188,19 @@ def extract_motion(
     seen: dict[Path, Path] = {}
     for i, clip in enumerate(clips):
         out_path = motion_output_path(clip, out_dir)
-        if _is_video(clip):
-            try:
+        try:
+            if _is_video(clip):
                 from ..pose.clip import extract_video
 
                 written.extend(extract_video(clip, out_dir, person=person, start=start, end=end, force=force,
                                              claimed=seen).written)
-            except ChoreoError as exc:
-                if single:
-                    raise
-                failures.append((str(clip), str(exc)))
-            if progress:
-                progress(i + 1, len(clips))
-            continue
-        try:
-            if out_path in seen:
-                raise MotionError(f"{clip}: same clip name as {seen[out_path]} (both would write {out_path.name})")
-            check_writable(out_path, force)
-            motion = read_motion(clip, layout=layout, fps=fps, trim_start=trim_start, trim_end=trim_end)
-            written.append(write_motion_features(motion, out_path, force=force))
-            seen[out_path] = clip
+            else:
+                if out_path in seen:
+                    raise MotionError(f"{clip}: same clip name as {seen[out_path]} (both would write {out_path.name})")
+                check_writable(out_path, force)
+                motion = read_motion(clip, layout=layout, fps=fps, trim_start=trim_start, trim_end=trim_end)
+                written.append(write_motion_features(motion, out_path, force=force))
+                seen[out_path] = clip
         except ChoreoError as exc:
             if single:
                 raise

@@ -201,7 +201,6 @@ def frames(info: VideoInfo, first: int = 0, stop: Optional[int] = None, every: i
     before the end the container states (or before ``stop``), the video is truncated or damaged: a
     MotionError at the end.
     """
-    import cv2
 
     cap = _capture(info.path)
     index = -1
