@@ -454,9 +454,10 @@ def test_the_first_fit_style_extracts_and_caches_the_second_reads_the_cache(tmp_
     calls = _count_scans(monkeypatch)
     runner = CliRunner()
     for n in (1, 2):
-        result = runner.invoke(app, ["fit-style", str(video), "--name", "c", "-o", str(tmp_path / f"c{n}.json"), "-q"])
+        result = runner.invoke(app, ["fit-style", str(video), "--name", "c", "-o", str(tmp_path / f"c{n}.json")])
         assert result.exit_code == 0, result.output
         assert len(calls) == 1  # extracted by the first, read back by the second
+        assert "2 dancers seen" in result.output and "--person N" in result.output
     cached = list((tmp_path / "cache" / "poses").glob("*.npz"))
     assert len(cached) == 1
     cached[0].write_bytes(cached[0].read_bytes()[:100])  # a cut cache file: extracted again, no error

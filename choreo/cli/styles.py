@@ -141,8 +141,33 @@ def fit_style_command(
         console.print(f"[yellow]skipped[/] {escape(failure_line(path, reason))}", soft_wrap=True)
     if not quiet:
         console.print(f"[green]wrote[/] {out_path}: style {style.name!r} from {len(style.clips)} clip(s), {style.n_windows} windows")
+        for note in _video_notes(style, person):
+            console.print(note, soft_wrap=True)
     if failures:
         raise typer.Exit(1)
+
+
+def _video_notes(style, person) -> list[str]:
+    """For each video the style was fitted from: which dancer, when others were seen (from the pose cache)."""
+    from ..errors import ChoreoError
+    from ..pose.video import is_video
+
+    notes = []
+    for clip in getattr(style, "clips", []) or []:
+        path = Path(clip.get("path", "") if isinstance(clip, dict) else str(clip))
+        if not (is_video(path) and path.is_file()):
+            continue
+        try:
+            from ..pose import read_video
+
+            poses = read_video(path, person=person)  # the cache the fit just wrote: no second extraction
+        except ChoreoError:
+            continue
+        if len(poses.people) > 1:
+            which = "the largest and most central" if poses.auto else "as --person asked"
+            notes.append(f"{path.name}: {len(poses.people)} dancers seen (1 to {len(poses.people)} from the left); "
+                         f"the style is dancer {poses.chosen[0]}'s, {which} (--person N picks another)")
+    return notes
 
 
 @command("sample-style")
