@@ -514,3 +514,21 @@ def test_one_thread_and_two_threads_find_the_same_dancers(tmp_path, monkeypatch)
         assert both.mean() > 0.9
         torso = np.median(np.linalg.norm(a[both, B["left_shoulder"]] - a[both, B["left_hip"]], axis=-1))
         assert np.median(np.linalg.norm(a[both] - b[both], axis=-1)) < 0.05 * torso  # the same poses
+
+
+def test_a_video_clip_mostly_without_its_dancer_is_refused():
+    from choreo.pose.extract import VideoPoses
+    from choreo.pose.video import VideoInfo
+
+    lm = _constructed_landmarks(T=90).astype(np.float32)
+    vis = np.ones(lm.shape[:2], np.float32)
+    lm[10:80:2] = np.nan  # the dancer lost in every other frame of the middle: 35 of 90 frames missing
+    lm[30:80] = np.nan  # ... and then for 50 frames in a row
+    info = VideoInfo(Path("class.mp4"), 30.0, 90, 640, 480, None, 3.0)
+    poses = VideoPoses(info, [{"number": 1}], [1], True, 0, [lm], [vis])
+    with pytest.raises(MotionError, match="too little of the dancer"):
+        poses.motion(0)
+    lm2 = _constructed_landmarks(T=90).astype(np.float32)
+    lm2[40:45] = np.nan  # a short gap is filled by the readers' rules
+    clip = VideoPoses(info, [{"number": 1}], [1], True, 0, [lm2], [vis]).motion(0)
+    assert len(clip.poses) == 90 and np.isfinite(clip.poses).all() and (clip.confidence[40:45] == 0).all()
