@@ -28,19 +28,9 @@ def _is_motion_input(path: Path) -> bool:
 def _is_video_input(path: Path) -> bool:
     """A dance video (or a still image, refused by the video reader with its reason); an .mp4 or .webm
     that holds only sound is a song."""
-    from ..pose.video import IMAGE_SUFFIXES, has_video_stream, is_video
+    from ..pose.video import IMAGE_SUFFIXES, is_dance_video
 
-    if not path.is_file():
-        return False
-    if path.suffix.lower() in IMAGE_SUFFIXES:
-        return True
-    return is_video(path) and (has_video_stream(path) or not _is_audio(path))
-
-
-def _is_audio(path: Path) -> bool:
-    from ..pose.video import _streams
-
-    return _streams(path).audio_codec is not None
+    return (path.is_file() and path.suffix.lower() in IMAGE_SUFFIXES) or is_dance_video(path)
 
 
 def _split_message(message: str, name: str) -> tuple[str, str]:

@@ -13,6 +13,7 @@ import numpy as np
 
 from ..errors import ChoreoError, MotionError
 from ..io_utils import check_writable
+from ..pose.video import is_video
 from .bvh import _read_bvh
 from .common import MOTION_SUFFIX, Motion, PathLike, Progress, _clip_name
 from .npy import _read_npy
@@ -26,11 +27,9 @@ def read_motion(path: PathLike, layout: Optional[str] = None, fps: Optional[floa
     and trimmed; ``trim_start``/``trim_end`` seconds override the detection (0 keeps every frame), and
     trim clips of any format. ``person`` picks the dancer of a video (default: the largest and most
     central; ``N``: the N-th from the left)."""
-    if _is_video(Path(path)):
+    if is_video(path):
         from ..pose.clip import read_video_motion
 
-        if not Path(path).exists():
-            raise MotionError(f"{path}: no such file or folder")
         motion = read_video_motion(path, person=person)
     else:
         motion = _read_motion(path, layout, fps)
@@ -40,12 +39,6 @@ def read_motion(path: PathLike, layout: Optional[str] = None, fps: Optional[floa
 
         motion = trim_motion(motion, trim_start, trim_end, detect=detect)
     return motion
-
-
-def _is_video(path: Path) -> bool:
-    from ..pose.video import is_video
-
-    return is_video(path)
 
 
 def _read_motion(path: PathLike, layout: Optional[str] = None, fps: Optional[float] = None) -> Motion:
@@ -189,7 +182,7 @@ def extract_motion(
     for i, clip in enumerate(clips):
         out_path = motion_output_path(clip, out_dir)
         try:
-            if _is_video(clip):
+            if is_video(clip):
                 from ..pose.clip import extract_video
 
                 written.extend(extract_video(clip, out_dir, person=person, start=start, end=end, force=force,

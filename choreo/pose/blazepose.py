@@ -16,7 +16,6 @@ The 33 BlazePose landmarks become the 21 choreo joints by :func:`to_choreo_names
 
 from __future__ import annotations
 
-import contextlib
 import os
 import tempfile
 import zipfile
@@ -131,16 +130,12 @@ def task_bundle(cache_dir: Path) -> Path:
             writer.add_feature_output(name=f"output_{i}")
         return bytes(writer.populate()[0])
 
-    bundle.parent.mkdir(parents=True, exist_ok=True)
-    tmp = bundle.with_name(f".{bundle.name}.{os.getpid()}.part")
-    try:
+    from ..io_utils import atomic_path
+
+    with atomic_path(bundle, force=True) as tmp:
         with zipfile.ZipFile(tmp, "w") as z:
             z.writestr("pose_detector.tflite", with_metadata(detector, 127.5, 127.5, 2))
             z.writestr("pose_landmarks_detector.tflite", with_metadata(landmarks, 0.0, 255.0, 5))
-        os.replace(tmp, bundle)
-    finally:
-        with contextlib.suppress(OSError):
-            tmp.unlink()
     return bundle
 
 
@@ -152,19 +147,21 @@ def _landmark_arrays(landmarks, width: float, height: float) -> tuple[np.ndarray
 
 
 class PersonScanner:
-    """Every person in a frame: ``scan(rgb) -> [((33, 2) pixels, (33,) visibility), ...]``."""
+    """Every person in a frame: ``scan(rgb) -> [((33, 2) pixels, (33,) visibility), ...]``.
+
+    MediaPipe's C++ code prints start-up lines on stderr from its own threads: run the models inside
+    :func:`choreo.pose.video.native_stderr_silenced`, as :func:`choreo.pose.read_video` does."""
 
     def __init__(self, cache_dir: Path, max_people: int = 6, min_confidence: float = 0.5):
-        from .video import quiet_stderr
-
         mp = import_mediapipe()
         from mediapipe.tasks.python import BaseOptions, vision
 
         self._mp = mp
-        self._first = True
+        from ..errors import OutputError
+
         try:
             bundle = task_bundle(cache_dir)
-        except OSError:  # the cache cannot be written: build the bundle in a folder of this run
+        except (OSError, OutputError):  # the cache cannot be written: build the bundle in a folder of this run
             self._tmp = tempfile.TemporaryDirectory(prefix="choreo-pose-")
             bundle = task_bundle(Path(self._tmp.name))
         options = vision.PoseLandmarkerOptions(
@@ -174,20 +171,12 @@ class PersonScanner:
             min_pose_detection_confidence=min_confidence,
             min_pose_presence_confidence=min_confidence,
         )
-        with quiet_stderr():  # MediaPipe's C++ start-up lines
-            self._landmarker = vision.PoseLandmarker.create_from_options(options)
+        self._landmarker = vision.PoseLandmarker.create_from_options(options)
 
     def scan(self, rgb: np.ndarray) -> list[tuple[np.ndarray, np.ndarray]]:
-        from .video import quiet_stderr
-
         h, w = rgb.shape[:2]
         image = self._mp.Image(image_format=self._mp.ImageFormat.SRGB, data=np.ascontiguousarray(rgb))
-        if self._first:  # the first inference prints its own start-up lines
-            self._first = False
-            with quiet_stderr():
-                result = self._landmarker.detect(image)
-        else:
-            result = self._landmarker.detect(image)
+        result = self._landmarker.detect(image)
         return [_landmark_arrays(p, w, h) for p in result.pose_landmarks]
 
     def close(self) -> None:
@@ -202,26 +191,15 @@ class PoseTracker:
     """
 
     def __init__(self):
-        from .video import quiet_stderr
-
         import_mediapipe()
         from mediapipe.python.solutions import pose
 
-        self._first = True
-        with quiet_stderr():
-            self._pose = pose.Pose(static_image_mode=False, model_complexity=1, smooth_landmarks=False,
-                                   min_detection_confidence=0.5, min_tracking_confidence=0.5)
+        self._pose = pose.Pose(static_image_mode=False, model_complexity=1, smooth_landmarks=False,
+                               min_detection_confidence=0.5, min_tracking_confidence=0.5)
 
     def track(self, rgb: np.ndarray) -> Optional[tuple[np.ndarray, np.ndarray]]:
-        from .video import quiet_stderr
-
         h, w = rgb.shape[:2]
-        if self._first:
-            self._first = False
-            with quiet_stderr():
-                result = self._pose.process(np.ascontiguousarray(rgb))
-        else:
-            result = self._pose.process(np.ascontiguousarray(rgb))
+        result = self._pose.process(np.ascontiguousarray(rgb))
         if result.pose_landmarks is None:
             return None
         return _landmark_arrays(result.pose_landmarks.landmark, w, h)

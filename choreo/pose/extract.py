@@ -155,15 +155,12 @@ def _save_cached(path: Path, poses: VideoPoses) -> None:
     for k in range(len(poses.chosen)):
         arrays[f"landmarks_{k}"] = poses.landmarks[k].astype(np.float32)
         arrays[f"visibility_{k}"] = poses.visibility[k].astype(np.float32)
-    tmp = path.with_name(f".{path.stem}.{os.getpid()}.part.npz")
-    with contextlib.suppress(OSError):  # a cache that cannot be written is only slower next time
-        path.parent.mkdir(parents=True, exist_ok=True)
-        try:
+    from ..errors import OutputError
+    from ..io_utils import atomic_path
+
+    with contextlib.suppress(OSError, OutputError):  # a cache that cannot be written is only slower next time
+        with atomic_path(path, force=True) as tmp:
             np.savez(tmp, **arrays)
-            os.replace(tmp, path)
-        finally:
-            with contextlib.suppress(OSError):
-                tmp.unlink()
 
 
 def read_video(
@@ -206,7 +203,8 @@ def read_video(
 
 def _extract(info: VideoInfo, key: str, first: int, stop: Optional[int], progress: StageProgress):
     """Scan, choose, track: (people, chosen, landmarks, visibility, frames decoded)."""
-    people, last = _scan(info, first, stop, progress)
+    threads = workers()  # sampled once: the free cores before this extraction's own work
+    people, last = _scan(info, first, stop, progress, threads)
     if not people:
         raise MotionError(f"{info.path}: no person found in the video")
     if key == "auto":
@@ -219,7 +217,7 @@ def _extract(info: VideoInfo, key: str, first: int, stop: Optional[int], progres
             raise MotionError(f"{info.path}: --person {number}, but only {len(people)} dancer(s) were seen "
                               f"(numbered 1 to {len(people)} from the left)")
         chosen = [people[number - 1]]
-    lms, vis, n_frames = _track(info, first, last, chosen, people, progress)
+    lms, vis, n_frames = _track(info, first, last, chosen, people, progress, threads)
     return people, chosen, lms, vis, n_frames
 
 
@@ -288,11 +286,12 @@ def _in_threads(fn, parts: list):
         return [f.result() for f in futures]
 
 
-def _scan(info: VideoInfo, first: int, stop: Optional[int], progress: StageProgress) -> tuple[list[Person], int]:
+def _scan(info: VideoInfo, first: int, stop: Optional[int], progress: StageProgress,
+          threads: int = 1) -> tuple[list[Person], int]:
     every = max(1, int(round(info.fps / SCAN_RATE)))
     end = stop if stop is not None else (info.n_frames or first + 1)
     counter = _Counter(progress, "finding dancers", end - first)  # in video frames, as the tracking pass
-    parts = _segments(first, end, workers(), align=every)
+    parts = _segments(first, end, threads, align=every)
     if stop is None:  # the last part runs to the end of what decodes, whatever the container says
         parts[-1] = (parts[-1][0], None)
     scanners = [PersonScanner(cache_root(), max_people=MAX_PEOPLE) for _ in parts]  # made here: one bundle file
@@ -399,14 +398,14 @@ def _box_size(box: np.ndarray) -> float:
 
 
 def _track(info: VideoInfo, first: int, last: int, chosen: list[Person], people: list[Person],
-           progress: StageProgress) -> tuple[list[np.ndarray], list[np.ndarray], int]:
+           progress: StageProgress, threads: int = 1) -> tuple[list[np.ndarray], list[np.ndarray], int]:
     """The chosen dancers in every frame ``first..last``: in as many contiguous parts as there are
     workers, each part with its own trackers (a tracker finds its dancer again at the start of a part)."""
     n = last - first + 1
     lms = [np.full((n, len(BLAZEPOSE_NAMES), 2), np.nan, np.float32) for _ in chosen]
     vis = [np.zeros((n, len(BLAZEPOSE_NAMES)), np.float32) for _ in chosen]
     counter = _Counter(progress, "tracking", n)
-    parts = _segments(first, last + 1, workers())
+    parts = _segments(first, last + 1, threads)
     ends = _in_threads(lambda a, b: _track_part(info, first, a, b, chosen, people, lms, vis, counter), parts)
     decoded = max(ends) - first  # the container may state more frames than there are
     if decoded < n:

@@ -7,6 +7,7 @@ Frames are decoded by OpenCV's FFmpeg backend; the soundtrack is read and writte
 from __future__ import annotations
 
 import contextlib
+import functools
 import math
 import os
 import re
@@ -41,7 +42,17 @@ class _Streams:
 
 
 def _streams(path: Path) -> _Streams:
-    """What ``ffmpeg -i`` says of a file: a video stream?, the first audio codec, the duration, the comment tag."""
+    """What ``ffmpeg -i`` says of a file: a video stream?, the first audio codec, the duration, the comment tag.
+    Asked once per file version (path, size, mtime): the CLI's input check and the reader share the answer."""
+    try:
+        st = path.stat()
+    except OSError:
+        return _Streams(False, None, None)
+    return _streams_of(str(path), st.st_size, st.st_mtime_ns)
+
+
+@functools.lru_cache(maxsize=64)
+def _streams_of(path: str, size: int, mtime_ns: int) -> _Streams:
     import imageio_ffmpeg
 
     try:
@@ -59,9 +70,14 @@ def _streams(path: Path) -> _Streams:
                     comment.group(1).strip() if comment else "")
 
 
-def has_video_stream(path: os.PathLike | str) -> bool:
-    """Whether a file holds moving pictures (an ``.mp4`` of music only does not: it is a song)."""
-    return _streams(Path(path)).video
+def is_dance_video(path: os.PathLike | str) -> bool:
+    """A file for the video reader: named like a video, and holding moving pictures or at least no sound
+    (so the reader says what is wrong with it). An ``.mp4`` of music only is a song."""
+    path = Path(path)
+    if not (is_video(path) and path.is_file()):
+        return False
+    streams = _streams(path)
+    return streams.video or streams.audio_codec is None
 
 
 @dataclass(frozen=True)
