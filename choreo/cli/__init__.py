@@ -5,7 +5,15 @@ Each submodule registers its commands on the shared typer ``app``.
 
 from __future__ import annotations
 
+import os
 from typing import Annotated
+
+# One thread per math-library pool (OpenMP, OpenBLAS, MKL, hence torch too), unless the environment says
+# otherwise: the commands spread their own work over the cores (the video's parts, ffmpeg, a second process
+# for the music), and a 2-thread BLAS pool on top of that made `generate --render` slower, not faster.
+# Set before numpy or torch is imported; `OMP_NUM_THREADS=2 choreo ...` or `train --threads` override it.
+for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_var, "1")
 
 import typer
 

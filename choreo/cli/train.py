@@ -23,7 +23,7 @@ def train_command(
     resume: Annotated[bool, typer.Option("--resume", help="Continue the run in RUN_DIR exactly where its checkpoint stopped.")] = False,
     no_contrastive: Annotated[bool, typer.Option("--no-contrastive", help="Ablation: train without the contrastive style loss.")] = False,
     cache: Annotated[Optional[Path], typer.Option("--cache", help="Folder for cached music features (default RUN_DIR/cache).")] = None,
-    threads: Annotated[int, typer.Option("--threads", help="Torch threads per process (0 = torch's default).")] = 0,
+    threads: Annotated[int, typer.Option("--threads", help="Torch threads per process (0 = $OMP_NUM_THREADS, which choreo sets to 1 when it is unset).")] = 0,
     quiet: Quiet = False,
 ) -> None:
     """Train a model on coach clips: writes [bold]RUN/model.pt[/] (use it with --model RUN/model.pt), plus checkpoint.pt, train.log, metrics.jsonl.
