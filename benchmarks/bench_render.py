@@ -8,7 +8,8 @@ then backwards to 5400 frames) in model space, as `choreo generate` writes it; t
 4-minute mp3 of the pack (dwm-rumba-06), trimmed to the dance by the renderer. Without the data, a
 synthetic dancing figure and no music. Each row is the whole render_video call (fit, drawing, I420
 conversion, x264, AAC, mux, atomic rename) with the default x264 tuning 'stick' (see choreo.video.STICK_X264),
-veryfast (the default before) and ultrafast (`render --fast`). "draw + I420" rows are the OpenCV part alone. The machine is shared
+in parts at once (the default on 2 or more cores) and as one x264, veryfast (the default before) and
+ultrafast (`render --fast`). "draw + I420" rows are the OpenCV part alone. The machine is shared
 with other jobs (the load average is printed), so the times are upper bounds.
 """
 
@@ -88,14 +89,17 @@ def main() -> None:
     configs = [("draw + I420 of whole frames (no encoding)", draw_only, None),
                ("draw + I420, incremental as render_video (no encoding)", draw_incremental, None)]  # fmt: skip
     with tempfile.TemporaryDirectory() as tmp:
-        for preset in ("stick", "veryfast", "ultrafast"):
+        parts_default = render.auto_parts(len(poses), 30.0)
+        for preset, parts in (("stick", None), ("stick", 1), ("veryfast", None), ("ultrafast", None)):
             for music in (None, song) if song else (None,):
                 name = "'stick' (the default)" if preset == "stick" else preset
-                label = f"render_video, x264 {name}, " + ("music muxed (mp3 -> AAC)" if music else "no music")
-                out = Path(tmp) / f"{preset}-{bool(music)}.mp4"
+                how = (f"in {parts_default} parts at once (the default here)" if parts is None and parts_default > 1
+                       else "one x264 with its own threads")  # fmt: skip
+                label = f"render_video, x264 {name}, {how}, " + ("music muxed (mp3 -> AAC)" if music else "no music")
+                out = Path(tmp) / f"{preset}-{parts}-{bool(music)}.mp4"
 
-                def run(music=music, out=out, preset=preset):
-                    render.render_video(poses, out, music=music, size=size, force=True, preset=preset)
+                def run(music=music, out=out, preset=preset, parts=parts):
+                    render.render_video(poses, out, music=music, size=size, force=True, preset=preset, parts=parts)
 
                 configs.append((label, run, out))
         for label, fn, out in configs:

@@ -10,9 +10,11 @@ written atomically (an interrupted render leaves nothing at the output path).
 from __future__ import annotations
 
 import os
+import contextlib
 import re
 import subprocess
 import tempfile
+import threading
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable, Iterable, Mapping, Optional, Sequence, Union
@@ -256,8 +258,9 @@ def ffmpeg_exe() -> str:
         raise OutputError(f"no ffmpeg binary available (install imageio-ffmpeg): {exc}") from None
 
 
-def probe_audio(music: PathLike) -> None:
-    """Raise AudioError unless ``music`` is a file ffmpeg can read with an audio stream."""
+def probe_audio(music: PathLike) -> str:
+    """The first audio stream of ``music`` as ffmpeg describes it ("aac (LC), 44100 Hz, stereo, ...");
+    AudioError unless it is a file ffmpeg can read with an audio stream."""
     music = Path(music)
     if not music.is_file():
         raise AudioError(f"{music}: no such music file")
@@ -265,8 +268,9 @@ def probe_audio(music: PathLike) -> None:
         [ffmpeg_exe(), "-hide_banner", "-nostdin", "-i", str(music)], capture_output=True, text=True, errors="replace"
     )
     info = result.stderr
-    if re.search(r"Stream #\S+.*: Audio:", info):
-        return
+    stream = re.search(r"Stream #\S+.*: Audio: (.*)", info)
+    if stream:
+        return stream.group(1).strip()
     last = [line.strip() for line in info.splitlines() if line.strip()]
     reason = "no audio stream" if "Stream #" in info else (last[-1] if last else "unreadable")
     raise AudioError(f"{music}: cannot use as music ({reason})")
@@ -298,69 +302,270 @@ def _x264_args(preset: str) -> list[str]:
     return ["-preset", preset]
 
 
+class Soundtrack:
+    """A song's AAC soundtrack, encoded by a background ffmpeg while the dance is still being made.
+
+    Encoding a 3-minute song takes ffmpeg about 1.6 s of CPU. Started early (before the music features
+    and the model, which run on one core), it costs no wall time; :func:`encode_h264` then copies the
+    finished track into the video instead of encoding it alongside x264. ``offset`` as in
+    :func:`render_video` (frame 0 plays at ``offset`` s of the song; negative delays the song). The
+    track lives in a private temp folder, removed by :meth:`close` (or the ``with`` block), also when
+    the run is interrupted. The track is cut to length by the video, so it can be started before the
+    dance's length is known.
+    """
+
+    def __init__(self, music: PathLike, offset: float = 0.0):
+        self.music, self.offset = Path(music), float(offset)
+        aac = _aac(probe_audio(self.music))  # not a song: AudioError now, before anything is made
+        self._dir = tempfile.TemporaryDirectory(prefix="choreo-soundtrack-")
+        self.path = Path(self._dir.name) / "soundtrack.m4a"
+        self._errors = tempfile.TemporaryFile(dir=self._dir.name)
+        cmd = [ffmpeg_exe(), "-hide_banner", "-nostdin", "-loglevel", "error", "-y"]
+        if self.offset > 0:
+            cmd += ["-ss", f"{self.offset:.6f}"]
+        cmd += ["-i", str(self.music), "-map", "0:a:0", "-vn", *aac]
+        if self.offset < 0:
+            cmd += ["-af", f"adelay=delays={int(round(-self.offset * 1000))}:all=1"]
+        cmd += ["-f", "mp4", str(self.path)]
+        self._proc: Optional[subprocess.Popen] = subprocess.Popen(
+            cmd, stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=self._errors)
+        self._done: Optional[Path] = None
+
+    def wait(self) -> Path:
+        """The finished track (waits for ffmpeg); AudioError naming the song when it failed."""
+        if self._done is None:
+            if self._proc is None:
+                raise AudioError(f"{self.music}: the soundtrack was closed")
+            code = self._proc.wait()
+            if code != 0:
+                self._errors.seek(0)
+                lines = [x.strip() for x in self._errors.read().decode(errors="replace").splitlines() if x.strip()]
+                raise AudioError(f"{self.music}: cannot encode the soundtrack ({lines[-1] if lines else f'exit code {code}'})")
+            self._done = self.path
+        return self._done
+
+    def close(self) -> None:
+        if self._proc is not None and self._proc.poll() is None:
+            self._proc.kill()
+            self._proc.wait()
+        self._proc = None
+        self._errors.close()
+        self._dir.cleanup()
+
+    def __enter__(self) -> "Soundtrack":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+
+def _aac(stream: str) -> list[str]:
+    """ffmpeg's AAC settings for a song whose audio stream ``probe_audio`` described: its fast coder (better
+    and much faster at high bitrates than the default, ffmpeg's docs say), 160 kb/s, or 96 kb/s for a mono
+    song: the encoder makes no more of mono, but spends 1.6x the time trying to reach 160 (a 3-minute
+    song: 1.6 s against 1.0 s of CPU, for the same file)."""
+    mono = re.search(r"\bmono\b|\b1 channels\b", stream) is not None
+    return ["-c:a", "aac", "-aac_coder", "fast", "-b:a", "96k" if mono else "160k"]
+
+
+FrameSource = Union[Iterable[np.ndarray], Callable[[int, int], Iterable[np.ndarray]]]
+
+
 def encode_h264(
-    frames: Iterable[np.ndarray],
+    frames: FrameSource,
     out_file: PathLike,
     size: tuple[int, int],
     fps: float,
     total: int,
     preset: str = "stick",
     crf: int = 23,
-    music: Optional[PathLike] = None,
+    music: Union[PathLike, Soundtrack, None] = None,
     music_offset: float = 0.0,
     progress: Progress = None,
     progress_every: int = 30,
     name: Optional[str] = None,
     i420: bool = False,
+    parts: Optional[int] = 1,
 ) -> int:
     """Pipe ``total`` BGR uint8 frames ``(H, W, 3)`` to ffmpeg as an H.264 MP4 at ``out_file`` (the caller
     makes it atomic), with ``music`` muxed in as AAC when given (frame 0 at ``music_offset`` s of the song;
-    negative delays it). With ``i420``, the frames are already I420 (``H * W * 3 / 2`` bytes each, as
+    negative delays it), or copied in when it is a :class:`Soundtrack` (encoded, offset, already).
+    With ``i420``, the frames are already I420 (``H * W * 3 / 2`` bytes each, as
     ``cv2.COLOR_BGR2YUV_I420`` gives). ``preset``: an x264 preset, or "stick" (:data:`STICK_X264`). The one
-    encoder of choreo's videos (render, export). Returns the frame count."""
+    encoder of choreo's videos (render, export, overlay). Returns the frame count.
+
+    ``frames`` is an iterable of the frames, or a function ``frames(start, stop)`` that gives frames
+    ``start`` to ``stop - 1``: then the video is encoded in ``parts`` pieces at once (``None``: one per
+    core, up to 2, for a video of 10 s or more), each by its own single-threaded x264, and the pieces are
+    joined without re-encoding. On 2 cores this is about 1.3x faster than one x264 with its own threads,
+    whose lookahead runs on one core, and uses less CPU (benchmarks/bench_render.py).
+    """
     x264 = _x264_args(preset)
-    w, h = size
-    cmd = [ffmpeg_exe(), "-hide_banner", "-nostdin", "-loglevel", "error", "-y",
-           "-f", "rawvideo", "-pix_fmt", "yuv420p", "-s", f"{w}x{h}", "-r", _fps_arg(fps), "-i", "pipe:0"]  # fmt: skip
-    if music is not None:
+    if callable(frames):
+        parts = auto_parts(total, fps) if parts is None else max(1, min(int(parts), total))
+    else:
+        parts = 1
+    if parts > 1:
+        _encode_parts(frames, Path(out_file), size, fps, total, x264, crf, music, music_offset, progress,
+                      progress_every, name or str(out_file), i420, parts)
+        return total
+    cmd = _video_input(size, fps)
+    if isinstance(music, Soundtrack):  # already encoded (and offset): copied in
+        cmd += ["-i", str(music.wait()), "-map", "0:v:0", "-map", "1:a:0", "-c:a", "copy"]
+    elif music is not None:
         if music_offset > 0:
             cmd += ["-ss", f"{music_offset:.6f}"]
-        cmd += ["-i", str(music)]
-    cmd += ["-map", "0:v:0"]
-    if music is not None:
-        cmd += ["-map", "1:a:0", "-c:a", "aac", "-aac_coder", "fast", "-b:a", "160k"]  # fast: better and much faster at high bitrates (ffmpeg docs)
+        cmd += ["-i", str(music), "-map", "0:v:0", "-map", "1:a:0", *_aac(probe_audio(music))]
         if music_offset < 0:
             cmd += ["-af", f"adelay=delays={int(round(-music_offset * 1000))}:all=1"]
+    else:
+        cmd += ["-map", "0:v:0"]
     cmd += ["-c:v", "libx264", *x264, "-crf", str(int(crf)), "-pix_fmt", "yuv420p",
             "-t", f"{total / fps:.6f}", "-movflags", "+faststart", "-f", "mp4", str(out_file)]  # fmt: skip
-    with tempfile.TemporaryFile() as errors:
-        proc = subprocess.Popen(cmd, stdin=subprocess.PIPE, stdout=subprocess.DEVNULL, stderr=errors)
-        try:
-            for t, frame in enumerate(frames):
-                # OpenCV's I420 conversion (BT.601, limited range, as ffmpeg assumes) is much cheaper
-                # than letting ffmpeg convert BGR, and halves the bytes through the pipe.
-                proc.stdin.write(frame if i420 else cv2.cvtColor(frame, cv2.COLOR_BGR2YUV_I420).data)
-                if progress and (t % progress_every == progress_every - 1 or t == total - 1):
-                    progress(t + 1, total)
-            proc.stdin.close()
-        except BrokenPipeError:
-            pass
-        except BaseException:
-            proc.kill()
-            proc.wait()
-            raise
-        code = proc.wait()
-        if code != 0:
-            errors.seek(0)
-            lines = [x.strip() for x in errors.read().decode(errors="replace").splitlines() if x.strip()]
-            raise OutputError(f"{name or out_file}: ffmpeg failed ({lines[-1] if lines else f'exit code {code}'})")
+    stream = frames(0, total) if callable(frames) else frames
+
+    def report(done: int) -> None:
+        if progress and (done % progress_every == 0 or done == total):
+            progress(done, total)
+
+    _Encoder(cmd, name or str(out_file)).run(stream, i420, report)
     return total
+
+
+def auto_parts(total: int, fps: float) -> int:
+    """Pieces :func:`encode_h264` splits a video of ``total`` frames into: one per core, up to 2, from 10 s."""
+    try:
+        cores = len(os.sched_getaffinity(0))
+    except AttributeError:  # not on Linux
+        cores = os.cpu_count() or 1
+    return 1 if total < 10 * fps else max(1, min(2, cores))
+
+
+def _video_input(size: tuple[int, int], fps: float) -> list[str]:
+    w, h = size
+    return [ffmpeg_exe(), "-hide_banner", "-nostdin", "-loglevel", "error", "-y",
+            "-f", "rawvideo", "-pix_fmt", "yuv420p", "-s", f"{w}x{h}", "-r", _fps_arg(fps), "-i", "pipe:0"]  # fmt: skip
+
+
+def _ffmpeg_failed(name: str, errors, code: int) -> OutputError:
+    errors.seek(0)
+    lines = [x.strip() for x in errors.read().decode(errors="replace").splitlines() if x.strip()]
+    return OutputError(f"{name}: ffmpeg failed ({lines[-1] if lines else f'exit code {code}'})")
+
+
+class _Encoder:
+    """One ffmpeg process fed raw frames on its stdin; :meth:`kill` may be called from another thread."""
+
+    def __init__(self, cmd: list[str], name: str):
+        self.cmd, self.name = cmd, name
+        self.proc: Optional[subprocess.Popen] = None
+        self.killed = False
+
+    def run(self, frames: Iterable[np.ndarray], i420: bool, report: Callable[[int], None]) -> None:
+        with tempfile.TemporaryFile() as errors:
+            self.proc = proc = subprocess.Popen(self.cmd, stdin=subprocess.PIPE, stdout=subprocess.DEVNULL, stderr=errors)
+            if self.killed:
+                self.kill()
+            try:
+                for t, frame in enumerate(frames, 1):
+                    # OpenCV's I420 conversion (BT.601, limited range, as ffmpeg assumes) is much cheaper
+                    # than letting ffmpeg convert BGR, and halves the bytes through the pipe.
+                    proc.stdin.write(frame if i420 else cv2.cvtColor(frame, cv2.COLOR_BGR2YUV_I420).data)
+                    report(t)
+                proc.stdin.close()
+            except BrokenPipeError:
+                pass
+            except BaseException:
+                self.kill()
+                raise
+            code = proc.wait()
+            if code != 0:
+                raise _ffmpeg_failed(self.name, errors, code)
+
+    def kill(self) -> None:
+        self.killed = True
+        if self.proc is not None and self.proc.poll() is None:
+            self.proc.kill()
+            self.proc.wait()
+
+
+def _encode_parts(make, out_file: Path, size, fps, total, x264, crf, music, music_offset, progress, progress_every,
+                  name: str, i420: bool, parts: int) -> None:
+    """:func:`encode_h264` in ``parts`` pieces: one thread per piece draws its frames (OpenCV and the pipe
+    writes release the GIL) into its own single-threaded x264; then ffmpeg's concat demuxer joins the
+    pieces and the soundtrack into ``out_file`` without re-encoding. A song given as a file is encoded
+    meanwhile, as a :class:`Soundtrack`."""
+    bounds = np.linspace(0, total, parts + 1).round().astype(int).tolist()
+    with contextlib.ExitStack() as stack:
+        folder = Path(stack.enter_context(tempfile.TemporaryDirectory(prefix="choreo-parts-")))
+        if music is not None and not isinstance(music, Soundtrack):
+            music = stack.enter_context(Soundtrack(music, music_offset))
+        files = [folder / f"part{k}.mp4" for k in range(parts)]
+        encoders = [_Encoder(_video_input(size, fps) + ["-map", "0:v:0", "-c:v", "libx264", *x264, "-threads", "1",
+                                                        "-crf", str(int(crf)), "-pix_fmt", "yuv420p", "-f", "mp4", str(f)], name)
+                    for f in files]  # fmt: skip
+        done = [0] * parts
+        failures: list[BaseException] = []
+        shown = [0]
+
+        def report() -> None:
+            n = sum(done)
+            if progress and (n - shown[0] >= progress_every or n == total):
+                shown[0] = n
+                progress(n, total)
+
+        def work(k: int) -> None:
+            def count(t: int) -> None:
+                done[k] = t
+            try:
+                encoders[k].run(make(bounds[k], bounds[k + 1]), i420, count)
+            except BaseException as exc:  # noqa: BLE001 - handed to the main thread
+                failures.append(exc)
+                for other in encoders:
+                    other.kill()
+
+        threads = [threading.Thread(target=work, args=(k,), name=f"choreo-encode-{k}", daemon=True) for k in range(1, parts)]
+        try:
+            for thread in threads:
+                thread.start()
+
+            def count_main(t: int) -> None:
+                done[0] = t
+                report()
+
+            encoders[0].run(make(bounds[0], bounds[1]), i420, count_main)
+            for thread in threads:
+                while thread.is_alive():
+                    thread.join(0.1)
+                    report()
+        except BaseException:
+            for encoder in encoders:
+                encoder.kill()
+            for thread in threads:
+                thread.join()
+            raise
+        if failures:
+            raise failures[0]
+        report()
+        listing = folder / "parts.txt"
+        listing.write_text("".join(f"file '{f.as_posix()}'\n" for f in files))
+        cmd = [ffmpeg_exe(), "-hide_banner", "-nostdin", "-loglevel", "error", "-y",
+               "-f", "concat", "-safe", "0", "-i", str(listing)]  # fmt: skip
+        if music is not None:
+            cmd += ["-i", str(music.wait()), "-map", "0:v:0", "-map", "1:a:0"]
+        else:
+            cmd += ["-map", "0:v:0"]
+        cmd += ["-c", "copy", "-t", f"{total / fps:.6f}", "-movflags", "+faststart", "-f", "mp4", str(out_file)]
+        with tempfile.TemporaryFile() as errors:
+            code = subprocess.run(cmd, stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=errors).returncode
+            if code != 0:
+                raise _ffmpeg_failed(name, errors, code)
 
 
 def render_video(
     poses: np.ndarray,
     out_path: PathLike,
-    music: Optional[PathLike] = None,
+    music: Union[PathLike, Soundtrack, None] = None,
     fps: float = 30.0,
     size: tuple[int, int] = (640, 480),
     colors=None,
@@ -372,15 +577,18 @@ def render_video(
     follow: bool = False,
     preset: str = "stick",
     crf: int = 23,
+    parts: Optional[int] = None,
 ) -> Path:
     """Render ``poses (T, 21, 2)`` (y up, at ``fps``) to an H.264 MP4 of T frames, T/fps seconds.
 
     ``music``: a song muxed in as AAC, in sync (frame 0 plays at ``music_offset`` seconds of the song;
-    a negative offset delays the song), trimmed to the dance's length. ``colors``: left/right/centre
+    a negative offset delays the song), trimmed to the dance's length; or a :class:`Soundtrack` of it
+    started earlier. ``colors``: left/right/centre
     RGB (mapping or 3-sequence, strings like '#ff8800' allowed); ``background`` RGB; ``line_width`` in
     pixels (default 3 at 480 lines). ``follow``: the camera follows the dancer across the floor (the
     1-second average of the hips stays centred; still one scale for the whole clip). ``preset``: "stick" (x264 tuned for stick figures,
-    :data:`STICK_X264`) or an x264 preset such as "ultrafast" for a quick preview. Refuses to overwrite ``out_path`` unless ``force``. Calls
+    :data:`STICK_X264`) or an x264 preset such as "ultrafast" for a quick preview. ``parts``: pieces
+    encoded at once (:func:`encode_h264`; None: one per core, up to 2). Refuses to overwrite ``out_path`` unless ``force``. Calls
     ``progress(done, total)`` as frames are written. Returns ``out_path``.
     """
     p = _following(_check_poses(poses), fps, follow)
@@ -388,7 +596,10 @@ def render_video(
     if not (np.isfinite(fps) and 1 <= fps <= 240):
         raise OutputError(f"fps must be between 1 and 240, got {fps}")
     _x264_args(preset)  # an unknown preset fails before any work
-    if music is not None:
+    if isinstance(music, Soundtrack):
+        if music_offset:
+            raise OutputError("music_offset: give the offset to the Soundtrack, which applies it")
+    elif music is not None:
         probe_audio(music)
     out_path = Path(out_path)
     if out_path.suffix.lower() != ".mp4":
@@ -396,10 +607,14 @@ def render_video(
     rgb = _colors(colors)
     fit = fit_frame(p, (w, h))
     lw = line_width or default_line_width((w, h))
-    frames = _video_frames(fit.to_pixels(p), (w, h), rgb, parse_color(background), lw, fit.head_radius_px)
+    pixels, bg = fit.to_pixels(p), parse_color(background)
+
+    def frames(start: int, stop: int) -> Iterable[np.ndarray]:
+        return _video_frames(pixels[start:stop], (w, h), rgb, bg, lw, fit.head_radius_px)
+
     with atomic_path(out_path, force) as tmp:
         encode_h264(frames, tmp, (w, h), fps, len(p), preset=preset, crf=crf, music=music,
-                    music_offset=music_offset, progress=progress, name=str(out_path), i420=True)
+                    music_offset=music_offset, progress=progress, name=str(out_path), i420=True, parts=parts)
     return out_path
 
 

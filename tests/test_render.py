@@ -304,3 +304,113 @@ def test_x264_presets_are_checked_and_the_default_is_the_stick_tuning(dance, tmp
     assert render._x264_args("veryfast") == ["-preset", "veryfast"]
     out = render.render_video(dance, tmp_path / "b.mp4", preset="veryfast")
     assert imageio_ffmpeg.count_frames_and_secs(str(out))[0] == FRAMES
+
+
+# ------------------------------------------------------------------ parts and soundtracks (issue 13 speed)
+
+
+def _moving_dance(frames: int) -> np.ndarray:
+    """A figure whose arms swing at 0.7 Hz and that sways, so neighbouring frames differ."""
+    t = np.arange(frames) / 30.0
+    poses = np.zeros((frames, 21, 2), np.float32)
+    poses[:, :, 1] = np.linspace(-1.5, 1.2, 21)[None]
+    poses[:, :, 0] = (0.4 * np.sin(2 * np.pi * 0.7 * t)[:, None] * np.linspace(-1, 1, 21)[None]
+                      + 0.2 * np.sin(2 * np.pi * 0.13 * t)[:, None])  # fmt: skip
+    return poses
+
+
+def _click_song(path: Path, seconds: float, sr: int = 22050) -> np.ndarray:
+    """A WAV of short clicks every 0.5 s from 0.25 s; returns the click times."""
+    from choreo.synth import write_wav
+
+    clicks = np.arange(0.25, seconds - 0.1, 0.5)
+    audio = np.zeros(int(seconds * sr), np.float32)
+    for c in clicks:
+        i = int(round(c * sr))
+        audio[i : i + 40] = np.hanning(40) * 0.9
+    write_wav(path, audio, sr)
+    return clicks
+
+
+def _decoded_audio(path: Path, sr: int = 22050) -> np.ndarray:
+    raw = subprocess.run([imageio_ffmpeg.get_ffmpeg_exe(), "-v", "error", "-i", str(path), "-map", "0:a:0", "-ac", "1",
+                          "-ar", str(sr), "-f", "s16le", "-"], capture_output=True, check=True).stdout  # fmt: skip
+    return np.frombuffer(raw, np.int16).astype(np.float32) / 32768
+
+
+def _click_times(audio: np.ndarray, sr: int = 22050) -> np.ndarray:
+    """Onsets of the clicks in decoded audio: the first sample of each burst above a quarter of the peak."""
+    loud = np.abs(audio) > 0.25 * np.abs(audio).max()
+    starts = np.flatnonzero(loud[1:] & ~loud[:-1]) + 1
+    keep = np.concatenate([[True], np.diff(starts) > 0.1 * sr]) if len(starts) else starts.astype(bool)
+    return starts[keep] / sr
+
+
+def test_a_video_in_parts_has_every_frame_in_order(tmp_path):
+    """encode_h264 in 2 parts (render's default on 2 cores for 10 s or more): one frame per dance frame,
+    each the drawing of its own frame (not a neighbour's), across the join between the parts too."""
+    frames = 330
+    poses = _moving_dance(frames)
+    out = render.render_video(poses, tmp_path / "parts.mp4", parts=2)
+    one = render.render_video(poses, tmp_path / "one.mp4", parts=1)
+    decoded, single = _frames(out), _frames(one)
+    assert len(decoded) == len(single) == frames
+    size = (640, 480)
+    for t in [0, 1, 100, frames // 2 - 1, frames // 2, frames // 2 + 1, 250, frames - 1]:
+        expected = [render.render_frame(poses, k, size).astype(np.int16) for k in (t - 1, t, t + 1) if 0 <= k < frames]
+        errors = [np.abs(decoded[t].astype(np.int16) - e).mean() for e in expected]
+        own = errors[1] if t > 0 else errors[0]
+        assert own == min(errors) and own < 2.0, (t, errors)
+        assert np.abs(decoded[t].astype(np.int16) - single[t].astype(np.int16)).mean() < 2.0
+    assert not list(tmp_path.glob(".*part*"))
+
+
+@pytest.mark.parametrize("offset", [0.0, 1.0, -0.5])
+def test_soundtrack_and_parts_keep_the_music_in_sync(tmp_path, offset):
+    """The song encoded beforehand (Soundtrack, as `generate --render` does) or beside the parts is where it
+    is when ffmpeg encodes it with the video in one go: the clicks land within 3 ms of their times."""
+    seconds = 12.0
+    clicks = _click_song(tmp_path / "clicks.wav", seconds + 2)
+    poses = _moving_dance(int(seconds * 30))
+    videos = {"one": render.render_video(poses, tmp_path / "one.mp4", music=tmp_path / "clicks.wav", music_offset=offset, parts=1),
+              "parts": render.render_video(poses, tmp_path / "parts.mp4", music=tmp_path / "clicks.wav", music_offset=offset, parts=2)}  # fmt: skip
+    with render.Soundtrack(tmp_path / "clicks.wav", offset) as track:
+        videos["soundtrack"] = render.render_video(poses, tmp_path / "track.mp4", music=track, parts=1)
+        videos["soundtrack+parts"] = render.render_video(poses, tmp_path / "track-parts.mp4", music=track, parts=2)
+    expected = clicks - offset
+    expected = expected[(expected > 0.05) & (expected < seconds - 0.1)]
+    for name, video in videos.items():
+        assert _audio_seconds(video) == pytest.approx(seconds, abs=0.06), name
+        found = _click_times(_decoded_audio(video))
+        assert len(found) == len(expected), (name, found, expected)
+        assert np.abs(found - expected).max() < 0.003, (name, np.abs(found - expected).max())
+
+
+def test_soundtrack_errors_are_one_line_and_leave_nothing(tmp_path, monkeypatch):
+    import tempfile
+
+    monkeypatch.setattr(tempfile, "tempdir", str(tmp_path / "tmp"))
+    (tmp_path / "tmp").mkdir()
+    (tmp_path / "fake.wav").write_bytes(b"not audio at all" * 100)
+    with pytest.raises(AudioError, match=r"fake\.wav: cannot use as music"):
+        render.Soundtrack(tmp_path / "fake.wav")
+    good = tmp_path / "good.wav"
+    _click_song(good, 3.0)
+    # ffmpeg failing on a song it could open (here: settings it refuses): one line when the video needs it
+    monkeypatch.setattr(render, "_aac", lambda stream: ["-c:a", "aac", "-b:a", "not-a-bitrate"])
+    with pytest.raises(AudioError, match=r"good\.wav: cannot encode the soundtrack \(.+\)$"), render.Soundtrack(good) as track:
+        render.render_video(_moving_dance(60), tmp_path / "x.mp4", music=track, parts=1)
+    monkeypatch.undo()
+    monkeypatch.setattr(tempfile, "tempdir", str(tmp_path / "tmp"))
+    assert not (tmp_path / "x.mp4").exists() and not list(tmp_path.glob(".*part*"))
+    assert list((tmp_path / "tmp").iterdir()) == []  # no soundtrack folder left behind
+    with render.Soundtrack(good) as track, pytest.raises(OutputError, match="give the offset to the Soundtrack"):
+        render.render_video(_moving_dance(60), tmp_path / "x.mp4", music=track, music_offset=1.0)
+
+
+def test_a_mono_song_gets_a_mono_bitrate(tmp_path):
+    """96 kb/s for mono (the encoder makes no more of it), 160 kb/s otherwise."""
+    assert render._aac("pcm_s16le ([1][0][0][0] / 0x0001), 22050 Hz, mono, s16, 352 kb/s")[-1] == "96k"
+    assert render._aac("vorbis, 44100 Hz, stereo, fltp, 112 kb/s")[-1] == "160k"
+    _click_song(tmp_path / "mono.wav", 3.0)
+    assert "mono" in render.probe_audio(tmp_path / "mono.wav")
