@@ -22,7 +22,7 @@ from typing import Callable, Iterable, Optional, Sequence, Union
 import numpy as np
 
 from . import __version__
-from .errors import ChoreoError, MotionError, OutputError, StyleError
+from .errors import AudioError, ChoreoError, ModelError, MotionError, OutputError, StyleError
 
 Progress = Optional[Callable[[int, int], None]]
 StyleSpec = Union[str, os.PathLike, "Style", Sequence[tuple[str, float]]]  # noqa: F821
@@ -304,14 +304,33 @@ class Dance:
         return path
 
 
-def load_music(song: Union[str, os.PathLike], progress: Progress = None):
-    """A song file, or a ``.music.npz`` written by ``choreo extract`` -> MusicFeatures."""
+def load_music(song: Union[str, os.PathLike], progress: Progress = None, harmony: bool = True):
+    """A song file, or a ``.music.npz`` written by ``choreo extract`` -> MusicFeatures.
+
+    ``harmony=False`` reads a song without its chroma and pitch channels, which the motion-graph model
+    does not use (``model.uses_harmony``); :func:`add_harmony` completes it for a model that does."""
     from .audio import MusicFeatures, extract_music
 
     song = Path(song)
     if song.name.endswith(MUSIC_SUFFIX):
         return MusicFeatures.load(song)
-    return extract_music(song, progress=progress)
+    return extract_music(song, progress=progress, harmony=harmony)
+
+
+def add_harmony(music, progress: Progress = None):
+    """MusicFeatures read with ``harmony=False`` -> with the chroma and pitch channels, from its song file."""
+    if getattr(music, "harmony", True):
+        return music
+    from .audio import add_harmony as complete
+    from .audio import load_audio
+
+    if not music.source or not Path(music.source).is_file():
+        raise AudioError(f"{music.source or 'the song'}: not there any more, so its harmony cannot be read")
+    audio = load_audio(music.source)  # its errors name the file
+    try:
+        return complete(music, audio, progress=progress)
+    except AudioError as exc:
+        raise AudioError(f"{music.source}: {exc}") from None
 
 
 def _init_pose(init_pose, model, rng: np.random.Generator, style_embedding: Optional[np.ndarray] = None) -> np.ndarray:
@@ -411,7 +430,12 @@ def generate(
     source = getattr(model, "choreo_source", "?")
     if hasattr(model, "with_style"):  # families that dance real moves add a user style's own clips
         model = model.with_style(style_obj)
-    music = music if music is not None else load_music(song)
+    from .generators.base import uses_harmony
+
+    music = music if music is not None else load_music(song, harmony=uses_harmony(model))
+    if not getattr(music, "harmony", True) and uses_harmony(model):
+        raise ModelError(f"{song}: the music was read without harmony (chroma, pitch), which this model "
+                         "uses: read it with load_music(song) (harmony=True), or api.add_harmony(music)")
     if seed is None:
         seed = secrets.randbits(31)
     draw_seed = song_seed(seed, seed_salt) if seed_salt is not None else int(seed)

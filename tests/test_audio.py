@@ -438,3 +438,117 @@ def test_numba_cache_dir_given_by_the_user_is_kept(tmp_path):
     out = _configure_in_fresh_process({"NUMBA_CACHE_DIR": str(tmp_path / "mine"), "XDG_CACHE_HOME": str(tmp_path / "x")}, tmp_path)
     assert out["got"] == out["env"] == out["numba"] == str(tmp_path / "mine") and out["ok"]
     assert not (tmp_path / "x").exists()
+
+
+# ------------------------------------------------------------------------ the second process (MusicReader)
+
+
+def _features_equal(a: MusicFeatures, b: MusicFeatures) -> bool:
+    return (np.array_equal(a.features, b.features) and np.array_equal(a.beat_times, b.beat_times)
+            and a.tempo == b.tempo and a.source == b.source and a.source_sha256 == b.source_sha256)  # fmt: skip
+
+
+def test_music_reader_gives_what_reading_here_gives(tmp_path):
+    """Songs read ahead in the helper process come back identical, with their progress, in the order asked;
+    a song queued but never asked for (skipped) is dropped; a song never queued is read here."""
+    from choreo.api import load_music
+    from choreo.audio.reader import MusicReader
+
+    songs = []
+    for k, bpm in enumerate((100, 128, 90)):
+        songs.append(synth.write_wav(tmp_path / f"s{k}.wav", synth.example_song(seconds=6.0, bpm=bpm, sr=22050, seed=k), 22050))
+    here = [load_music(s) for s in songs]
+    with MusicReader(load_music, enabled=True) as reader:
+        assert reader.running
+        seen = []
+        reader.ahead(songs[0])
+        reader.ahead(songs[1])
+        first = reader.read(songs[0], progress=lambda d, t: seen.append((d, t)))
+        assert _features_equal(first, here[0]) and seen and seen[-1] == (len(here[0].features),) * 2
+        assert _features_equal(reader.read(songs[2]), here[2])  # never queued: read in this process
+        reader.ahead(songs[2])
+        assert _features_equal(reader.read(songs[2]), here[2])  # songs[1] was queued, never asked for: dropped
+        proc = reader._proc
+    assert not reader.running
+    with pytest.raises(ValueError, match="closed"):  # the helper was ended, reaped and closed
+        proc.is_alive()
+
+
+def test_music_reader_passes_errors_on_and_survives_its_helper_dying(tmp_path):
+    from choreo.api import load_music
+    from choreo.audio.reader import MusicReader
+
+    fake = tmp_path / "fake.mp3"
+    fake.write_bytes(b"ID3 but not really" * 50)
+    good = synth.write_wav(tmp_path / "good.wav", synth.example_song(seconds=4.0, sr=22050), 22050)
+    with pytest.raises(AudioError) as here:
+        load_music(fake)
+    with MusicReader(load_music, enabled=True) as reader:
+        reader.ahead(fake)
+        with pytest.raises(AudioError) as there:
+            reader.read(fake)
+        assert str(there.value) == str(here.value)
+        reader.ahead(good)
+        reader._proc.kill()  # the helper dies (OOM killer, a stray kill): the song is read here instead
+        assert _features_equal(reader.read(good), load_music(good))
+        assert not reader.running
+    with MusicReader(load_music, enabled=False) as reader:  # one core, or no fork: everything here
+        reader.ahead(good)
+        assert not reader.running and _features_equal(reader.read(good), load_music(good))
+
+
+# ------------------------------------------------------------------------------- rhythm first, harmony later
+
+
+def test_features_without_harmony_are_the_rhythm_channels_and_harmony_completes_them(monkeypatch, song, song_features):
+    """harmony=False leaves chroma and pitch at 0 and every other channel as it is; add_harmony then gives
+    the one-pass features bit for bit (also over several chunks); such features are not saved."""
+    from choreo.audio.features import CHROMA, PITCH
+
+    rhythm = audio.music_features(song, SR, harmony=False)
+    assert not rhythm.harmony and song_features.harmony
+    rest = np.ones(audio.NUM_FEATURES, bool)
+    rest[CHROMA], rest[PITCH] = False, False
+    assert np.array_equal(rhythm.features[:, rest], song_features.features[:, rest])
+    assert not rhythm.features[:, ~rest].any() and song_features.features[:, CHROMA].any()
+    assert np.array_equal(rhythm.beat_times, song_features.beat_times) and rhythm.tempo == song_features.tempo
+    full = audio.add_harmony(rhythm, song, SR)
+    assert full.harmony and np.array_equal(full.features, song_features.features)
+    monkeypatch.setattr(audio.features, "CHUNK_SECONDS", 3.0)
+    calls = []
+    chunked = audio.add_harmony(audio.music_features(song, SR, harmony=False, progress=lambda d, t: calls.append((d, t))), song, SR)
+    assert calls == [(90, 240), (180, 240), (240, 240)]  # without harmony the rhythm pass reports
+    assert np.array_equal(chunked.features, audio.music_features(song, SR).features)
+    with pytest.raises(AudioError, match="without harmony"):
+        rhythm.save("x.music.npz")
+    with pytest.raises(AudioError, match="not the same song"):
+        audio.add_harmony(rhythm, song[: len(song) // 2], SR)
+
+
+def test_the_motion_graph_reads_no_harmony_and_dances_the_same(tmp_path):
+    """The default (motion-graph) model does not read chroma or pitch: its dance from the rhythm channels
+    alone is the dance from all 36, bit for bit. A model that reads them refuses rhythm-only music."""
+    import choreo
+    from choreo.api import add_harmony, load_music
+    from choreo.audio.reader import MusicReader
+    from choreo.errors import ModelError
+    from choreo.generators.base import uses_harmony
+
+    path = synth.write_wav(tmp_path / "song.wav", synth.example_song(seconds=10.0, bpm=110, sr=22050, seed=4), 22050)
+    graph = choreo.load_model("default")
+    assert not uses_harmony(graph)
+    full, rhythm = load_music(path), load_music(path, harmony=False)
+    a = choreo.generate(path, "locking", model=graph, seed=3, music=full)
+    b = choreo.generate(path, "locking", model=graph, seed=3, music=rhythm)
+    c = choreo.generate(path, "locking", model=graph, seed=3)  # reads the song itself, without harmony
+    assert np.array_equal(a.poses, b.poses) and np.array_equal(a.poses, c.poses)
+    gendance = choreo.load_model("gendance-v1")
+    assert uses_harmony(gendance)
+    with pytest.raises(ModelError, match="without harmony"):
+        choreo.generate(path, "locking", model=gendance, seed=3, music=rhythm)
+    assert np.array_equal(add_harmony(rhythm).features, full.features)
+    with MusicReader(load_music, add_harmony, enabled=True) as reader:  # queued before the model was known
+        reader.ahead(path, harmony=False)
+        assert np.array_equal(reader.read(path, harmony=True).features, full.features)
+        reader.ahead(path, harmony=False)
+        assert not reader.read(path, harmony=False).harmony

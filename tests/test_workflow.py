@@ -51,14 +51,20 @@ def test_style_names_accept_case_and_hyphens_and_suggest(song, tmp_path):
 def test_several_styles_in_one_call_read_the_music_once(song, tmp_path, monkeypatch):
     import choreo.api as api
 
-    calls = []
+    calls = tmp_path / "calls.txt"  # a file: the music may be read in the helper process
     real = api.load_music
-    monkeypatch.setattr(api, "load_music", lambda s, **kw: calls.append(s) or real(s, **kw))
+
+    def counted(s, **kw):
+        with calls.open("a") as f:
+            f.write(f"{s}\n")
+        return real(s, **kw)
+
+    monkeypatch.setattr(api, "load_music", counted)
     r = runner.invoke(app, ["generate", str(song), "--style", "popping,waltz", "--style", "locking", "--seed", "2", "-q", "-o", str(tmp_path)])
     assert r.exit_code == 0, r.output
     for name in ("popping", "waltz", "locking"):
         assert _meta(tmp_path / f"song.{name}.npy")["style"] == name
-    assert len(calls) == 1
+    assert calls.read_text().splitlines() == [str(song)]
     r = runner.invoke(app, ["generate", str(song), "--style", "popping", "--style", "popping", "-o", str(tmp_path)])
     assert r.exit_code == 1 and "twice" in r.output
 
@@ -371,3 +377,86 @@ def test_generate_fast_renders_a_preview_and_needs_render(song, tmp_path):
     cap.release()
     r = runner.invoke(app, ["generate", str(song), "--style", "popping", "--fast", "-o", str(tmp_path / "b")])
     assert r.exit_code == 1 and "--fast is for the video" in r.output
+
+
+# ------------------------------------------------------------------ the fast path of `generate --render`
+
+
+def _choreo(*args, **kw):
+    """The real command in a fresh process (one thread at the start, so the music helper process runs)."""
+    import os
+    import subprocess
+    import sys
+
+    env = dict(os.environ, PYTHONPATH=str(Path(__file__).resolve().parents[1]))
+    return subprocess.Popen([sys.executable, "-m", "choreo.cli", *args], env=env, stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True, **kw)  # fmt: skip
+
+
+def _processes_mentioning(text: str) -> list[int]:
+    found = []
+    for proc in Path("/proc").iterdir():
+        try:
+            if proc.name.isdigit() and text in (proc / "cmdline").read_bytes().decode(errors="replace"):
+                found.append(int(proc.name))
+        except OSError:
+            continue
+    return found
+
+
+def test_generate_render_of_two_songs_in_a_fresh_process_is_the_api_dance_with_its_song(tmp_path):
+    """Issue 13 speed: the music read in a second process, the song's AAC encoded beforehand and copied in,
+    the video in two parts: the same dances as the Python API makes in one process, bit for bit, and
+    videos of the dance's length with the song in them."""
+    import choreo
+    from choreo.synth import example_song, write_wav
+
+    songs = [write_wav(tmp_path / f"{name}.wav", example_song(seconds=12, bpm=bpm, sr=22050, seed=k), 22050)
+             for k, (name, bpm) in enumerate((("one", 118), ("two", 96)))]  # fmt: skip
+    proc = _choreo("generate", *map(str, songs), "--style", "locking", "--seed", "5", "--render", "-o", str(tmp_path / "out"), "-q")
+    _, err = proc.communicate(timeout=300)
+    assert proc.returncode == 0, err
+    assert err == ""
+    model = choreo.load_model("default")
+    for song in songs:
+        npy = tmp_path / "out" / f"{song.stem}.locking.npy"
+        expected = choreo.generate(song, "locking", model=model, seed=5, seed_salt=song.name)
+        assert np.array_equal(np.load(npy), expected.poses), song.name
+        import imageio_ffmpeg
+
+        frames, seconds = imageio_ffmpeg.count_frames_and_secs(str(npy.with_suffix(".mp4")))
+        assert frames == len(expected.poses) == 360
+        from test_render import _audio_seconds
+
+        assert _audio_seconds(npy.with_suffix(".mp4")) == pytest.approx(12.0, abs=0.06)
+    assert not _processes_mentioning(str(tmp_path))  # the music helper ended with the command
+
+
+def test_sigterm_during_generate_render_ends_the_helpers_and_leaves_nothing(tmp_path):
+    """Stopped while the video is being made: exit 143; the finished dance (.npy + .json) stays, no video
+    and no temp file beside it, no helper process (the music reader) and no soundtrack or parts folder
+    left in the temp dir."""
+    import signal
+    import tempfile
+    import time
+
+    from choreo.synth import example_song, write_wav
+
+    song = write_wav(tmp_path / "long.wav", example_song(seconds=150, bpm=120, sr=22050, seed=3), 22050)
+    out = tmp_path / "out"
+    temp = Path(tempfile.gettempdir())
+    before = {p.name for p in temp.glob("choreo-*")}
+    proc = _choreo("generate", str(song), "--style", "locking", "--render", "-o", str(out), "-q")
+    deadline = time.monotonic() + 120
+    while not list(out.glob(".*.part.mp4")) and time.monotonic() < deadline and proc.poll() is None:
+        time.sleep(0.02)
+    assert list(out.glob(".*.part.mp4")), "the video was never started"
+    time.sleep(0.3)
+    proc.send_signal(signal.SIGTERM)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 128 + signal.SIGTERM, err
+    assert "terminated" in err and "Traceback" not in err
+    assert sorted(p.name for p in out.iterdir()) == ["long.locking.json", "long.locking.npy"]
+    time.sleep(0.2)
+    assert not _processes_mentioning(str(tmp_path))
+    assert {p.name for p in temp.glob("choreo-*")} <= before

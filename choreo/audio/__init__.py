@@ -24,7 +24,7 @@ so it lines up one-to-one with dance frame t. A song of ``n`` samples at rate ``
 
 Modules (each says why its choices were made): ``frames`` (the sample rate, hop and frame count every
 song is put on), ``decode`` (:func:`load_audio`: soundfile and ffmpeg, streamed and resampled) and
-``features`` (:func:`music_features`, :class:`MusicFeatures`, :func:`extract_music`, the channel
+``features`` (:func:`music_features`, :class:`MusicFeatures`, :func:`extract_music`, :func:`add_harmony`, the channel
 constants). Everything is importable from ``choreo.audio`` itself; the tuning constants
 (``CHUNK_SECONDS``, ...) are read from ``choreo.audio.features``, so set them there.
 """
@@ -61,6 +61,7 @@ from .features import (
     TUNING_EXCERPTS,
     MusicFeatures,
     ProgressCallback,
+    add_harmony,
     beat_channel,
     extract_music,
     music_features,
@@ -78,6 +79,7 @@ __all__ = [
     "MusicFeatures",
     "load_audio",
     "music_features",
+    "add_harmony",
     "extract_music",
     "beat_channel",
     "frames_for_duration",

@@ -32,6 +32,7 @@ Why these choices (the sample rate and hop: see :mod:`choreo.audio.frames`):
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import os
 import warnings
@@ -98,6 +99,7 @@ class MusicFeatures:
     names: tuple[str, ...] = field(default_factory=lambda: FEATURE_NAMES)  # (36,) channel names
     source: Optional[str] = None  # the song file the features came from (absolute path), when known
     source_sha256: Optional[str] = None  # that file's sha256 when it was read
+    harmony: bool = True  # False: read without the chroma and pitch channels (they are 0; see add_harmony)
 
     def source_song(self) -> tuple[Optional[Path], str]:
         """The song these features came from, if it is still there unchanged -> (path, "") ; else
@@ -124,6 +126,9 @@ class MusicFeatures:
 
     def save(self, path: str | os.PathLike, force: bool = False) -> Path:
         """Write an ``.npz`` (atomically; an existing file is refused unless ``force``)."""
+        if not self.harmony:
+            raise AudioError(f"{path}: these music features were read without harmony (chroma, pitch); "
+                             "a .music.npz holds all 36 channels: read the song with harmony=True")
         return save_npz(
             path,
             force=force,
@@ -229,17 +234,23 @@ def _estimate_tuning(y: np.ndarray, gain: float) -> float:
     return float(librosa.pitch_tuning(pitch[mag >= threshold], resolution=0.01, bins_per_octave=CHROMA_BINS_PER_OCTAVE))
 
 
-def _local_features(segment: np.ndarray, tuning: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """Per-frame analyses of one piece of (normalised) audio, on centred frames from its first sample.
-
-    Returns mel power at 60 fps ``(128, 2m)``, chroma ``(12, m)``, YIN f0 in Hz ``(m,)`` and RMS ``(m,)``,
-    where m = 1 + len(segment) // HOP_LENGTH.
-    """
+def _local_features(segment: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The rhythm analyses of one piece of (normalised) audio, on centred frames from its first sample:
+    mel power at 60 fps ``(128, 2m)`` and RMS ``(m,)``, where m = 1 + len(segment) // HOP_LENGTH."""
     librosa = _librosa()
 
     sr = SAMPLE_RATE
     spectrum = np.abs(librosa.stft(segment, n_fft=N_FFT, hop_length=HOP_LENGTH // ONSET_OVERSAMPLE, center=True)) ** 2
     mel_power = librosa.feature.melspectrogram(S=spectrum, sr=sr, n_fft=N_FFT, n_mels=N_MELS)
+    rms = librosa.feature.rms(y=segment, frame_length=N_FFT, hop_length=HOP_LENGTH, center=True)[0]
+    return mel_power, rms
+
+
+def _local_harmony(segment: np.ndarray, tuning: float) -> tuple[np.ndarray, np.ndarray]:
+    """The harmony analyses of one piece, on the same frames: chroma ``(12, m)`` and YIN f0 in Hz ``(m,)``."""
+    librosa = _librosa()
+
+    sr = SAMPLE_RATE
     chroma = librosa.feature.chroma_cqt(
         y=segment,
         sr=sr,
@@ -258,8 +269,7 @@ def _local_features(segment: np.ndarray, tuning: float) -> tuple[np.ndarray, np.
         hop_length=HOP_LENGTH,
         center=True,
     )
-    rms = librosa.feature.rms(y=segment, frame_length=N_FFT, hop_length=HOP_LENGTH, center=True)[0]
-    return mel_power, chroma, f0, rms
+    return chroma, f0
 
 
 def _onset_strength(log_mel: np.ndarray, hop: int, lag: int = 1) -> np.ndarray:
@@ -354,19 +364,8 @@ def _take(array: np.ndarray, start: int, count: int) -> np.ndarray:
     return piece
 
 
-def music_features(
-    audio: np.ndarray, sr: int = SAMPLE_RATE, progress: Optional[ProgressCallback] = None
-) -> MusicFeatures:
-    """The paper's 36 music channels at 30 fps for mono audio ``(n_samples,)`` at ``sr`` Hz.
-
-    Returns :class:`MusicFeatures` with ``features`` of shape ``(T, 36)`` float32, where
-    ``T = floor(n_samples * 30 / sr + 1/2)`` (the duration times 30, rounded half up) and row t describes
-    audio time t / 30 s. The audio is resampled to ``SAMPLE_RATE`` if needed and scaled to RMS
-    ``TARGET_RMS`` first. Silence gives finite features, no beats and tempo 0. ``progress(done, total)``
-    is called with frame counts as the chunks finish.
-    """
-    librosa = _librosa()
-
+def _prepared(audio: np.ndarray, sr: int) -> tuple[np.ndarray, float, int, float]:
+    """Checked mono audio -> (float32 samples at SAMPLE_RATE, the gain to TARGET_RMS, frames, seconds)."""
     audio = np.asarray(audio)
     if audio.ndim != 1:
         raise AudioError(
@@ -391,38 +390,83 @@ def music_features(
         import soxr
 
         y = soxr.resample(y, sr, SAMPLE_RATE, quality="HQ").astype(np.float32, copy=False)
-
     rms_level = _global_rms(y)
     gain = TARGET_RMS / rms_level if rms_level > 1e-9 else 1.0  # all-zero audio stays zero
+    return y, gain, n_frames, float(duration)
+
+
+def _segments(y: np.ndarray, gain: float, n_frames: int):
+    """The pieces long songs are analysed in: (first, last, offset, segment) for frames first..last-1,
+    where the segment (normalised audio with context) starts ``offset`` frames before ``first``."""
+    chunk = max(1, int(round(CHUNK_SECONDS * FPS)))
+    context = int(round(CONTEXT_SECONDS * FPS))
+    for first in range(0, n_frames, chunk):
+        last = min(n_frames, first + chunk)
+        start_frame = max(0, first - context)  # segments start on a frame boundary: same centred frames
+        start, stop = start_frame * HOP_LENGTH, min(len(y), (last + context) * HOP_LENGTH)
+        segment = y[start:stop] * np.float32(gain)
+        if len(segment) < 2 * N_FFT:  # very short songs: zero padding is what centred frames do anyway
+            segment = np.pad(segment, (0, 2 * N_FFT - len(segment)))
+        yield first, last, first - start_frame, segment
+
+
+def _harmony(y: np.ndarray, gain: float, n_frames: int, rms: np.ndarray, progress=None) -> tuple[np.ndarray, np.ndarray]:
+    """The chroma ``(12, T)`` and pitch ``(T,)`` channels (tuning, constant-Q chroma, YIN)."""
+    librosa = _librosa()
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # librosa warns about empty frequency sets (silence), short inputs
+        tuning = _estimate_tuning(y, gain)
+        chroma = np.zeros((12, n_frames), dtype=np.float32)
+        f0 = np.zeros(n_frames, dtype=np.float32)
+        for first, last, offset, segment in _segments(y, gain, n_frames):
+            seg_chroma, seg_f0 = _local_harmony(segment, tuning)
+            chroma[:, first:last] = _take(seg_chroma, offset, last - first)
+            f0[first:last] = _take(seg_f0, offset, last - first)
+            if progress is not None:
+                progress(last, n_frames)
+    pitch = np.where(
+        (rms >= SILENT_FRAME_RMS) & np.isfinite(f0) & (f0 > 0),
+        librosa.hz_to_midi(np.maximum(f0, 1e-3)),
+        0.0,
+    )
+    return chroma, pitch
+
+
+def music_features(
+    audio: np.ndarray, sr: int = SAMPLE_RATE, progress: Optional[ProgressCallback] = None, harmony: bool = True
+) -> MusicFeatures:
+    """The paper's 36 music channels at 30 fps for mono audio ``(n_samples,)`` at ``sr`` Hz.
+
+    Returns :class:`MusicFeatures` with ``features`` of shape ``(T, 36)`` float32, where
+    ``T = floor(n_samples * 30 / sr + 1/2)`` (the duration times 30, rounded half up) and row t describes
+    audio time t / 30 s. The audio is resampled to ``SAMPLE_RATE`` if needed and scaled to RMS
+    ``TARGET_RMS`` first. Silence gives finite features, no beats and tempo 0. ``progress(done, total)``
+    is called as the chunks finish.
+
+    ``harmony=False`` skips the chroma and pitch channels (left at 0, ``.harmony`` False), a third of
+    the work: the motion-graph model dances to the rhythm channels alone. :func:`add_harmony` adds them
+    later, exactly as they would have been.
+    """
+    librosa = _librosa()
+
+    y, gain, n_frames, duration = _prepared(audio, sr)
+    rhythm_progress = None if harmony else progress  # the harmony pass, most of the work, reports when it runs
 
     with warnings.catch_warnings():
         # librosa warns about empty frequency sets (silence) and short inputs; the library prints nothing.
         warnings.simplefilter("ignore")
-        tuning = _estimate_tuning(y, gain)
-
         oversample = ONSET_OVERSAMPLE
         mel_db = np.zeros((N_MELS, oversample * n_frames), dtype=np.float32)  # (128, 2T) log-mel at 60 fps
-        chroma = np.zeros((12, n_frames), dtype=np.float32)
-        f0 = np.zeros(n_frames, dtype=np.float32)
         rms = np.zeros(n_frames, dtype=np.float32)
-        chunk = max(1, int(round(CHUNK_SECONDS * FPS)))
-        context = int(round(CONTEXT_SECONDS * FPS))
-        for first in range(0, n_frames, chunk):
-            last = min(n_frames, first + chunk)
-            start_frame = max(0, first - context)  # segments start on a frame boundary: same centred frames
-            start, stop = start_frame * HOP_LENGTH, min(len(y), (last + context) * HOP_LENGTH)
-            segment = y[start:stop] * np.float32(gain)
-            if len(segment) < 2 * N_FFT:  # very short songs: zero padding is what centred frames do anyway
-                segment = np.pad(segment, (0, 2 * N_FFT - len(segment)))
-            seg_mel, seg_chroma, seg_f0, seg_rms = _local_features(segment, tuning)
-            offset, count = first - start_frame, last - first
+        for first, last, offset, segment in _segments(y, gain, n_frames):
+            seg_mel, seg_rms = _local_features(segment)
+            count = last - first
             seg_mel = _take(seg_mel, oversample * offset, oversample * count)
             mel_db[:, oversample * first : oversample * last] = librosa.power_to_db(seg_mel, amin=1e-10, top_db=None)
-            chroma[:, first:last] = _take(seg_chroma, offset, count)
-            f0[first:last] = _take(seg_f0, offset, count)
             rms[first:last] = _take(seg_rms, offset, count)
-            if progress is not None:
-                progress(last, n_frames)
+            if rhythm_progress is not None:
+                rhythm_progress(last, n_frames)
 
         # = librosa.power_to_db(power, top_db=80) at each frame rate: the floor is 80 dB below the loudest
         # bin. The even 60-fps frames are exactly the 30-fps frames.
@@ -439,15 +483,12 @@ def music_features(
         tempo, beat_frames = _track_beats(onset_fine, FPS * oversample)
     beat_times = beat_frames.astype(np.float64) / (FPS * oversample)
 
-    pitch = np.where(
-        (rms >= SILENT_FRAME_RMS) & np.isfinite(f0) & (f0 > 0),
-        librosa.hz_to_midi(np.maximum(f0, 1e-3)),
-        0.0,
-    )
-    features = np.empty((n_frames, NUM_FEATURES), dtype=np.float32)
+    features = np.zeros((n_frames, NUM_FEATURES), dtype=np.float32)
     features[:, MFCC] = mfcc[:, :n_frames].T
-    features[:, CHROMA] = chroma.T
-    features[:, PITCH] = pitch
+    if harmony:
+        chroma, pitch = _harmony(y, gain, n_frames, rms, progress)
+        features[:, CHROMA] = chroma.T
+        features[:, PITCH] = pitch
     features[:, RMS] = rms
     features[:, BEAT] = beat_channel(beat_times, n_frames)
     features[:, ONSET] = onset[:n_frames]
@@ -456,16 +497,34 @@ def music_features(
         features=features,
         beat_times=beat_times,
         tempo=tempo if np.isfinite(tempo) else 0.0,
-        duration=float(duration),
+        duration=duration,
+        harmony=harmony,
     )
 
 
-def extract_music(path: str | os.PathLike, progress: Optional[ProgressCallback] = None) -> MusicFeatures:
-    """:func:`load_audio` + :func:`music_features`: the features of an audio file (AudioError if unusable)."""
+def add_harmony(music: MusicFeatures, audio: np.ndarray, sr: int = SAMPLE_RATE,
+                progress: Optional[ProgressCallback] = None) -> MusicFeatures:
+    """``music`` read with ``harmony=False``, completed with the chroma and pitch channels of ``audio`` (the
+    same song): the features :func:`music_features` computes in one go, bit for bit. A new object."""
+    if music.harmony:
+        return music
+    y, gain, n_frames, _ = _prepared(audio, sr)
+    if n_frames != music.n_frames:
+        raise AudioError(f"the audio has {n_frames} frames, the music features {music.n_frames}: not the same song")
+    features = np.array(music.features, dtype=np.float32)
+    chroma, pitch = _harmony(y, gain, n_frames, features[:, RMS], progress)
+    features[:, CHROMA] = np.nan_to_num(chroma.T, nan=0.0, posinf=0.0, neginf=0.0)
+    features[:, PITCH] = np.nan_to_num(pitch, nan=0.0, posinf=0.0, neginf=0.0)
+    return dataclasses.replace(music, features=features, harmony=True)
+
+
+def extract_music(path: str | os.PathLike, progress: Optional[ProgressCallback] = None, harmony: bool = True) -> MusicFeatures:
+    """:func:`load_audio` + :func:`music_features`: the features of an audio file (AudioError if unusable).
+    ``harmony=False``: without the chroma and pitch channels (see :func:`music_features`)."""
     path = Path(path)
     audio = load_audio(path)
     try:
-        music = music_features(audio, SAMPLE_RATE, progress=progress)
+        music = music_features(audio, SAMPLE_RATE, progress=progress, harmony=harmony)
     except AudioError as exc:
         raise AudioError(f"{path}: {exc}") from None
     from ..io_utils import sha256_file

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import math
 from pathlib import Path
 from typing import Annotated, List, Optional
@@ -92,8 +93,6 @@ def generate_command(
 
       choreo generate song.wav --style krump --style-strength 2
     """
-    import secrets
-
     from .. import api
 
     if not style and mix is None:
@@ -110,6 +109,23 @@ def generate_command(
         raise ChoreoError(f"--spread must be a finite number >= 0, got {spread}")
     if not (0 <= style_strength < math.inf):
         raise ChoreoError(f"--style-strength must be a finite number >= 0, got {style_strength}")
+    from ..audio.reader import MusicReader
+
+    with MusicReader(api.load_music, api.add_harmony) as reader:
+        # While the model loads here, a second process reads the first song's rhythm channels (all that the
+        # default model dances to; the harmony follows there if the model turns out to want it).
+        first = next((s for s in songs if api.is_audio_song(s)), None)
+        if first is not None:
+            reader.ahead(first, harmony=False)
+        _generate(api, reader, songs, style, mix, spread, style_strength, seed, init_pose, render, sheet, fast,
+                  out, skip_existing, model, force, quiet, export)
+
+
+def _generate(api, reader, songs, style, mix, spread, style_strength, seed, init_pose, render, sheet, fast, out,
+              skip_existing, model, force, quiet, export) -> None:
+    import secrets
+
+    from ..generators.base import uses_harmony
     from ..styles import parse_mix
 
     loaded = api.load_model(model)
@@ -159,6 +175,9 @@ def generate_command(
         seed = secrets.randbits(31)
     failures: list[tuple[str, str]] = []
     total = sum(len(jobs) for _, jobs in plan)
+    # Songs whose music the second process reads, one ahead of the song being danced and rendered.
+    to_read = [song for song, jobs in plan if api.is_audio_song(song) and any(job[1] not in skipped for job in jobs)]
+    harmony = uses_harmony(loaded)  # the chroma and pitch channels, only for a model that reads them
     with progress(quiet) as bar:
         task = bar.add_task("generating", total=total)
         for n, (song, jobs) in enumerate(plan, 1):
@@ -170,27 +189,41 @@ def generate_command(
             if not todo:
                 continue
             where = f"[{n}/{len(plan)}] {song.name}" if len(plan) > 1 else song.name
-            try:
-                stage = bar.add_task(f"  {where}: music", total=None, transient=True)
+            with contextlib.ExitStack() as stack:
+                soundtrack = None
+                if any(mp4 is not None for _, _, mp4, _ in todo) and api.is_audio_song(song):
+                    # The song's AAC is encoded by ffmpeg beside its music and dance, then copied into each
+                    # video (the same track for all its styles).
+                    from ..video import Soundtrack
+
+                    try:
+                        soundtrack = stack.enter_context(Soundtrack(song))
+                    except ChoreoError:
+                        pass  # not a song: reading its music says so, below
+                if song in to_read and to_read.index(song) + 1 < len(to_read):
+                    reader.ahead(to_read[to_read.index(song) + 1], harmony=harmony)
                 try:
-                    music = api.load_music(song, progress=lambda d, t: bar.update(stage, completed=d, total=t))
-                finally:
-                    bar.remove_task(stage)
-            except ChoreoError as exc:
-                failures.extend((str(song), str(exc)) for _ in todo)
-                bar.advance(task, len(todo))
-                continue
-            for spec, npy, mp4, png in todo:
-                try:
-                    _one_dance(api, bar, task, where, song, music, spec, npy, mp4, png, loaded, seed, spread, init_pose, style_strength, force or skip_existing, quiet, export, fast)
+                    stage = bar.add_task(f"  {where}: music", total=None, transient=True)
+                    try:
+                        music = reader.read(song, progress=lambda d, t: bar.update(stage, completed=d, total=t), harmony=harmony)
+                    finally:
+                        bar.remove_task(stage)
                 except ChoreoError as exc:
-                    failures.append((str(song) if len(specs) == 1 else f"{song} ({api.style_label(spec)})", str(exc)))
-                bar.advance(task)
+                    failures.extend((str(song), str(exc)) for _ in todo)
+                    bar.advance(task, len(todo))
+                    continue
+                for spec, npy, mp4, png in todo:
+                    try:
+                        _one_dance(api, bar, task, where, song, music, spec, npy, mp4, png, loaded, seed, spread, init_pose,
+                                   style_strength, force or skip_existing, quiet, export, fast, soundtrack)
+                    except ChoreoError as exc:
+                        failures.append((str(song) if len(specs) == 1 else f"{song} ({api.style_label(spec)})", str(exc)))
+                    bar.advance(task)
     report_batch(failures, total, "dance" if len(specs) > 1 else "song")
 
 
 def _one_dance(api, bar, task, where, song, music, spec, npy, mp4, png, loaded, seed, spread, init_pose, style_strength, force, quiet, export=None,
-               fast: bool = False) -> None:
+               fast: bool = False, soundtrack=None) -> None:
     label = api.style_label(spec)
     bar.update(task, description=f"{where}: {label}: dance")
     dance = api.generate(song, spec, model=loaded, seed=seed, spread=spread, init_pose=init_pose, music=music,
@@ -202,7 +235,7 @@ def _one_dance(api, bar, task, where, song, music, spec, npy, mp4, png, loaded, 
         console.print(f"[yellow]warning:[/] {npy.name} stands still for {still:.0%} of the song "
                       "(try another --seed, a higher --spread, or another model)")
     if mp4 is not None:
-        soundtrack = song
+        soundtrack = soundtrack or song
         if song.name.endswith(api.MUSIC_SUFFIX):
             soundtrack, why = music.source_song() if hasattr(music, "source_song") else (None, "")
             if soundtrack is None and not quiet:

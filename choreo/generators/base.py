@@ -43,6 +43,9 @@ class Generator(Protocol):
     family: ClassVar[str]
     style_encoder: "object"  # choreo.style_encoder.StyleEncoder
     extra: dict
+    # Whether generate() reads the chroma and pitch channels. A family that does not (the motion graph)
+    # says False, and its music is read without them (a third less work; see choreo.audio.music_features).
+    uses_harmony: ClassVar[bool]
 
     def generate(
         self,
@@ -64,6 +67,11 @@ class Generator(Protocol):
 
     def payload(self, extra: dict | None = None) -> dict:
         """The checkpoint dict (see the module docstring)."""
+
+
+def uses_harmony(model) -> bool:
+    """Whether ``model`` reads the music's chroma and pitch channels (True unless its family says not)."""
+    return bool(getattr(model, "uses_harmony", True))
 
 
 class UsesStyleEncoder:

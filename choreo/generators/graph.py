@@ -111,6 +111,7 @@ def _energy_ranks(values: np.ndarray) -> np.ndarray:
 class GraphGenerator(UsesStyleEncoder, BankFamily):
     config_class = GraphConfig
     family = "graph"
+    uses_harmony = False  # it dances to the beats, loudness and onsets (RMS, ONSET, beat_times)
 
     def __init__(self, config: GraphConfig, encoder: StyleEncoder, bank: ClipBank):
         self.config, self.style_encoder, self.bank = config, encoder, bank
