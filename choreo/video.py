@@ -2,15 +2,17 @@
 
 Poses are ``(T, 21, 2)`` y-up in any units (model space, metres or pixels): the whole clip is fitted
 into the frame with one scale for all frames, so the figure does not pulse. Frames are drawn with
-OpenCV and piped as raw BGR to the ffmpeg binary of imageio-ffmpeg (H.264, yuv420p, MP4); the song is
-muxed in sync (frame 0 = time ``music_offset`` of the song) and trimmed to the dance's length. Files are
-written atomically (an interrupted render leaves nothing at the output path).
+OpenCV and piped as raw I420 to the ffmpeg binary of imageio-ffmpeg (H.264, yuv420p, MP4): a long
+video by two single-threaded x264 processes at once, in pieces joined without re-encoding
+(:func:`encode_h264`). The song is muxed in sync (frame 0 = time ``music_offset`` of the song) and
+trimmed to the dance's length; a :class:`Soundtrack` encodes it beforehand, beside other work. Files
+are written atomically (an interrupted render leaves nothing at the output path).
 """
 
 from __future__ import annotations
 
-import os
 import contextlib
+import os
 import re
 import subprocess
 import tempfile
@@ -395,8 +397,8 @@ def encode_h264(
     encoder of choreo's videos (render, export, overlay). Returns the frame count.
 
     ``frames`` is an iterable of the frames, or a function ``frames(start, stop)`` that gives frames
-    ``start`` to ``stop - 1``: then the video is encoded in ``parts`` pieces at once (``None``: one per
-    core, up to 2, for a video of 10 s or more), each by its own single-threaded x264, and the pieces are
+    ``start`` to ``stop - 1``: then the video is encoded by ``parts`` single-threaded x264 processes at
+    once (``None``: one per core, up to 2, for a video of 10 s or more), in pieces (:func:`part_bounds`)
     joined without re-encoding. On 2 cores this is about 1.3x faster than one x264 with its own threads,
     whose lookahead runs on one core, and uses less CPU (benchmarks/bench_render.py).
     """
@@ -489,23 +491,40 @@ class _Encoder:
             self.proc.wait()
 
 
+def part_bounds(total: int, workers: int) -> list[int]:
+    """Frame bounds of the pieces :func:`encode_h264` makes with ``workers`` x264 processes at once: one
+    large piece each (80 % of the video in all), then as many small ones (the last 20 %), handed to
+    whichever worker is free, so that both end at about the same time even when one half of the dance
+    is harder to encode (with two halves the workers ended up to 0.7 s apart)."""
+    if workers <= 1:
+        return [0, total]
+    fractions = [0.8 / workers] * workers + [0.05] * 4
+    bounds = np.round(np.concatenate([[0.0], np.cumsum(fractions)]) * total).astype(int)
+    bounds[-1] = total
+    return sorted(set(bounds.tolist()))
+
+
 def _encode_parts(make, out_file: Path, size, fps, total, x264, crf, music, music_offset, progress, progress_every,
-                  name: str, i420: bool, parts: int) -> None:
-    """:func:`encode_h264` in ``parts`` pieces: one thread per piece draws its frames (OpenCV and the pipe
-    writes release the GIL) into its own single-threaded x264; then ffmpeg's concat demuxer joins the
-    pieces and the soundtrack into ``out_file`` without re-encoding. A song given as a file is encoded
-    meanwhile, as a :class:`Soundtrack`."""
-    bounds = np.linspace(0, total, parts + 1).round().astype(int).tolist()
+                  name: str, i420: bool, workers: int) -> None:
+    """:func:`encode_h264` by ``workers`` threads at once, each drawing the frames of one piece after another
+    (OpenCV and the pipe writes release the GIL) into its own single-threaded x264 (pieces:
+    :func:`part_bounds`); then ffmpeg's concat demuxer joins the pieces and the soundtrack into
+    ``out_file`` without re-encoding. A song given as a file is encoded meanwhile, as a :class:`Soundtrack`.
+    ``progress`` is called from this thread only."""
+    bounds = part_bounds(total, workers)
+    n_parts = len(bounds) - 1
     with contextlib.ExitStack() as stack:
         folder = Path(stack.enter_context(tempfile.TemporaryDirectory(prefix="choreo-parts-")))
         if music is not None and not isinstance(music, Soundtrack):
             music = stack.enter_context(Soundtrack(music, music_offset))
-        files = [folder / f"part{k}.mp4" for k in range(parts)]
+        files = [folder / f"part{k}.mp4" for k in range(n_parts)]
         encoders = [_Encoder(_video_input(size, fps) + ["-map", "0:v:0", "-c:v", "libx264", *x264, "-threads", "1",
                                                         "-crf", str(int(crf)), "-pix_fmt", "yuv420p", "-f", "mp4", str(f)], name)
                     for f in files]  # fmt: skip
-        done = [0] * parts
+        done = [0] * n_parts
         failures: list[BaseException] = []
+        pieces = iter(range(n_parts))
+        hand_out = threading.Lock()
         shown = [0]
 
         def report() -> None:
@@ -514,31 +533,33 @@ def _encode_parts(make, out_file: Path, size, fps, total, x264, crf, music, musi
                 shown[0] = n
                 progress(n, total)
 
-        def work(k: int) -> None:
-            def count(t: int) -> None:
-                done[k] = t
-            try:
-                encoders[k].run(make(bounds[k], bounds[k + 1]), i420, count)
-            except BaseException as exc:  # noqa: BLE001 - handed to the main thread
-                failures.append(exc)
-                for other in encoders:
-                    other.kill()
+        def work() -> None:
+            while not failures:
+                with hand_out:
+                    k = next(pieces, None)
+                if k is None:
+                    return
 
-        threads = [threading.Thread(target=work, args=(k,), name=f"choreo-encode-{k}", daemon=True) for k in range(1, parts)]
+                def count(t: int, k: int = k) -> None:
+                    done[k] = t
+
+                try:
+                    encoders[k].run(make(bounds[k], bounds[k + 1]), i420, count)
+                except BaseException as exc:  # noqa: BLE001 - handed to the main thread
+                    failures.append(exc)
+                    for other in encoders:
+                        other.kill()
+
+        threads = [threading.Thread(target=work, name=f"choreo-encode-{k}", daemon=True) for k in range(min(workers, n_parts))]
         try:
             for thread in threads:
                 thread.start()
-
-            def count_main(t: int) -> None:
-                done[0] = t
-                report()
-
-            encoders[0].run(make(bounds[0], bounds[1]), i420, count_main)
             for thread in threads:
                 while thread.is_alive():
-                    thread.join(0.1)
+                    thread.join(0.05)
                     report()
         except BaseException:
+            failures.append(RuntimeError("interrupted"))  # no worker starts another piece
             for encoder in encoders:
                 encoder.kill()
             for thread in threads:

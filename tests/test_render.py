@@ -347,8 +347,8 @@ def _click_times(audio: np.ndarray, sr: int = 22050) -> np.ndarray:
 
 
 def test_a_video_in_parts_has_every_frame_in_order(tmp_path):
-    """encode_h264 in 2 parts (render's default on 2 cores for 10 s or more): one frame per dance frame,
-    each the drawing of its own frame (not a neighbour's), across the join between the parts too."""
+    """encode_h264 by 2 x264 processes (render's default on 2 cores for 10 s or more), in pieces: one
+    frame per dance frame, each the drawing of its own frame (not a neighbour's), across every join too."""
     frames = 330
     poses = _moving_dance(frames)
     out = render.render_video(poses, tmp_path / "parts.mp4", parts=2)
@@ -356,7 +356,9 @@ def test_a_video_in_parts_has_every_frame_in_order(tmp_path):
     decoded, single = _frames(out), _frames(one)
     assert len(decoded) == len(single) == frames
     size = (640, 480)
-    for t in [0, 1, 100, frames // 2 - 1, frames // 2, frames // 2 + 1, 250, frames - 1]:
+    joins = render.part_bounds(frames, 2)[1:-1]
+    assert len(joins) >= 3  # two large pieces, then small ones for whichever x264 is free
+    for t in sorted({0, 1, 100, frames - 1, *(j + d for j in joins for d in (-1, 0, 1))}):
         expected = [render.render_frame(poses, k, size).astype(np.int16) for k in (t - 1, t, t + 1) if 0 <= k < frames]
         errors = [np.abs(decoded[t].astype(np.int16) - e).mean() for e in expected]
         own = errors[1] if t > 0 else errors[0]

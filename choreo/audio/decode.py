@@ -109,7 +109,7 @@ def _read_soundfile(path: Path, sr: int) -> tuple[np.ndarray, int, int]:
 
     is_mp3 = path.suffix.lower() == ".mp3"
     capture = _capture_fd2() if is_mp3 else contextlib.nullcontext(lambda: "")
-    with capture as decoder_messages:
+    with capture:
         try:
             handle = sf.SoundFile(str(path))
         except sf.LibsndfileError as exc:

@@ -5,7 +5,7 @@ from __future__ import annotations
 import json
 import math
 from pathlib import Path
-from typing import Annotated, Any, List, Optional
+from typing import TYPE_CHECKING, Annotated, Any, List, Optional
 
 import numpy as np
 import typer
@@ -13,6 +13,9 @@ import typer
 from ..constants import FPS
 from ..errors import AudioError, ChoreoError, DataError, MotionError, OutputError
 from ._common import Force, Quiet, command, console, out, progress, report_batch
+
+if TYPE_CHECKING:
+    from rich.table import Table
 
 MIN_FRAMES = 30  # one second: shorter dances have no meaningful rhythm numbers
 MOTION_SUFFIXES = (".npy", ".npz", ".json", ".bvh", ".csv")
