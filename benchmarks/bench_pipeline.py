@@ -1,12 +1,14 @@
 """Speed and memory of the whole pipeline for a 3-minute song, as a user runs it (one process each).
 
     python benchmarks/bench_pipeline.py [--model default] [--style locking] [--seconds 180] [--repeat 3] [--fresh-only]
+    python benchmarks/bench_pipeline.py --song real-3-minutes.flac --repeat 3 --fresh-only
     python benchmarks/bench_pipeline.py --repeat 3 --compare ../main   (A/B against another checkout)
 
 Prints a markdown table: wall time and peak RSS of `choreo extract`, `choreo generate` on the extracted
 features, `choreo render`, and the whole `choreo generate song.wav --render`; then, in one process, the
 model load, generation alone (features already extracted), and ten songs in one call vs ten calls.
-The song is synthesised (choreo.synth.example_song), so anyone can rerun this. With ``--repeat N`` each
+The song is synthesised (choreo.synth.example_song, 22.05 kHz mono), so anyone can rerun this; ``--song``
+takes a real one instead. With ``--repeat N`` each
 fresh-process row is run N times, interleaved (extract, generate, render, whole, extract, ...), and the
 best and the median are printed: the machine is shared with other jobs, whose load the header states.
 """
@@ -41,7 +43,8 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--model", default="default")
     parser.add_argument("--style", default="locking")
-    parser.add_argument("--seconds", type=float, default=180.0)
+    parser.add_argument("--seconds", type=float, default=180.0, help="length of the synthetic song")
+    parser.add_argument("--song", type=Path, help="a real song file instead of the synthetic one (used whole)")
     parser.add_argument("--repeat", type=int, default=1, help="runs of each fresh-process row (best and median shown)")
     parser.add_argument("--fresh-only", action="store_true", help="only the fresh-process table (skip the in-process rows)")
     parser.add_argument("--compare", type=Path, help="another checkout (e.g. main): each fresh-process run is repeated "
@@ -57,20 +60,25 @@ def main() -> None:
 
     work = Path(tempfile.mkdtemp(prefix="choreo-bench-"))
     try:
-        song = work / "song.wav"
-        write_wav(song, example_song(seconds=args.seconds, bpm=120, sr=22050, seed=0), 22050)
+        if args.song is not None:  # a real song (e.g. a 3-minute stereo FLAC), used whole
+            song = work / f"song{args.song.suffix.lower()}"
+            shutil.copy(args.song, song)
+        else:
+            song = work / "song.wav"
+            write_wav(song, example_song(seconds=args.seconds, bpm=120, sr=22050, seed=0), 22050)
+        name = song.name
         m = ["--model", args.model]
         whole = work / "whole"
         whole.mkdir()
-        shutil.copy(song, whole / "song.wav")
+        shutil.copy(song, whole / name)
         commands = [
-            ("choreo extract song.wav", [*CHOREO, "extract", "song.wav", "-q", "--force"], work),
+            (f"choreo extract {name}", [*CHOREO, "extract", name, "-q", "--force"], work),
             ("choreo generate song.music.npz (features given)",
              [*CHOREO, "generate", "song.music.npz", "--style", args.style, "--seed", "0", "-q", "--force", *m], work),
-            ("choreo render song.<style>.npy --music song.wav",
-             [*CHOREO, "render", f"song.{args.style}.npy", "--music", "song.wav", "-q", "--force"], work),
-            ("choreo generate song.wav --render (everything)",
-             [*CHOREO, "generate", "song.wav", "--style", args.style, "--seed", "0", "--render", "-q", "--force", *m], whole),
+            (f"choreo render song.<style>.npy --music {name}",
+             [*CHOREO, "render", f"song.{args.style}.npy", "--music", name, "-q", "--force"], work),
+            (f"choreo generate {name} --render (everything)",
+             [*CHOREO, "generate", name, "--style", args.style, "--seed", "0", "--render", "-q", "--force", *m], whole),
         ]  # fmt: skip
         load_before = os.getloadavg()
         trees: dict[str, dict | None] = {"this": None}  # without --compare: choreo as the environment finds it
@@ -84,7 +92,8 @@ def main() -> None:
                     runs[(tree, name)].append(timed(cmd, cwd, env))
         load_after = os.getloadavg()
 
-        print(f"\n### Pipeline for a {args.seconds / 60:.0f}-minute song ({os.cpu_count()} cores, load average "
+        what = f"{args.song.name}" if args.song is not None else f"a {args.seconds / 60:.0f}-minute synthetic song"
+        print(f"\n### Pipeline for {what} ({os.cpu_count()} cores, load average "
               f"{load_before[0]:.1f} before, {load_after[0]:.1f} after)\n")  # fmt: skip
         code = "| code " if len(trees) > 1 else ""
         if args.repeat > 1:

@@ -299,6 +299,33 @@ def test_find_motion_inputs_on_the_pack(shared_data):
         find_motion_inputs(coach / "nope")
 
 
+def test_a_clip_beside_its_extraction_counts_once(shared_data, tmp_path):
+    """fit-style and train list a folder: a clip whose extracted .motion.npz sits beside it (a BVH, a
+    video with one clip per dancer, an OpenPose folder) counts once, as the extracted file; `extract`
+    still sees both (re-extracting from the source is what --force is for)."""
+    import shutil
+
+    coach = _coach(shared_data)
+    folder = tmp_path / "coach"
+    folder.mkdir()
+    bvh = next(iter(sorted(coach.rglob("*.bvh"))))
+    shutil.copy(bvh, folder / "a.bvh")
+    extract_motion(folder / "a.bvh", folder)  # -> a.motion.npz beside it
+    shutil.copytree(coach / "extra/openpose/video2bvh-idol-cxk", folder / "idol")
+    extract_motion(folder / "idol", folder)  # -> idol.motion.npz
+    (folder / "b.mp4").write_bytes(b"")  # a video (by its name) with two extracted dancers
+    for k in (1, 2):
+        shutil.copy(folder / "a.motion.npz", folder / f"b.p{k}.motion.npz")
+    shutil.copy(bvh, folder / "c.bvh")  # not extracted: listed
+    shutil.copy(bvh, folder / "e.bvh")  # not a video: a dancer's file named e.p1 is another clip
+    shutil.copy(folder / "a.motion.npz", folder / "e.p1.motion.npz")
+    names = [p.name for p in find_motion_inputs(folder)]
+    assert names == ["a.motion.npz", "b.p1.motion.npz", "b.p2.motion.npz", "c.bvh", "e.bvh", "e.p1.motion.npz",
+                     "idol.motion.npz"]
+    everything = [p.name for p in find_motion_inputs(folder, once=False)]
+    assert {"a.bvh", "b.mp4", "idol"} <= set(everything)
+
+
 def test_extract_motion_writes_model_space_and_reads_back(shared_data, tmp_path):
     clip = _coach(shared_data) / "locking/motorica-locking-d02.npz"
     written, failures = extract_motion(clip, tmp_path / "feats")

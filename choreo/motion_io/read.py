@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import zipfile
 from pathlib import Path
 from typing import Optional
@@ -117,10 +118,12 @@ def _looks_like_clip(path: Path) -> bool:
     return False
 
 
-def find_motion_inputs(path: PathLike) -> list[Path]:
+def find_motion_inputs(path: PathLike, once: bool = True) -> list[Path]:
     """The clips under ``path``: a file -> [file]; an OpenPose folder -> [folder]; a folder -> every clip
     inside it (recursively, sorted: videos, .npz/.npy that hold keypoints, .bvh, OpenPose .json files and
-    OpenPose output folders). Hidden files and folders are skipped. A missing path raises MotionError.
+    OpenPose output folders). Hidden files and folders are skipped, and with ``once`` (for styles and
+    training) so is a clip whose extracted ``.motion.npz`` is beside it: the dance would count twice.
+    A missing path raises MotionError.
     """
     path = Path(path)
     if not path.exists():
@@ -141,7 +144,31 @@ def find_motion_inputs(path: PathLike) -> list[Path]:
             f = root_path / name
             if not name.startswith(".") and _looks_like_clip(f):
                 found.append(f)
-    return sorted(found)
+    return sorted(_without_extracted_sources(found) if once else found)
+
+
+_PERSON_CLIP = re.compile(r"\.p\d+$")
+
+
+def _without_extracted_sources(found: list[Path]) -> list[Path]:
+    """A clip whose extraction sits beside it (``x.bvh`` or ``x.mp4`` with ``x.motion.npz``, a video with
+    ``x.p2.motion.npz``, an OpenPose folder ``x/`` with ``x.motion.npz``) counts once, as the extracted
+    file: that is the one the user made (a chosen dancer, trimmed), and the same dance twice would
+    weigh double in a style or a training set."""
+    clips: set[tuple[Path, str]] = set()  # (folder, stem) of every x.motion.npz
+    dancers: set[tuple[Path, str]] = set()  # (folder, video stem) of every x.pN.motion.npz
+    for p in found:
+        if p.name.endswith(MOTION_SUFFIX):
+            stem = p.name[: -len(MOTION_SUFFIX)]
+            clips.add((p.parent, stem))
+            if _PERSON_CLIP.search(stem):
+                dancers.add((p.parent, _PERSON_CLIP.sub("", stem)))
+
+    def superseded(p: Path) -> bool:
+        key = (p.parent, _clip_name(p))
+        return key in clips or (key in dancers and is_video(p))
+
+    return [p for p in found if p.name.endswith(MOTION_SUFFIX) or not superseded(p)]
 
 
 def motion_output_path(clip: Path, out_dir: PathLike) -> Path:
@@ -172,7 +199,7 @@ def extract_motion(
     Videos are extracted by :func:`choreo.pose.clip.extract_video` (``person``, ``start``, ``end``).
     """
     path = Path(path)
-    clips = find_motion_inputs(path)
+    clips = find_motion_inputs(path, once=False)  # re-extracting a clip is what --force is for
     single = path.is_file() or clips == [path]
     if not clips:
         raise MotionError(f"{path}: no motion clips found (videos, .npz, .npy, .bvh, OpenPose .json or folders)")
