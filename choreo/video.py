@@ -305,18 +305,18 @@ def _x264_args(preset: str) -> list[str]:
 
 
 class Soundtrack:
-    """A song's AAC soundtrack, encoded by a background ffmpeg while the dance is still being made.
+    """A song's AAC soundtrack, encoded by a background ffmpeg while other work goes on.
 
-    Encoding a 3-minute song takes ffmpeg about 1.6 s of CPU. Started early (before the music features
-    and the model, which run on one core), it costs no wall time; :func:`encode_h264` then copies the
-    finished track into the video instead of encoding it alongside x264. ``offset`` as in
-    :func:`render_video` (frame 0 plays at ``offset`` s of the song; negative delays the song). The
-    track lives in a private temp folder, removed by :meth:`close` (or the ``with`` block), also when
-    the run is interrupted. The track is cut to length by the video, so it can be started before the
-    dance's length is known.
+    Encoding a 3-minute song takes ffmpeg about 1 to 1.6 s of CPU. Started before it is needed (while
+    the dance is made, or the frames are drawn), it runs beside that work; :func:`encode_h264` then
+    copies the finished track into the video. ``offset`` as in :func:`render_video` (frame 0 plays at
+    ``offset`` s of the song; negative delays the song); ``seconds``: how much of the song the video
+    needs, when known (else all of it from ``offset``: the video cuts it exactly). The track lives in a
+    private temp folder, removed by :meth:`close` (or the ``with`` block), also when the run is
+    interrupted.
     """
 
-    def __init__(self, music: PathLike, offset: float = 0.0):
+    def __init__(self, music: PathLike, offset: float = 0.0, seconds: Optional[float] = None):
         self.music, self.offset = Path(music), float(offset)
         aac = _aac(probe_audio(self.music))  # not a song: AudioError now, before anything is made
         self._dir = tempfile.TemporaryDirectory(prefix="choreo-soundtrack-")
@@ -328,6 +328,8 @@ class Soundtrack:
         cmd += ["-i", str(self.music), "-map", "0:a:0", "-vn", *aac]
         if self.offset < 0:
             cmd += ["-af", f"adelay=delays={int(round(-self.offset * 1000))}:all=1"]
+        if seconds is not None:  # no more of the song than the video needs
+            cmd += ["-t", f"{float(seconds) + 0.5:.6f}"]
         cmd += ["-f", "mp4", str(self.path)]
         self._proc: Optional[subprocess.Popen] = subprocess.Popen(
             cmd, stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=self._errors)
@@ -516,7 +518,7 @@ def _encode_parts(make, out_file: Path, size, fps, total, x264, crf, music, musi
     with contextlib.ExitStack() as stack:
         folder = Path(stack.enter_context(tempfile.TemporaryDirectory(prefix="choreo-parts-")))
         if music is not None and not isinstance(music, Soundtrack):
-            music = stack.enter_context(Soundtrack(music, music_offset))
+            music = stack.enter_context(Soundtrack(music, music_offset, seconds=total / fps))
         files = [folder / f"part{k}.mp4" for k in range(n_parts)]
         encoders = [_Encoder(_video_input(size, fps) + ["-map", "0:v:0", "-c:v", "libx264", *x264, "-threads", "1",
                                                         "-crf", str(int(crf)), "-pix_fmt", "yuv420p", "-f", "mp4", str(f)], name)
