@@ -218,10 +218,8 @@ def test_follow_keeps_a_travelling_dancer_large(shared_data, tmp_path):
 def test_sigterm_during_render_leaves_no_temp_file(tmp_path):
     """Issue 13 item 14: `choreo render` stopped with SIGTERM cleans its .part.mp4 as on Ctrl-C."""
     import os
-    import signal
     import subprocess
     import sys
-    import time
 
     rng = np.random.default_rng(0)
     poses = (rng.normal(0, 0.3, (1, 21, 2)) + np.cumsum(rng.normal(0, 0.01, (20000, 21, 2)), axis=0)).astype(np.float32)
@@ -232,16 +230,24 @@ def test_sigterm_during_render_leaves_no_temp_file(tmp_path):
     env = dict(os.environ, PYTHONPATH=str(Path(__file__).resolve().parents[1]))
     proc = subprocess.Popen([sys.executable, "-m", "choreo.cli", "render", str(dance), "-o", str(out / "long.mp4"), "-q"],
                             env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    terminate_while_rendering(proc, out)
+    assert list(out.iterdir()) == []
+
+
+def terminate_while_rendering(proc, out: Path) -> None:
+    """SIGTERM ``proc`` once its video's temp file is in ``out``; it must end with 143 and one line."""
+    import signal
+    import time
+
     deadline = time.monotonic() + 120
     while not list(out.glob(".*.part.mp4")) and time.monotonic() < deadline and proc.poll() is None:
-        time.sleep(0.05)
-    assert list(out.glob(".*.part.mp4")), "the render never started its temp file"
+        time.sleep(0.02)
+    assert list(out.glob(".*.part.mp4")), "the video was never started"
     time.sleep(0.3)
     proc.send_signal(signal.SIGTERM)
     _, err = proc.communicate(timeout=60)
     assert proc.returncode == 128 + signal.SIGTERM, err
     assert "terminated" in err and "Traceback" not in err
-    assert list(out.iterdir()) == []
 
 
 def test_fast_preview_is_a_bigger_file_of_the_same_frames(tmp_path):

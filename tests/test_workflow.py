@@ -436,9 +436,10 @@ def test_sigterm_during_generate_render_ends_the_helpers_and_leaves_nothing(tmp_
     """Stopped while the video is being made: exit 143; the finished dance (.npy + .json) stays, no video
     and no temp file beside it, no helper process (the music reader) and no soundtrack or parts folder
     left in the temp dir."""
-    import signal
     import tempfile
     import time
+
+    from test_render import terminate_while_rendering
 
     from choreo.synth import example_song, write_wav
 
@@ -447,15 +448,7 @@ def test_sigterm_during_generate_render_ends_the_helpers_and_leaves_nothing(tmp_
     temp = Path(tempfile.gettempdir())
     before = {p.name for p in temp.glob("choreo-*")}
     proc = _choreo("generate", str(song), "--style", "locking", "--render", "-o", str(out), "-q")
-    deadline = time.monotonic() + 120
-    while not list(out.glob(".*.part.mp4")) and time.monotonic() < deadline and proc.poll() is None:
-        time.sleep(0.02)
-    assert list(out.glob(".*.part.mp4")), "the video was never started"
-    time.sleep(0.3)
-    proc.send_signal(signal.SIGTERM)
-    _, err = proc.communicate(timeout=60)
-    assert proc.returncode == 128 + signal.SIGTERM, err
-    assert "terminated" in err and "Traceback" not in err
+    terminate_while_rendering(proc, out)
     assert sorted(p.name for p in out.iterdir()) == ["long.locking.json", "long.locking.npy"]
     time.sleep(0.2)
     assert not _processes_mentioning(str(tmp_path))
