@@ -41,6 +41,7 @@ class BaselineConfig:
 class BaselineGenerator(UsesStyleEncoder, BankFamily):
     config_class = BaselineConfig
     family = "baseline"
+    uses_harmony = False  # it ignores the music (only its length counts)
 
     def __init__(self, config: BaselineConfig, encoder: StyleEncoder, bank: ClipBank):
         self.config, self.style_encoder, self.bank = config, encoder, bank

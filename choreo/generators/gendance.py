@@ -42,6 +42,7 @@ INERT_NEW_FIELDS = {"style_film": False, "lambda_beat": 0.0, "lambda_spread": 0.
 @register_family
 class GenDance(UsesStyleEncoder, nn.Module):
     family = "gendance"
+    uses_harmony = True  # its music encoder reads all 36 channels
 
     def __init__(self, config: ModelConfig | None = None):
         super().__init__()

@@ -92,6 +92,7 @@ def _round_fp16(module: torch.nn.Module) -> None:
 @register_family
 class TokensGenerator(UsesStyleEncoder):
     family = "tokens"
+    uses_harmony = True  # its music encoder reads all 36 channels
 
     def __init__(self, config: TokensConfig, style_encoder: StyleEncoder, extra: Optional[dict] = None):
         self.config = config
