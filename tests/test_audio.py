@@ -556,3 +556,46 @@ def test_the_motion_graph_reads_no_harmony_and_dances_the_same(tmp_path):
         assert np.array_equal(reader.read(path, harmony=True).features, full.features)
         reader.ahead(path, harmony=False)
         assert not reader.read(path, harmony=False).harmony
+
+
+def test_first_run_note_until_a_song_was_read(tmp_path, monkeypatch):
+    """`generate` and `extract` say once that numba compiles librosa's kernels (the ~20 s of a first run);
+    after a song was read they say nothing. Another librosa install (another environment) is cold again."""
+    from typer.testing import CliRunner
+
+    from choreo.audio import numba_cache
+    from choreo.cli import app
+
+    marker = tmp_path / "cache" / "choreo-warm-test"
+    marker.parent.mkdir()
+    monkeypatch.setattr(numba_cache, "_warm_marker", lambda: marker)
+    assert not numba_cache.is_warm() and "compiles librosa's numba kernels" in numba_cache.first_run_note()
+    song = synth.write_wav(tmp_path / "song.wav", synth.example_song(seconds=3.0, sr=22050), 22050)
+    runner = CliRunner()
+    first = runner.invoke(app, ["extract", str(song), "-o", str(tmp_path / "a")])
+    assert first.exit_code == 0, first.output
+    assert "first run compiles" in first.output and marker.exists() and numba_cache.first_run_note() is None
+    again = runner.invoke(app, ["generate", str(song), "--style", "locking", "--seed", "1", "-o", str(tmp_path / "b")])
+    assert again.exit_code == 0 and "first run" not in again.output
+    marker.unlink()
+    quiet = runner.invoke(app, ["generate", str(song), "--style", "locking", "--seed", "1", "-q", "-o", str(tmp_path / "c")])
+    assert quiet.exit_code == 0 and quiet.output == "" and marker.exists()  # -q: no note, but it is recorded
+    monkeypatch.undo()
+    real = numba_cache._warm_marker()  # the real marker is keyed by where librosa lives
+    import importlib.util
+
+    monkeypatch.setattr(importlib.util, "find_spec", lambda name: type("Spec", (), {"origin": "/elsewhere/librosa/__init__.py"})())
+    assert numba_cache._warm_marker() != real
+
+
+def test_beat_kernels_precompile_for_the_types_beat_track_uses():
+    """precompile() (run by a first `generate` beside the helper's librosa import) must compile exactly
+    the signatures a real beat_track call needs, else the helper would compile them again."""
+    from choreo.audio import beats
+
+    kernels = [beats._local_score, beats._track_dp, beats._last_beat_selector, beats._dp_backtrack, beats._trim_beats]
+    beats.precompile()
+    before = [list(k.signatures) for k in kernels]
+    envelope = np.abs(np.random.default_rng(0).normal(size=600)).astype(np.float32)
+    assert len(beats.beat_track(envelope, 60.0, 120.0)) > 0
+    assert [list(k.signatures) for k in kernels] == before and all(len(s) == 1 for s in before)

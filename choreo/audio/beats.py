@@ -72,6 +72,26 @@ def beat_track(onset_envelope: np.ndarray, frame_rate: float, bpm: float, trim: 
     return np.flatnonzero(trimmed)
 
 
+def precompile() -> None:
+    """Compile (or load from numba's cache) the kernels of :func:`beat_track` for the argument types it
+    passes, on tiny arrays, without importing librosa. A first run calls this in the main process while
+    the music helper is still importing librosa (whose own kernels take ~15 s to compile the first
+    time), so the helper finds these ~5 s of compilation done."""
+    n = 8
+    scores = np.linspace(0.0, 1.0, n)
+    period = np.array([2.0])
+    localscore = np.empty(n)
+    _local_score(scores, period, localscore)
+    backlink = np.empty(n, dtype=np.int32)
+    cumscore = np.empty(n)
+    _track_dp(localscore, period, _TIGHTNESS32, backlink, cumscore)
+    mask = np.zeros(n, dtype=bool)
+    _last_beat_selector(cumscore, mask, np.float64(0.0))
+    beats = np.zeros(n, dtype=bool)
+    _dp_backtrack(backlink, np.int32(n - 1), beats)
+    _trim_beats(localscore, beats, True, np.empty_like(beats))
+
+
 def _last_beat(cumscore: np.ndarray) -> int:
     """librosa.beat.__last_beat for 1-D: the last local maximum of the cumulative score above half the
     median of the local maxima."""

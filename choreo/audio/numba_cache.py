@@ -59,3 +59,51 @@ def configure() -> Optional[Path]:
             numba.config.CACHE_DIR = str(folder)
         _configured = folder
     return _configured
+
+
+def _warm_marker() -> Optional[Path]:
+    """The file that says numba's cache holds the kernels of this librosa install (a new environment, a
+    new Python or a new numba compiles them again); None when numba is left alone."""
+    import hashlib
+    import importlib.metadata
+    import importlib.util
+
+    folder = configure()
+    if folder is None:
+        return None
+    try:
+        spec = importlib.util.find_spec("librosa")
+        numba_version = importlib.metadata.version("numba")
+    except (ImportError, ValueError, importlib.metadata.PackageNotFoundError):
+        return None
+    where = spec.origin if spec is not None else ""
+    key = hashlib.sha1(f"{where}|{sys.version}|{numba_version}".encode()).hexdigest()[:16]
+    return folder / f"choreo-warm-{key}"
+
+
+def is_warm() -> bool:
+    """Whether a song has been read with this librosa/numba/Python since the cache was made (True when it
+    cannot tell: no note is better than a wrong one)."""
+    marker = _warm_marker()
+    return marker is None or marker.exists()
+
+
+def mark_warm() -> None:
+    """Record that the kernels are in the cache (after a song was read); silently nothing if it cannot."""
+    marker = _warm_marker()
+    if marker is not None and not marker.exists():
+        try:
+            marker.touch()
+        except OSError:
+            pass
+
+
+FIRST_RUN_NOTE = ("the first run compiles librosa's numba kernels into {folder} (about 20 s, once for this "
+                  "install); later runs load them")
+
+
+def first_run_note() -> Optional[str]:
+    """A line for the CLI when the kernels are not cached yet, else None."""
+    if is_warm():
+        return None
+    return FIRST_RUN_NOTE.format(folder=configure())

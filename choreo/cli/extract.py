@@ -9,7 +9,7 @@ from typing import Annotated, List, Optional
 import typer
 
 from ..errors import ChoreoError
-from ._common import Force, OutDir, Quiet, command, console, fail, progress, report_batch
+from ._common import Force, OutDir, Quiet, command, console, escape, fail, progress, report_batch
 
 # Inputs that are dance clips, not songs: handed to choreo.motion_io.
 MOTION_SUFFIXES = frozenset({".npz", ".bvh", ".json", ".npy"})
@@ -97,6 +97,12 @@ def extract_command(
     total = 0  # files tried (a folder of coach clips counts each clip)
     written_by: dict[Path, Path] = {}  # output -> the input that claimed it in this run
 
+    from ..audio import numba_cache
+
+    note = numba_cache.first_run_note() if any(Path(s).is_file() and not _is_video_input(Path(s)) and not _is_motion_input(Path(s))
+                                               for s in inputs) else None  # fmt: skip
+    if note and not quiet:
+        console.print(f"[dim]note:[/] {escape(note)}", soft_wrap=True)
     with progress(quiet) as bar:
         files_task = bar.add_task("extracting", total=len(inputs))
         for source in inputs:
@@ -148,6 +154,9 @@ def _extract_song(song: Path, out_dir: Path, force: bool, written_by: dict[Path,
     finally:
         bar.remove_task(task)
     music.save(target, force=force)
+    from ..audio import numba_cache
+
+    numba_cache.mark_warm()
     if not quiet:
         bar.console.print(
             f"[green]wrote[/] {target}  ({music.n_frames} frames, {music.duration:.1f} s, "

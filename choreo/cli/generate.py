@@ -109,14 +109,22 @@ def generate_command(
         raise ChoreoError(f"--spread must be a finite number >= 0, got {spread}")
     if not (0 <= style_strength < math.inf):
         raise ChoreoError(f"--style-strength must be a finite number >= 0, got {style_strength}")
+    from ..audio import numba_cache
     from ..audio.reader import MusicReader
 
+    first = next((s for s in songs if api.is_audio_song(s)), None)
+    note = numba_cache.first_run_note() if first is not None else None
+    if note and not quiet:
+        console.print(f"[dim]note:[/] {escape(note)}", soft_wrap=True)
     with MusicReader(api.load_music, api.add_harmony) as reader:
         # While the model loads here, a second process reads the first song's rhythm channels (all that the
         # default model dances to; the harmony follows there if the model turns out to want it).
-        first = next((s for s in songs if api.is_audio_song(s)), None)
         if first is not None:
             reader.ahead(first, harmony=False)
+            if note and reader.running:  # compiled here while the helper compiles librosa's kernels
+                from ..audio.beats import precompile
+
+                precompile()
         _generate(api, reader, songs, style, mix, spread, style_strength, seed, init_pose, render, sheet, fast,
                   out, skip_existing, model, force, quiet, export)
 
@@ -124,6 +132,8 @@ def generate_command(
 def _generate(api, reader, songs, style, mix, spread, style_strength, seed, init_pose, render, sheet, fast, out,
               skip_existing, model, force, quiet, export) -> None:
     import secrets
+
+    from ..audio import numba_cache
 
     from ..generators.base import uses_harmony
     from ..styles import parse_mix
@@ -206,6 +216,8 @@ def _generate(api, reader, songs, style, mix, spread, style_strength, seed, init
                     stage = bar.add_task(f"  {where}: music", total=None, transient=True)
                     try:
                         music = reader.read(song, progress=lambda d, t: bar.update(stage, completed=d, total=t), harmony=harmony)
+                        if api.is_audio_song(song):
+                            numba_cache.mark_warm()
                     finally:
                         bar.remove_task(stage)
                 except ChoreoError as exc:
