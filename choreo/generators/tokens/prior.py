@@ -21,7 +21,6 @@ in training (sequences longer than the band) as in generation, where a rolling k
 
 from __future__ import annotations
 
-import math
 
 import torch
 import torch.nn.functional as F

@@ -26,7 +26,7 @@ import torch
 import torch.nn.functional as F
 
 from ...config import TrainConfig
-from ...constants import HAS_AUDIO, NUM_AUDIO_FEATURES, POSE_DIM
+from ...constants import HAS_AUDIO, NUM_AUDIO_FEATURES
 from ...errors import ChoreoError
 from ...style_encoder import StyleEncoder, load_encoder
 from ..base import save_generator
