@@ -95,6 +95,10 @@ class MusicReader:
     def running(self) -> bool:
         return self._proc is not None
 
+    def is_queued(self, song) -> bool:
+        """Whether ``song`` is being read (or was read) in the helper and not yet asked for."""
+        return Path(song) in self._queued
+
     def ahead(self, song, harmony: bool = True) -> None:
         """Start reading ``song`` in the helper (a no-op without one, or when it is queued already)."""
         song = Path(song)

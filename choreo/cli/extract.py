@@ -103,7 +103,13 @@ def extract_command(
                                                for s in inputs) else None  # fmt: skip
     if note and not quiet:
         console.print(f"[dim]note:[/] {escape(note)}", soft_wrap=True)
-    with progress(quiet) as bar:
+    from .. import api
+    from ..audio.reader import MusicReader
+
+    songs = [Path(s) for s in inputs if _is_song_input(Path(s))]
+    following = {song: later for song, later in zip(songs, songs[1:])}
+    # Two songs or more: every other one is read in a second process while this one reads the next.
+    with progress(quiet) as bar, MusicReader(api.load_music, api.add_harmony, enabled=None if len(songs) > 1 else False) as reader:
         files_task = bar.add_task("extracting", total=len(inputs))
         for source in inputs:
             source = Path(source)
@@ -120,7 +126,7 @@ def extract_command(
                     total += clips
                     failures.extend(clip_failures)
                 else:
-                    _extract_song(source, out_dir, force, written_by, bar, quiet)
+                    _extract_song(source, out_dir, force, written_by, bar, quiet, reader, following.get(source))
                     total += 1
             except ChoreoError as exc:
                 total += 1
@@ -133,8 +139,13 @@ def extract_command(
     report_batch(failures, total)
 
 
-def _extract_song(song: Path, out_dir: Path, force: bool, written_by: dict[Path, Path], bar, quiet: bool) -> None:
-    from ..audio import extract_music
+def _is_song_input(path: Path) -> bool:
+    """What the extract loop treats as a song: a file that is neither a dance video nor a coach clip."""
+    return path.is_file() and not _is_motion_input(path) and not _is_video_input(path)
+
+
+def _extract_song(song: Path, out_dir: Path, force: bool, written_by: dict[Path, Path], bar, quiet: bool, reader,
+                  next_song: Optional[Path]) -> None:
     from ..errors import OutputError
     from ..io_utils import check_writable
 
@@ -148,9 +159,11 @@ def _extract_song(song: Path, out_dir: Path, force: bool, written_by: dict[Path,
         check_writable(target, force)  # refuse before the work, not after
     except OutputError as exc:
         raise OutputError(f"{song}: {exc}") from None
+    if not reader.is_queued(song) and next_song is not None:
+        reader.ahead(next_song)  # read there while this one is read here
     task = bar.add_task(f"  {song.name}", total=None, transient=True)
     try:
-        music = extract_music(song, progress=lambda done, frames: bar.update(task, completed=done, total=frames))
+        music = reader.read(song, progress=lambda done, frames: bar.update(task, completed=done, total=frames))
     finally:
         bar.remove_task(task)
     music.save(target, force=force)
