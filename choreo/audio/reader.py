@@ -5,9 +5,9 @@ Reading a song (decoding, resampling, librosa's features) keeps one core busy fo
 is being encoded. :class:`MusicReader` forks one helper process at the start; :meth:`MusicReader.ahead`
 queues a song there, and :meth:`MusicReader.read` returns its features (the same
 :class:`~choreo.audio.MusicFeatures` as ``read_music(song)`` in this process), passing on its progress
-and its errors (an :class:`~choreo.errors.AudioError` stays one). Where no helper can run (no
-``fork``, one core, other threads running in this process, or the helper died), songs are simply
-read here.
+and its errors (an :class:`~choreo.errors.AudioError` stays one). Where no helper can run (not
+Linux, one core, other threads running in this process, or the helper died), songs are simply read
+here.
 
 The helper ignores Ctrl-C (the main process handles it and ends the helper), and ends by itself when
 the main process goes away.
@@ -20,6 +20,7 @@ import itertools
 import multiprocessing
 import os
 import signal
+import sys
 import threading
 from pathlib import Path
 from typing import Callable, Optional
@@ -79,8 +80,9 @@ class MusicReader:
         self._results: dict[int, tuple[str, object]] = {}  # id -> ("done" | "error", value), not yet asked for
         self._ids = itertools.count()
         self._proc = self._conn = None
-        if enabled is None:  # fork only a process without other threads (a Python-level check)
-            enabled = _cores() >= 2 and threading.active_count() == 1
+        if enabled is None:  # fork only a process without other threads (a Python-level check), on Linux:
+            # macOS's system libraries are not fork-safe (Python itself starts processes by spawning there)
+            enabled = sys.platform.startswith("linux") and _cores() >= 2 and threading.active_count() == 1
         if enabled and "fork" in multiprocessing.get_all_start_methods():
             for module in SHARED_MODULES:  # imported once, for both processes
                 importlib.import_module(module)
