@@ -180,7 +180,7 @@ def read_clips(inputs: Iterable[Union[str, os.PathLike]], progress: Progress = N
     T-pose is trimmed; ``trim_start``/``trim_end`` (seconds) override that, for every clip. ``person``: the
     dancer of each video (default: the largest and most central; N: the N-th from the left); a video's
     poses are extracted once and cached by its content hash."""
-    from .motion_io import find_motion_inputs, read_motion
+    from .motion_io import find_motion_inputs, read_motion, without_extracted_sources
 
     paths: list[Path] = []
     failures: list[tuple[str, str]] = []
@@ -189,6 +189,7 @@ def read_clips(inputs: Iterable[Union[str, os.PathLike]], progress: Progress = N
             paths.extend(find_motion_inputs(Path(item)))
         except ChoreoError as exc:
             failures.append((str(item), str(exc)))
+    paths = list(dict.fromkeys(without_extracted_sources(paths)))  # `coach/*` as `coach/`: each dance once
     clips = []
     for i, path in enumerate(paths):
         try:

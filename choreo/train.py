@@ -202,7 +202,7 @@ def train(
     if epochs is not None and not (0 < epochs < math.inf):
         raise ChoreoError(f"--epochs must be a number > 0, got {epochs!r}")
     if train_config.num_threads < 0:
-        raise ChoreoError(f"--threads must be >= 0 (0 = torch's default), got {train_config.num_threads}")
+        raise ChoreoError(f"--threads must be >= 0 (0 = torch's default: $OMP_NUM_THREADS, 1 in the CLI unless set), got {train_config.num_threads}")
     run_dir = Path(run_dir)
     dist = Dist()
     emit = on_event if (on_event is not None and dist.is_main) else (lambda kind, info: None)

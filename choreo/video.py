@@ -260,6 +260,14 @@ def ffmpeg_exe() -> str:
         raise OutputError(f"no ffmpeg binary available (install imageio-ffmpeg): {exc}") from None
 
 
+def song_seconds(music: PathLike) -> Optional[float]:
+    """The duration ffmpeg states for ``music`` (None when it states none)."""
+    info = subprocess.run([ffmpeg_exe(), "-hide_banner", "-nostdin", "-i", str(music)], capture_output=True, text=True,
+                          errors="replace").stderr  # fmt: skip
+    found = re.search(r"Duration: (\d+):(\d+):(\d+(?:\.\d+)?)", info)
+    return int(found[1]) * 3600 + int(found[2]) * 60 + float(found[3]) if found else None
+
+
 def probe_audio(music: PathLike) -> str:
     """The first audio stream of ``music`` as ffmpeg describes it ("aac (LC), 44100 Hz, stereo, ...");
     AudioError unless it is a file ffmpeg can read with an audio stream."""
@@ -571,7 +579,8 @@ def _encode_parts(make, out_file: Path, size, fps, total, x264, crf, music, musi
             raise failures[0]
         report()
         listing = folder / "parts.txt"
-        listing.write_text("".join(f"file '{f.as_posix()}'\n" for f in files))
+        quote = "'\\''"  # the concat demuxer's way to write ' inside a quoted path
+        listing.write_text("".join(f"file '{f.as_posix().replace(chr(39), quote)}'\n" for f in files))
         cmd = [ffmpeg_exe(), "-hide_banner", "-nostdin", "-loglevel", "error", "-y",
                "-f", "concat", "-safe", "0", "-i", str(listing)]  # fmt: skip
         if music is not None:
@@ -624,6 +633,10 @@ def render_video(
             raise OutputError("music_offset: give the offset to the Soundtrack, which applies it")
     elif music is not None:
         probe_audio(music)
+        seconds = song_seconds(music) if music_offset > 0 else None
+        if seconds is not None and music_offset >= seconds:
+            raise AudioError(f"{music}: the dance would start {music_offset:g} s into a song of {seconds:.1f} s: "
+                             "past its end (give a smaller --music-offset)")
     out_path = Path(out_path)
     if out_path.suffix.lower() != ".mp4":
         raise OutputError(f"{out_path}: the video must be an .mp4 file")

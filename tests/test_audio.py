@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import subprocess
+import time
 from pathlib import Path
 
 import numpy as np
@@ -599,3 +600,72 @@ def test_beat_kernels_precompile_for_the_types_beat_track_uses():
     envelope = np.abs(np.random.default_rng(0).normal(size=600)).astype(np.float32)
     assert len(beats.beat_track(envelope, 60.0, 120.0)) > 0
     assert [list(k.signatures) for k in kernels] == before and all(len(s) == 1 for s in before)
+
+
+def test_music_reader_harmony_after_a_long_song_queued_behind_it_does_not_hang(tmp_path):
+    """The order `generate --model gendance-v2 a.wav b.wav` used: the first song read before the model is
+    known (harmony None), the next one queued, then the first asked for with harmony. With songs over
+    ~50 s both pipe buffers filled and both processes waited on each other; every request is small now."""
+    import signal
+
+    from choreo.api import add_harmony, load_music
+    from choreo.audio.reader import MusicReader
+
+    songs = [synth.write_wav(tmp_path / f"long{k}.wav", synth.example_song(seconds=75.0, bpm=100 + 20 * k, sr=22050, seed=k), 22050)
+             for k in range(2)]  # fmt: skip
+
+    def hung(signum, frame):
+        raise TimeoutError("the music reader hung")
+
+    previous = signal.signal(signal.SIGALRM, hung)
+    signal.alarm(120)
+    try:
+        with MusicReader(load_music, add_harmony, enabled=True) as reader:
+            reader.ahead(songs[0], harmony=None)
+            reader.ahead(songs[1], harmony=True)
+            time.sleep(4)  # the helper has sent the first result and is busy with (or sending) the second
+            first = reader.read(songs[0], harmony=True)
+            second = reader.read(songs[1], harmony=True)
+    finally:
+        signal.alarm(0)
+        signal.signal(signal.SIGALRM, previous)
+    assert first.harmony and second.harmony
+    assert np.array_equal(first.features, load_music(songs[0]).features)
+
+
+def test_the_helper_ends_when_the_main_process_is_killed(tmp_path):
+    """kill -9 of the main process (no cleanup runs): the helper sees its pipe close and ends by itself."""
+    import os
+    import signal
+    import sys
+
+    song = synth.write_wav(tmp_path / "song.wav", synth.example_song(seconds=20.0, sr=22050), 22050)
+    script = (
+        "import sys, time\n"
+        "from choreo.api import load_music\n"
+        "from choreo.audio.reader import MusicReader\n"
+        "reader = MusicReader(load_music, enabled=True)\n"
+        "print(reader._proc.pid, flush=True)\n"
+        f"reader.ahead({str(song)!r})\n"
+        "time.sleep(60)\n"
+    )
+    env = dict(os.environ, PYTHONPATH=str(Path(__file__).resolve().parents[1]))
+    proc = subprocess.Popen([sys.executable, "-c", script], stdout=subprocess.PIPE, text=True, env=env)
+    helper = int(proc.stdout.readline())
+    time.sleep(1.0)
+    proc.send_signal(signal.SIGKILL)
+    proc.wait()
+    deadline = time.monotonic() + 30
+    while Path(f"/proc/{helper}").exists() and time.monotonic() < deadline:
+        time.sleep(0.1)
+        try:  # reap it if it became our zombie (it is re-parented to init, normally)
+            os.waitpid(helper, os.WNOHANG)
+        except ChildProcessError:
+            pass
+        status = Path(f"/proc/{helper}/status")
+        if status.exists() and "zombie" in status.read_text():
+            break
+    gone = not Path(f"/proc/{helper}").exists() or "zombie" in Path(f"/proc/{helper}/status").read_text()
+    if not gone:
+        os.kill(helper, signal.SIGKILL)
+    assert gone, "the helper outlived the main process"

@@ -200,15 +200,25 @@ def test_an_output_folder_that_is_a_file_is_one_line(tmp_path, clip):
     assert result.exit_code == 1 and len(lines) == 1 and "blocker: is not a folder" in lines[0], result.output
 
 
-def test_several_songs_are_read_two_at_a_time_and_come_out_the_same(tmp_path):
+def test_several_songs_are_read_two_at_a_time_and_come_out_the_same(tmp_path, monkeypatch):
     """With two songs or more, every other song is read in a second process: the .music.npz files are
     the ones a one-song call writes, in input order, and a bad song between them is reported."""
+    from choreo.audio.reader import MusicReader
+
+    helpers, real_init = [], MusicReader.__init__
+
+    def spy(self, *a, **kw):
+        real_init(self, *a, **kw)
+        helpers.append(self.running)
+
+    monkeypatch.setattr(MusicReader, "__init__", spy)
     songs = []
     for k, bpm in enumerate((96, 124, 140)):
         songs.append(synth.write_wav(tmp_path / f"s{k}.wav", synth.example_song(seconds=4.0, bpm=bpm, sr=22050, seed=k), 22050))
     (tmp_path / "bad.mp3").write_text("not a song")
     r = extract(songs[0], tmp_path / "bad.mp3", songs[1], songs[2], "-o", tmp_path / "together")
     assert r.exit_code == 1 and "bad.mp3" in r.output
+    assert helpers == [True]  # the helper ran (it forks before the progress bar starts its thread)
     lines = [line for line in r.output.splitlines() if line.startswith("wrote")]
     assert [line.split()[1].rsplit("/", 1)[-1] for line in lines] == ["s0.music.npz", "s1.music.npz", "s2.music.npz"]
     for song in songs:

@@ -324,6 +324,10 @@ def test_a_clip_beside_its_extraction_counts_once(shared_data, tmp_path):
                      "idol.motion.npz"]
     everything = [p.name for p in find_motion_inputs(folder, once=False)]
     assert {"a.bvh", "b.mp4", "idol"} <= set(everything)
+    from choreo.api import read_clips
+
+    clips, failures = read_clips(sorted(folder.iterdir()))  # `fit-style coach/*`: the shell lists every file
+    assert [p.name for p, _ in clips] == names and failures == []
 
 
 def test_extract_motion_writes_model_space_and_reads_back(shared_data, tmp_path):

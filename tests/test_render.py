@@ -234,20 +234,24 @@ def test_sigterm_during_render_leaves_no_temp_file(tmp_path):
     assert list(out.iterdir()) == []
 
 
-def terminate_while_rendering(proc, out: Path) -> None:
-    """SIGTERM ``proc`` once its video's temp file is in ``out``; it must end with 143 and one line."""
+def terminate_while_rendering(proc, out: Path, signum=None) -> None:
+    """SIGTERM (or ``signum``) ``proc`` once its video's temp file is in ``out``; it must end with 128 +
+    the signal and one line."""
     import signal
     import time
+
+    signum = signum or signal.SIGTERM
 
     deadline = time.monotonic() + 120
     while not list(out.glob(".*.part.mp4")) and time.monotonic() < deadline and proc.poll() is None:
         time.sleep(0.02)
     assert list(out.glob(".*.part.mp4")), "the video was never started"
     time.sleep(0.3)
-    proc.send_signal(signal.SIGTERM)
+    proc.send_signal(signum)
     _, err = proc.communicate(timeout=60)
-    assert proc.returncode == 128 + signal.SIGTERM, err
-    assert "terminated" in err and "Traceback" not in err
+    assert proc.returncode == 128 + signum, err
+    assert ("terminated" if signum == signal.SIGTERM else "the terminal closed") in err and "Traceback" not in err
+    assert len(err.strip().splitlines()) == 1, err
 
 
 def test_fast_preview_is_a_bigger_file_of_the_same_frames(tmp_path):
@@ -422,3 +426,24 @@ def test_a_mono_song_gets_a_mono_bitrate(tmp_path):
     assert render._aac("vorbis, 44100 Hz, stereo, fltp, 112 kb/s")[-1] == "160k"
     _click_song(tmp_path / "mono.wav", 3.0)
     assert "mono" in render.probe_audio(tmp_path / "mono.wav")
+
+
+def test_a_music_offset_past_the_song_is_one_line(tmp_path):
+    """Both encoders (one x264 under 10 s, pieces from 10 s) refuse an offset past the song's end, instead
+    of a silent video (before) or an ffmpeg error (the pieces)."""
+    _click_song(tmp_path / "clicks.wav", 5.0)
+    for frames in (60, 330):
+        with pytest.raises(AudioError, match=r"clicks\.wav: the dance would start 40 s into a song of 5\.0 s: past its end"):
+            render.render_video(_moving_dance(frames), tmp_path / f"x{frames}.mp4", music=tmp_path / "clicks.wav", music_offset=40)
+    assert not list(tmp_path.glob("*.mp4")) and not list(tmp_path.glob(".*part*"))
+
+
+def test_pieces_are_joined_from_a_temp_folder_whose_name_has_a_quote(tmp_path, monkeypatch):
+    import tempfile
+
+    odd = tmp_path / "it's here"
+    odd.mkdir()
+    monkeypatch.setattr(tempfile, "tempdir", str(odd))
+    _click_song(tmp_path / "clicks.wav", 12.0)
+    out = render.render_video(_moving_dance(330), tmp_path / "q.mp4", music=tmp_path / "clicks.wav", parts=2)
+    assert len(_frames(out)) == 330 and list(odd.iterdir()) == []

@@ -432,7 +432,8 @@ def test_generate_render_of_two_songs_in_a_fresh_process_is_the_api_dance_with_i
     assert not _processes_mentioning(str(tmp_path))  # the music helper ended with the command
 
 
-def test_sigterm_during_generate_render_ends_the_helpers_and_leaves_nothing(tmp_path):
+@pytest.mark.parametrize("signame", ["SIGTERM", "SIGHUP"])
+def test_sigterm_during_generate_render_ends_the_helpers_and_leaves_nothing(tmp_path, signame):
     """Stopped while the video is being made: exit 143; the finished dance (.npy + .json) stays, no video
     and no temp file beside it, no helper process (the music reader) and no soundtrack or parts folder
     left in the temp dir."""
@@ -447,9 +448,27 @@ def test_sigterm_during_generate_render_ends_the_helpers_and_leaves_nothing(tmp_
     out = tmp_path / "out"
     temp = Path(tempfile.gettempdir())
     before = {p.name for p in temp.glob("choreo-*")}
+    import signal
+
     proc = _choreo("generate", str(song), "--style", "locking", "--render", "-o", str(out), "-q")
-    terminate_while_rendering(proc, out)
+    terminate_while_rendering(proc, out, getattr(signal, signame))  # SIGHUP: the terminal was closed
     assert sorted(p.name for p in out.iterdir()) == ["long.locking.json", "long.locking.npy"]
     time.sleep(0.2)
     assert not _processes_mentioning(str(tmp_path))
     assert {p.name for p in temp.glob("choreo-*")} <= before
+
+
+def test_skip_existing_reads_nothing_ahead_for_a_song_that_is_done(tmp_path, monkeypatch):
+    """--skip-existing: a song whose outputs are there is never read (not even ahead, in the helper)."""
+    from choreo.audio.reader import MusicReader
+    from choreo.synth import example_song, write_wav
+
+    songs = [write_wav(tmp_path / f"s{k}.wav", example_song(seconds=4, bpm=100 + 10 * k, sr=22050, seed=k), 22050) for k in range(3)]
+    r = runner.invoke(app, ["generate", str(songs[0]), "--style", "locking", "--seed", "1", "-q", "-o", str(tmp_path / "out")])
+    assert r.exit_code == 0, r.output
+    queued, real = [], MusicReader.ahead
+    monkeypatch.setattr(MusicReader, "ahead", lambda self, song, harmony=True: queued.append(Path(song).name) or real(self, song, harmony))
+    r = runner.invoke(app, ["generate", *map(str, songs), "--style", "locking", "--seed", "1", "--skip-existing", "-o", str(tmp_path / "out")])
+    assert r.exit_code == 0, r.output
+    assert "s0.wav" not in queued and queued == ["s2.wav"]  # s1 is read here while s2 is read there
+    assert all((tmp_path / "out" / f"s{k}.locking.npy").exists() for k in range(3))

@@ -39,11 +39,17 @@ def _cores() -> int:
         return os.cpu_count() or 1
 
 
-def _serve(conn, read_music, add_harmony) -> None:
-    """The helper's loop. In: (id, "read", song, harmony) or (id, "harmony", features, True). Out, tagged
-    with the request's id: ("progress", id, done, total)... then ("done", id, features) or ("error", id, exception)."""
+def _serve(conn, parent_end, read_music, add_harmony) -> None:
+    """The helper's loop. In: (id, "read", song, harmony) with harmony True, False or None (not known yet:
+    read without it, and keep the result for a later (id, "harmony", read id, None)). Out, tagged with the
+    request's id: ("progress", id, done, total)... then ("done", id, features) or ("error", id, exception).
+
+    Every message to the helper is small, so the main process never blocks sending while the helper
+    blocks sending it a result (both pipe buffers full: a deadlock)."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    parent_end.close()  # else the helper holds the main process's end open and never sees it go away
+    kept: dict[int, object] = {}  # the latest result read with harmony unknown, for a harmony request
     while True:
         try:
             ident, kind, what, harmony = conn.recv()
@@ -54,24 +60,36 @@ def _serve(conn, read_music, add_harmony) -> None:
                 conn.send(("progress", ident, done, total))
 
             if kind == "read":
-                music = read_music(what, progress=progress, harmony=harmony)
+                music = read_music(what, progress=progress, harmony=bool(harmony))
+                if harmony is None:
+                    kept.clear()
+                    kept[ident] = music
             else:
-                music = add_harmony(what, progress=progress)
+                if what not in kept:
+                    raise LookupError(f"request {what} is not kept here")
+                music = add_harmony(kept.pop(what), progress=progress)
             conn.send(("done", ident, music))
+        except (BrokenPipeError, ConnectionResetError):  # the main process is gone
+            return
         except BaseException as exc:  # noqa: BLE001 - every failure goes back to the main process
             try:
-                conn.send(("error", ident, exc))
-            except Exception:  # noqa: BLE001 - an exception that cannot be pickled
-                conn.send(("error", ident, RuntimeError(f"{what}: {type(exc).__name__}: {exc}")))
+                try:
+                    conn.send(("error", ident, exc))
+                except (BrokenPipeError, ConnectionResetError):
+                    raise
+                except Exception:  # noqa: BLE001 - an exception that cannot be pickled
+                    conn.send(("error", ident, RuntimeError(f"{what}: {type(exc).__name__}: {exc}")))
+            except OSError:
+                return
 
 
 class MusicReader:
     """``read_music(song, progress=, harmony=)`` run in a second process, one or more songs ahead.
 
     A song queued with :meth:`ahead` is read there; :meth:`read` waits for it (a song never queued is
-    read in this process). A song queued without harmony (before the model was known) and read with it
-    gets its chroma and pitch from ``add_harmony(features, progress=)``, in the helper too. Use it as a
-    context manager (or call :meth:`close`): the helper is ended.
+    read in this process). A song queued with ``harmony=None`` (before the model was known) and read with
+    harmony gets its chroma and pitch from ``add_harmony(features, progress=)``, in the helper too. Use it
+    as a context manager (or call :meth:`close`): the helper is ended.
     """
 
     def __init__(self, read_music: Callable, add_harmony: Optional[Callable] = None, enabled: Optional[bool] = None):
@@ -88,8 +106,8 @@ class MusicReader:
                 importlib.import_module(module)
             context = multiprocessing.get_context("fork")  # the helper starts in ms, with choreo already imported
             self._conn, child = context.Pipe()
-            self._proc = context.Process(target=_serve, args=(child, read_music, add_harmony), name="choreo-music",
-                                         daemon=True)  # fmt: skip
+            self._proc = context.Process(target=_serve, args=(child, self._conn, read_music, add_harmony),
+                                         name="choreo-music", daemon=True)  # fmt: skip
             self._proc.start()
             child.close()
 
@@ -101,8 +119,10 @@ class MusicReader:
         """Whether ``song`` is being read (or was read) in the helper and not yet asked for."""
         return Path(song) in self._queued
 
-    def ahead(self, song, harmony: bool = True) -> None:
-        """Start reading ``song`` in the helper (a no-op without one, or when it is queued already)."""
+    def ahead(self, song, harmony: Optional[bool] = True) -> None:
+        """Start reading ``song`` in the helper (a no-op without one, or when it is queued already).
+        ``harmony=None``: not known yet (the model is still loading): the rhythm channels now, and the
+        harmony later in the helper if :meth:`read` asks for it."""
         song = Path(song)
         if song not in self._queued:
             ident = self._send("read", str(song), harmony)
@@ -118,18 +138,19 @@ class MusicReader:
             if result is not None:  # else the helper died: read here
                 music = self._value(result)
                 if harmony and not getattr(music, "harmony", True):
-                    return self._harmony(music, progress)
+                    return self._harmony(ident, music, progress)
                 return music
         return self._read(song, progress=progress, harmony=harmony)
 
-    def _harmony(self, music, progress: Progress):
-        """``music`` completed with its harmony, in the helper (which has librosa loaded) if it still runs."""
+    def _harmony(self, read_ident: int, music, progress: Progress):
+        """``music`` completed with its harmony: in the helper, which kept it (read with harmony None) and
+        has librosa loaded; else here."""
         if self._add_harmony is None:
             raise ValueError("MusicReader: a song read without harmony, and no add_harmony to complete it")
-        ident = self._send("harmony", music, True)
+        ident = self._send("harmony", read_ident, None)
         if ident is not None:
             result = self._wait(ident, progress)
-            if result is not None:
+            if result is not None and not (result[0] == "error" and isinstance(result[1], LookupError)):
                 return self._value(result)
         return self._add_harmony(music, progress=progress)
 
@@ -140,12 +161,12 @@ class MusicReader:
             raise value
         return value
 
-    def _send(self, kind: str, what, harmony: bool) -> Optional[int]:
+    def _send(self, kind: str, what, harmony: Optional[bool]) -> Optional[int]:
         if self._proc is None:
             return None
         ident = next(self._ids)
         try:
-            self._conn.send((ident, kind, what, bool(harmony)))
+            self._conn.send((ident, kind, what, harmony))
         except OSError:
             self._stop()
             return None

@@ -101,11 +101,19 @@ def reflow_help(doc: Optional[str]) -> Optional[str]:
 
 
 class Terminated(KeyboardInterrupt):
-    """SIGTERM, raised where the program is, so every ``finally`` and temp-file cleanup runs as on Ctrl-C."""
+    """SIGTERM or SIGHUP (the terminal closed), raised where the program is, so every ``finally`` and
+    temp-file cleanup runs as on Ctrl-C. ``signum`` is the signal."""
+
+    def __init__(self, signum: int = signal.SIGTERM):
+        super().__init__(signum)
+        self.signum = signum
+
+
+_ENDING_SIGNALS = tuple(getattr(signal, name) for name in ("SIGTERM", "SIGHUP") if hasattr(signal, name))
 
 
 def _on_sigterm(signum, frame) -> None:
-    raise Terminated()
+    raise Terminated(signum)
 
 
 @contextlib.contextmanager
@@ -113,11 +121,12 @@ def _sigterm_as_interrupt() -> Iterator[None]:
     if threading.current_thread() is not threading.main_thread():
         yield
         return
-    previous = signal.signal(signal.SIGTERM, _on_sigterm)
+    previous = {sig: signal.signal(sig, _on_sigterm) for sig in _ENDING_SIGNALS}
     try:
         yield
     finally:
-        signal.signal(signal.SIGTERM, previous)
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
 
 
 def command(*args, **kwargs) -> Callable:
@@ -133,8 +142,9 @@ def command(*args, **kwargs) -> Callable:
                     return func(*a, **kw)
             except ChoreoError as exc:
                 raise fail(str(exc)) from None
-            except Terminated:
-                raise fail("terminated (nothing half-written was left behind)", 128 + signal.SIGTERM) from None
+            except Terminated as exc:
+                what = "the terminal closed" if exc.signum == getattr(signal, "SIGHUP", None) else "terminated"
+                raise fail(f"{what} (nothing half-written was left behind)", 128 + exc.signum) from None
             except KeyboardInterrupt:
                 raise fail("interrupted (nothing half-written was left behind)", 130) from None
             except (typer.Exit, typer.Abort, SystemExit):

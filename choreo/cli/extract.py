@@ -109,7 +109,8 @@ def extract_command(
     songs = [Path(s) for s in inputs if _is_song_input(Path(s))]
     following = {song: later for song, later in zip(songs, songs[1:])}
     # Two songs or more: every other one is read in a second process while this one reads the next.
-    with progress(quiet) as bar, MusicReader(api.load_music, api.add_harmony, enabled=None if len(songs) > 1 else False) as reader:
+    # The reader first: it forks only a process without other threads, and the progress bar starts one.
+    with MusicReader(api.load_music, api.add_harmony, enabled=None if len(songs) > 1 else False) as reader, progress(quiet) as bar:
         files_task = bar.add_task("extracting", total=len(inputs))
         for source in inputs:
             source = Path(source)

@@ -112,7 +112,9 @@ def generate_command(
     from ..audio import numba_cache
     from ..audio.reader import MusicReader
 
-    first = next((s for s in songs if api.is_audio_song(s)), None)
+    # With --skip-existing the first song may be done already (known only once the model has named
+    # the styles): nothing is read ahead before the model then.
+    first = None if skip_existing else next((s for s in songs if api.is_audio_song(s)), None)
     note = numba_cache.first_run_note() if first is not None else None
     if note and not quiet:
         console.print(f"[dim]note:[/] {escape(note)}", soft_wrap=True)
@@ -120,7 +122,7 @@ def generate_command(
         # While the model loads here, a second process reads the first song's rhythm channels (all that the
         # default model dances to; the harmony follows there if the model turns out to want it).
         if first is not None:
-            reader.ahead(first, harmony=False)
+            reader.ahead(first, harmony=None)  # the rhythm now; the harmony later, if the model reads it
             if note and reader.running:  # compiled here while the helper compiles librosa's kernels
                 from ..audio.beats import precompile
 
@@ -210,8 +212,6 @@ def _generate(api, reader, songs, style, mix, spread, style_strength, seed, init
                         soundtrack = stack.enter_context(Soundtrack(song))
                     except ChoreoError:
                         pass  # not a song: reading its music says so, below
-                if song in to_read and to_read.index(song) + 1 < len(to_read):
-                    reader.ahead(to_read[to_read.index(song) + 1], harmony=harmony)
                 try:
                     stage = bar.add_task(f"  {where}: music", total=None, transient=True)
                     try:
@@ -224,6 +224,9 @@ def _generate(api, reader, songs, style, mix, spread, style_strength, seed, init
                     failures.extend((str(song), str(exc)) for _ in todo)
                     bar.advance(task, len(todo))
                     continue
+                finally:  # the next song is read there while this one is danced and rendered
+                    if song in to_read and to_read.index(song) + 1 < len(to_read):
+                        reader.ahead(to_read[to_read.index(song) + 1], harmony=harmony)
                 for spec, npy, mp4, png in todo:
                     try:
                         _one_dance(api, bar, task, where, song, music, spec, npy, mp4, png, loaded, seed, spread, init_pose,

@@ -39,7 +39,7 @@ from .common import (
 )
 from .npy import _read_npy
 from .npz import write_motion_features
-from .read import extract_motion, find_motion_inputs, motion_output_path, read_motion
+from .read import extract_motion, find_motion_inputs, motion_output_path, read_motion, without_extracted_sources
 
 __all__ = [
     "FPS",
@@ -58,6 +58,7 @@ __all__ = [
     "bvh_joint_map",
     "extract_motion",
     "find_motion_inputs",
+    "without_extracted_sources",
     "motion_output_path",
     "parse_bvh",
     "read_motion",

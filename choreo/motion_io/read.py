@@ -144,13 +144,13 @@ def find_motion_inputs(path: PathLike, once: bool = True) -> list[Path]:
             f = root_path / name
             if not name.startswith(".") and _looks_like_clip(f):
                 found.append(f)
-    return sorted(_without_extracted_sources(found) if once else found)
+    return sorted(without_extracted_sources(found) if once else found)
 
 
 _PERSON_CLIP = re.compile(r"\.p\d+$")
 
 
-def _without_extracted_sources(found: list[Path]) -> list[Path]:
+def without_extracted_sources(found: list[Path]) -> list[Path]:
     """A clip whose extraction sits beside it (``x.bvh`` or ``x.mp4`` with ``x.motion.npz``, a video with
     ``x.p2.motion.npz``, an OpenPose folder ``x/`` with ``x.motion.npz``) counts once, as the extracted
     file: that is the one the user made (a chosen dancer, trimmed), and the same dance twice would
