@@ -118,7 +118,7 @@ def generate_command(
     note = numba_cache.first_run_note() if first is not None else None
     if note and not quiet:
         console.print(f"[dim]note:[/] {escape(note)}", soft_wrap=True)
-    with MusicReader(api.load_music, api.add_harmony) as reader:
+    with MusicReader(api.load_music, api.add_harmony, enabled=None if any(api.is_audio_song(s) for s in songs) else False) as reader:
         # While the model loads here, a second process reads the first song's rhythm channels (all that the
         # default model dances to; the harmony follows there if the model turns out to want it).
         if first is not None:
