@@ -27,6 +27,7 @@ import numpy as np
 from . import skeleton
 from .errors import AudioError, MotionError, OutputError
 from .io_utils import atomic_path
+from .media import streams, usable_cores
 
 RGB = tuple[int, int, int]
 PathLike = Union[str, os.PathLike]
@@ -260,29 +261,16 @@ def ffmpeg_exe() -> str:
         raise OutputError(f"no ffmpeg binary available (install imageio-ffmpeg): {exc}") from None
 
 
-def song_seconds(music: PathLike) -> Optional[float]:
-    """The duration ffmpeg states for ``music`` (None when it states none)."""
-    info = subprocess.run([ffmpeg_exe(), "-hide_banner", "-nostdin", "-i", str(music)], capture_output=True, text=True,
-                          errors="replace").stderr  # fmt: skip
-    found = re.search(r"Duration: (\d+):(\d+):(\d+(?:\.\d+)?)", info)
-    return int(found[1]) * 3600 + int(found[2]) * 60 + float(found[3]) if found else None
-
-
 def probe_audio(music: PathLike) -> str:
     """The first audio stream of ``music`` as ffmpeg describes it ("aac (LC), 44100 Hz, stereo, ...");
     AudioError unless it is a file ffmpeg can read with an audio stream."""
     music = Path(music)
     if not music.is_file():
         raise AudioError(f"{music}: no such music file")
-    result = subprocess.run(
-        [ffmpeg_exe(), "-hide_banner", "-nostdin", "-i", str(music)], capture_output=True, text=True, errors="replace"
-    )
-    info = result.stderr
-    stream = re.search(r"Stream #\S+.*: Audio: (.*)", info)
-    if stream:
-        return stream.group(1).strip()
-    last = [line.strip() for line in info.splitlines() if line.strip()]
-    reason = "no audio stream" if "Stream #" in info else (last[-1] if last else "unreadable")
+    info = streams(music)
+    if info.audio:
+        return info.audio
+    reason = "no audio stream" if info.any_stream else (info.last_line or "unreadable")
     raise AudioError(f"{music}: cannot use as music ({reason})")
 
 
@@ -330,12 +318,8 @@ class Soundtrack:
         self._dir = tempfile.TemporaryDirectory(prefix="choreo-soundtrack-")
         self.path = Path(self._dir.name) / "soundtrack.m4a"
         self._errors = tempfile.TemporaryFile(dir=self._dir.name)
-        cmd = [ffmpeg_exe(), "-hide_banner", "-nostdin", "-loglevel", "error", "-y"]
-        if self.offset > 0:
-            cmd += ["-ss", f"{self.offset:.6f}"]
-        cmd += ["-i", str(self.music), "-map", "0:a:0", "-vn", *aac]
-        if self.offset < 0:
-            cmd += ["-af", f"adelay=delays={int(round(-self.offset * 1000))}:all=1"]
+        seek, delay = _song_offset(self.offset)
+        cmd = [*_ffmpeg(), *seek, "-i", str(self.music), "-map", "0:a:0", "-vn", *aac, *delay]
         if seconds is not None:  # no more of the song than the video needs
             cmd += ["-t", f"{float(seconds) + 0.5:.6f}"]
         cmd += ["-f", "mp4", str(self.path)]
@@ -350,9 +334,7 @@ class Soundtrack:
                 raise AudioError(f"{self.music}: the soundtrack was closed")
             code = self._proc.wait()
             if code != 0:
-                self._errors.seek(0)
-                lines = [x.strip() for x in self._errors.read().decode(errors="replace").splitlines() if x.strip()]
-                raise AudioError(f"{self.music}: cannot encode the soundtrack ({lines[-1] if lines else f'exit code {code}'})")
+                raise AudioError(f"{self.music}: cannot encode the soundtrack ({_last_error(self._errors, code)})")
             self._done = self.path
         return self._done
 
@@ -369,6 +351,26 @@ class Soundtrack:
 
     def __exit__(self, *exc) -> None:
         self.close()
+
+
+def _ffmpeg() -> list[str]:
+    """The start of every ffmpeg command here: no banner, no stdin, errors only, overwrite the temp output."""
+    return [ffmpeg_exe(), "-hide_banner", "-nostdin", "-loglevel", "error", "-y"]
+
+
+def _song_offset(offset: float) -> tuple[list[str], list[str]]:
+    """ffmpeg arguments that put frame 0 at ``offset`` s of a song: (before its ``-i``: a seek, after: a
+    delay filter for a negative offset)."""
+    seek = ["-ss", f"{offset:.6f}"] if offset > 0 else []
+    delay = ["-af", f"adelay=delays={int(round(-offset * 1000))}:all=1"] if offset < 0 else []
+    return seek, delay
+
+
+def _last_error(errors, code: int) -> str:
+    """ffmpeg's last stderr line (from the temp file ``errors``), else its exit code."""
+    errors.seek(0)
+    lines = [x.strip() for x in errors.read().decode(errors="replace").splitlines() if x.strip()]
+    return lines[-1] if lines else f"exit code {code}"
 
 
 def _aac(stream: str) -> list[str]:
@@ -425,11 +427,8 @@ def encode_h264(
     if isinstance(music, Soundtrack):  # already encoded (and offset): copied in
         cmd += ["-i", str(music.wait()), "-map", "0:v:0", "-map", "1:a:0", "-c:a", "copy"]
     elif music is not None:
-        if music_offset > 0:
-            cmd += ["-ss", f"{music_offset:.6f}"]
-        cmd += ["-i", str(music), "-map", "0:v:0", "-map", "1:a:0", *_aac(probe_audio(music))]
-        if music_offset < 0:
-            cmd += ["-af", f"adelay=delays={int(round(-music_offset * 1000))}:all=1"]
+        seek, delay = _song_offset(music_offset)
+        cmd += [*seek, "-i", str(music), "-map", "0:v:0", "-map", "1:a:0", *_aac(probe_audio(music)), *delay]
     else:
         cmd += ["-map", "0:v:0"]
     cmd += ["-c:v", "libx264", *x264, "-crf", str(int(crf)), "-pix_fmt", "yuv420p",
@@ -446,23 +445,16 @@ def encode_h264(
 
 def auto_parts(total: int, fps: float) -> int:
     """Pieces :func:`encode_h264` splits a video of ``total`` frames into: one per core, up to 2, from 10 s."""
-    try:
-        cores = len(os.sched_getaffinity(0))
-    except AttributeError:  # not on Linux
-        cores = os.cpu_count() or 1
-    return 1 if total < 10 * fps else max(1, min(2, cores))
+    return 1 if total < 10 * fps else max(1, min(2, usable_cores()))
 
 
 def _video_input(size: tuple[int, int], fps: float) -> list[str]:
     w, h = size
-    return [ffmpeg_exe(), "-hide_banner", "-nostdin", "-loglevel", "error", "-y",
-            "-f", "rawvideo", "-pix_fmt", "yuv420p", "-s", f"{w}x{h}", "-r", _fps_arg(fps), "-i", "pipe:0"]  # fmt: skip
+    return [*_ffmpeg(), "-f", "rawvideo", "-pix_fmt", "yuv420p", "-s", f"{w}x{h}", "-r", _fps_arg(fps), "-i", "pipe:0"]
 
 
 def _ffmpeg_failed(name: str, errors, code: int) -> OutputError:
-    errors.seek(0)
-    lines = [x.strip() for x in errors.read().decode(errors="replace").splitlines() if x.strip()]
-    return OutputError(f"{name}: ffmpeg failed ({lines[-1] if lines else f'exit code {code}'})")
+    return OutputError(f"{name}: ffmpeg failed ({_last_error(errors, code)})")
 
 
 class _Encoder:
@@ -581,8 +573,7 @@ def _encode_parts(make, out_file: Path, size, fps, total, x264, crf, music, musi
         listing = folder / "parts.txt"
         quote = "'\\''"  # the concat demuxer's way to write ' inside a quoted path
         listing.write_text("".join(f"file '{f.as_posix().replace(chr(39), quote)}'\n" for f in files))
-        cmd = [ffmpeg_exe(), "-hide_banner", "-nostdin", "-loglevel", "error", "-y",
-               "-f", "concat", "-safe", "0", "-i", str(listing)]  # fmt: skip
+        cmd = [*_ffmpeg(), "-f", "concat", "-safe", "0", "-i", str(listing)]
         if music is not None:
             cmd += ["-i", str(music.wait()), "-map", "0:v:0", "-map", "1:a:0"]
         else:
@@ -633,7 +624,7 @@ def render_video(
             raise OutputError("music_offset: give the offset to the Soundtrack, which applies it")
     elif music is not None:
         probe_audio(music)
-        seconds = song_seconds(music) if music_offset > 0 else None
+        seconds = streams(music).duration if music_offset > 0 else None
         if seconds is not None and music_offset >= seconds:
             raise AudioError(f"{music}: the dance would start {music_offset:g} s into a song of {seconds:.1f} s: "
                              "past its end (give a smaller --music-offset)")

@@ -430,7 +430,8 @@ def _harmony(y: np.ndarray, gain: float, n_frames: int, rms: np.ndarray, progres
         librosa.hz_to_midi(np.maximum(f0, 1e-3)),
         0.0,
     )
-    return chroma, pitch
+    clean = {"nan": 0.0, "posinf": 0.0, "neginf": 0.0}  # as music_features does for every channel
+    return np.nan_to_num(chroma, **clean), np.nan_to_num(pitch, **clean)
 
 
 def music_features(
@@ -513,8 +514,8 @@ def add_harmony(music: MusicFeatures, audio: np.ndarray, sr: int = SAMPLE_RATE,
         raise AudioError(f"the audio has {n_frames} frames, the music features {music.n_frames}: not the same song")
     features = np.array(music.features, dtype=np.float32)
     chroma, pitch = _harmony(y, gain, n_frames, features[:, RMS], progress)
-    features[:, CHROMA] = np.nan_to_num(chroma.T, nan=0.0, posinf=0.0, neginf=0.0)
-    features[:, PITCH] = np.nan_to_num(pitch, nan=0.0, posinf=0.0, neginf=0.0)
+    features[:, CHROMA] = chroma.T
+    features[:, PITCH] = pitch
     return dataclasses.replace(music, features=features, harmony=True)
 
 

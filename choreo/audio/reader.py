@@ -18,25 +18,20 @@ from __future__ import annotations
 import importlib
 import itertools
 import multiprocessing
-import os
+import pickle
 import signal
 import sys
 import threading
 from pathlib import Path
 from typing import Callable, Optional
 
+from ..media import usable_cores
+
 Progress = Optional[Callable[[int, int], None]]
 
 # Modules that both processes import anyway (librosa's features here, the motion metrics of the model
 # there): imported before the fork, they are loaded once instead of twice (0.6 s of the helper's ~2.5 s).
 SHARED_MODULES = ("scipy.signal", "scipy.ndimage")
-
-
-def _cores() -> int:
-    try:
-        return len(os.sched_getaffinity(0))
-    except AttributeError:  # not on Linux
-        return os.cpu_count() or 1
 
 
 def _serve(conn, parent_end, read_music, add_harmony) -> None:
@@ -73,14 +68,18 @@ def _serve(conn, parent_end, read_music, add_harmony) -> None:
             return
         except BaseException as exc:  # noqa: BLE001 - every failure goes back to the main process
             try:
-                try:
-                    conn.send(("error", ident, exc))
-                except (BrokenPipeError, ConnectionResetError):
-                    raise
-                except Exception:  # noqa: BLE001 - an exception that cannot be pickled
-                    conn.send(("error", ident, RuntimeError(f"{what}: {type(exc).__name__}: {exc}")))
-            except OSError:
+                conn.send(("error", ident, _picklable(exc, what)))
+            except OSError:  # the main process is gone
                 return
+
+
+def _picklable(exc: BaseException, what) -> BaseException:
+    """``exc`` if it survives the pipe, else a RuntimeError that says what it was."""
+    try:
+        pickle.dumps(exc)
+        return exc
+    except Exception:  # noqa: BLE001 - any exception that cannot be pickled
+        return RuntimeError(f"{what}: {type(exc).__name__}: {exc}")
 
 
 class MusicReader:
@@ -100,7 +99,7 @@ class MusicReader:
         self._proc = self._conn = None
         if enabled is None:  # fork only a process without other threads (a Python-level check), on Linux:
             # macOS's system libraries are not fork-safe (Python itself starts processes by spawning there)
-            enabled = sys.platform.startswith("linux") and _cores() >= 2 and threading.active_count() == 1
+            enabled = sys.platform.startswith("linux") and usable_cores() >= 2 and threading.active_count() == 1
         if enabled and "fork" in multiprocessing.get_all_start_methods():
             for module in SHARED_MODULES:  # imported once, for both processes
                 importlib.import_module(module)

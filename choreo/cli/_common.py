@@ -100,6 +100,16 @@ def reflow_help(doc: Optional[str]) -> Optional[str]:
     return "\n\n".join(flowed)
 
 
+def first_run_note(quiet: bool) -> bool:
+    """Say (unless ``quiet``) that numba compiles librosa's kernels, when they are not cached yet; True then."""
+    from ..audio import numba_cache
+
+    note = numba_cache.first_run_note()
+    if note and not quiet:
+        console.print(f"[dim]note:[/] {escape(note)}", soft_wrap=True)
+    return note is not None
+
+
 class Terminated(KeyboardInterrupt):
     """SIGTERM or SIGHUP (the terminal closed), raised where the program is, so every ``finally`` and
     temp-file cleanup runs as on Ctrl-C. ``signum`` is the signal."""

@@ -9,7 +9,7 @@ from typing import Annotated, List, Optional
 import typer
 
 from ..errors import ChoreoError
-from ._common import Force, OutDir, Quiet, command, console, escape, fail, progress, report_batch
+from ._common import Force, OutDir, Quiet, command, console, fail, first_run_note, progress, report_batch
 
 # Inputs that are dance clips, not songs: handed to choreo.motion_io.
 MOTION_SUFFIXES = frozenset({".npz", ".bvh", ".json", ".npy"})
@@ -97,17 +97,13 @@ def extract_command(
     total = 0  # files tried (a folder of coach clips counts each clip)
     written_by: dict[Path, Path] = {}  # output -> the input that claimed it in this run
 
-    from ..audio import numba_cache
-
-    note = numba_cache.first_run_note() if any(Path(s).is_file() and not _is_video_input(Path(s)) and not _is_motion_input(Path(s))
-                                               for s in inputs) else None  # fmt: skip
-    if note and not quiet:
-        console.print(f"[dim]note:[/] {escape(note)}", soft_wrap=True)
     from .. import api
     from ..audio.reader import MusicReader
 
     songs = [Path(s) for s in inputs if _is_song_input(Path(s))]
-    following = {song: later for song, later in zip(songs, songs[1:])}
+    if songs:
+        first_run_note(quiet)
+    following = dict(zip(songs, songs[1:]))
     # Two songs or more: every other one is read in a second process while this one reads the next.
     # The reader first: it forks only a process without other threads, and the progress bar starts one.
     with MusicReader(api.load_music, api.add_harmony, enabled=None if len(songs) > 1 else False) as reader, progress(quiet) as bar:

@@ -10,7 +10,7 @@ from typing import Annotated, List, Optional
 import typer
 
 from ..errors import ChoreoError, OutputError
-from ._common import Force, ModelOpt, Quiet, command, console, escape, progress, report_batch
+from ._common import Force, ModelOpt, Quiet, command, console, escape, first_run_note, progress, report_batch
 
 
 # -o names a file when it ends like one; anything else is a folder (which may have a dot in its name).
@@ -109,15 +109,12 @@ def generate_command(
         raise ChoreoError(f"--spread must be a finite number >= 0, got {spread}")
     if not (0 <= style_strength < math.inf):
         raise ChoreoError(f"--style-strength must be a finite number >= 0, got {style_strength}")
-    from ..audio import numba_cache
     from ..audio.reader import MusicReader
 
     # With --skip-existing the first song may be done already (known only once the model has named
     # the styles): nothing is read ahead before the model then.
     first = None if skip_existing else next((s for s in songs if api.is_audio_song(s)), None)
-    note = numba_cache.first_run_note() if first is not None else None
-    if note and not quiet:
-        console.print(f"[dim]note:[/] {escape(note)}", soft_wrap=True)
+    note = first_run_note(quiet) if first is not None else False
     with MusicReader(api.load_music, api.add_harmony, enabled=None if any(api.is_audio_song(s) for s in songs) else False) as reader:
         # While the model loads here, a second process reads the first song's rhythm channels (all that the
         # default model dances to; the harmony follows there if the model turns out to want it).
@@ -189,6 +186,7 @@ def _generate(api, reader, songs, style, mix, spread, style_strength, seed, init
     total = sum(len(jobs) for _, jobs in plan)
     # Songs whose music the second process reads, one ahead of the song being danced and rendered.
     to_read = [song for song, jobs in plan if api.is_audio_song(song) and any(job[1] not in skipped for job in jobs)]
+    following = dict(zip(to_read, to_read[1:]))
     harmony = uses_harmony(loaded)  # the chroma and pitch channels, only for a model that reads them
     with progress(quiet) as bar:
         task = bar.add_task("generating", total=total)
@@ -225,8 +223,8 @@ def _generate(api, reader, songs, style, mix, spread, style_strength, seed, init
                     bar.advance(task, len(todo))
                     continue
                 finally:  # the next song is read there while this one is danced and rendered
-                    if song in to_read and to_read.index(song) + 1 < len(to_read):
-                        reader.ahead(to_read[to_read.index(song) + 1], harmony=harmony)
+                    if song in following:
+                        reader.ahead(following[song], harmony=harmony)
                 for spec, npy, mp4, png in todo:
                     try:
                         _one_dance(api, bar, task, where, song, music, spec, npy, mp4, png, loaded, seed, spread, init_pose,

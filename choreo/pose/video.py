@@ -7,10 +7,8 @@ Frames are decoded by OpenCV's FFmpeg backend; the soundtrack is read and writte
 from __future__ import annotations
 
 import contextlib
-import functools
 import math
 import os
-import re
 import subprocess
 import sys
 from dataclasses import dataclass
@@ -20,6 +18,7 @@ from typing import Iterator, Optional
 import numpy as np
 
 from ..errors import MotionError
+from ..media import streams as _streams
 
 VIDEO_SUFFIXES = frozenset({".mp4", ".mov", ".m4v", ".webm", ".mkv", ".avi", ".mpg", ".mpeg", ".wmv", ".flv"})
 IMAGE_SUFFIXES = frozenset({".png", ".jpg", ".jpeg", ".bmp", ".gif", ".webp", ".tif", ".tiff", ".heic"})
@@ -31,43 +30,6 @@ def is_video(path: os.PathLike | str) -> bool:
     """Whether ``path`` is named like a video (its suffix) and is a file (or not there yet)."""
     path = Path(path)
     return path.suffix.lower() in VIDEO_SUFFIXES and not path.is_dir()
-
-
-@dataclass(frozen=True)
-class _Streams:
-    video: bool
-    audio_codec: Optional[str]
-    duration: Optional[float]  # seconds, as the container states it
-    comment: str = ""
-
-
-def _streams(path: Path) -> _Streams:
-    """What ``ffmpeg -i`` says of a file: a video stream?, the first audio codec, the duration, the comment tag.
-    Asked once per file version (path, size, mtime): the CLI's input check and the reader share the answer."""
-    try:
-        st = path.stat()
-    except OSError:
-        return _Streams(False, None, None)
-    return _streams_of(str(path), st.st_size, st.st_mtime_ns)
-
-
-@functools.lru_cache(maxsize=64)
-def _streams_of(path: str, size: int, mtime_ns: int) -> _Streams:
-    import imageio_ffmpeg
-
-    try:
-        text = subprocess.run([imageio_ffmpeg.get_ffmpeg_exe(), "-hide_banner", "-nostdin", "-i", str(path)],
-                              capture_output=True, text=True, errors="replace", timeout=60).stderr
-    except (OSError, subprocess.TimeoutExpired):
-        return _Streams(False, None, None)
-    audio = re.search(r"Stream #\S+.*?: Audio: (\w+)", text)
-    video = re.search(r"Stream #\S+.*?: Video: (\w+)", text)
-    still = video is not None and video.group(1) in ("png", "mjpeg", "bmp", "gif", "webp", "tiff") and "attached pic" in text
-    duration = re.search(r"Duration: (\d+):(\d+):(\d+(?:\.\d+)?)", text)
-    seconds = None if duration is None else int(duration.group(1)) * 3600 + int(duration.group(2)) * 60 + float(duration.group(3))
-    comment = re.search(r"^\s*comment\s*:\s*(.*)$", text, re.MULTILINE)
-    return _Streams(video is not None and not still, audio.group(1) if audio else None, seconds,
-                    comment.group(1).strip() if comment else "")
 
 
 def is_dance_video(path: os.PathLike | str) -> bool:
