@@ -214,11 +214,15 @@ def fit_style(
     trim_start: Optional[float] = None,
     trim_end: Optional[float] = None,
     person=None,
+    moves: bool = True,
 ):
     """Fit a style from coach clips (or dance videos: ``person`` picks the dancer): the Gaussian of the style learner's attention weights (paper 5.4).
 
     Each clip is normalised to model space, cut into the style learner's windows (half overlap),
     and every window's attention weights (4 heads x 10 prototypes) are collected.
+    ``moves``: the style carries its clips' motion (model-space poses and travel in float16, and beats), which
+    the motion-graph family dances, so the style file needs nothing else (a moved or deleted video changes
+    nothing); ``fit_info["distinct_seconds"]`` says how much distinct material that is.
     Returns ``(style, failures)``: unreadable clips are skipped and reported, not fatal.
     """
     from .io_utils import clip_hash
@@ -228,15 +232,20 @@ def fit_style(
     model = _as_model(model)
     clips, failures = read_clips(inputs, progress, layout=layout, source_fps=source_fps, trim_start=trim_start,
                                  trim_end=trim_end, person=person)
-    windows, used = [], []
+    windows, used, carried = [], [], []
     for path, motion in clips:
-        poses, _ = normalize(motion.poses)
+        poses, params = normalize(motion.poses)
         w = motion_windows(poses, model.window_frames)
         if len(w) == 0:
             failures.append((str(path), f"shorter than one style window ({model.window_frames} frames)"))
             continue
         windows.append(w)
-        used.append({"name": motion.name, "sha256": clip_hash(path), "path": str(Path(path).resolve()), "windows": int(len(w))})
+        sha = clip_hash(path)
+        used.append({"name": motion.name, "sha256": sha, "path": str(Path(path).resolve()), "windows": int(len(w))})
+        root = np.asarray(params.root_trajectory, np.float64)
+        half = lambda x: np.asarray(x, np.float32).astype(np.float16).astype(np.float32)  # noqa: E731 - as the file stores it
+        carried.append({"name": motion.name, "sha256": sha, "poses": half(poses), "travel": half((root - root[:1]) / params.scale),
+                        "beats": None if motion.beat_times is None else np.asarray(motion.beat_times, np.float64)})
     if not windows:
         reason = "; ".join(r if r.startswith(f"{n}: ") else f"{n}: {r}" for n, r in failures[:3]) or "no coach clips found"
         raise StyleError(f"no usable coach clip for style {name!r} ({reason})")
@@ -250,6 +259,11 @@ def fit_style(
         clips=used,
         description=description or f"fitted from {len(used)} clip(s), {len(all_windows)} windows",
     )
+    if moves:
+        from .generators.graph.build import distinct_seconds
+
+        style.moves = carried
+        style.fit_info["distinct_seconds"] = round(distinct_seconds([(m["poses"], m["beats"]) for m in carried]), 1)
     return style, failures
 
 
@@ -406,6 +420,7 @@ def generate(
     style_strength: float = 1.0,
     *,
     seed_salt: Optional[str] = None,
+    structure: Optional[bool] = None,
 ) -> Dance:
     """A new dance for the whole ``song`` in ``style``.
 
@@ -418,6 +433,10 @@ def generate(
     exactly is the model family's: guidance for the motion-graph family, a scaled embedding for GenDance).
     ``seed_salt`` (what ``choreo generate`` passes: the song's file name): the random draws use
     :func:`song_seed` of ``seed`` and the salt's name, recorded as ``song_seed`` beside ``seed``.
+    ``structure``: repeated sections of the song get the same moves (None: the model's default; the
+    motion-graph family plans that, the others ignore it). The motion graph also records in the metadata
+    the frames where one move hands over to another (``joins``) and the source clips its moves came from,
+    with the seconds used and their terms (``sources``).
     """
     from .metrics import frozen_share
 
@@ -450,7 +469,9 @@ def generate(
         style_strength = check_strength(style_strength)
     except ChoreoError as exc:
         raise StyleError(str(exc)) from None
-    poses = model.generate(music, embedding, seed=draw_seed, init_pose=pose0, style_strength=style_strength)
+    options = {} if structure is None or not getattr(model, "plans_structure", False) else {"structure": bool(structure)}
+    poses = model.generate(music, embedding, seed=draw_seed, init_pose=pose0, style_strength=style_strength, **options)
+    plan = dict(getattr(model, "last_plan", None) or {})
     metadata = {
         "format_version": DANCE_FORMAT_VERSION,
         "choreo_version": __version__,
@@ -472,6 +493,10 @@ def generate(
         "frames": int(len(poses)),
         "tempo_bpm": float(getattr(music, "tempo", float("nan"))),
         "frozen_share": round(float(frozen_share(poses, FROZEN_SPEED)), 4),
+        **({"style_seconds": plan["style_seconds"]} if "style_seconds" in plan else {}),
+        **({"structure": plan["structure"], "repeated_steps": plan.get("repeated_steps", 0)} if "structure" in plan else {}),
+        **({"joins": plan["joins"]} if "joins" in plan else {}),
+        **({"sources": plan["sources"]} if "sources" in plan else {}),
     }
     return Dance(poses=np.asarray(poses, dtype=np.float32), metadata=metadata)
 

@@ -82,6 +82,7 @@ class Clip:
     audio_offset_s: Optional[float]  # after correction
     train_end: int  # split_point
     alignment: Optional[Alignment] = None
+    travel: Optional[np.ndarray] = None  # (T, 2) the 1-s average hip path (front view) in torso lengths from frame 0
 
     @property
     def n_frames(self) -> int:
@@ -312,6 +313,7 @@ class TrainingData:
         measured = (confidence > 0) & ~estimated[None, :]
         n = len(confidence)
         views = {}
+        travel = None
         joints3d = getattr(motion, "joints3d", None)
         yaws = self.config.yaw_degrees if joints3d is not None else (0.0,)
         if 0.0 not in yaws:
@@ -322,7 +324,10 @@ class TrainingData:
                 poses = skeleton.project(filled3d, float(yaw))
             else:
                 poses = skeleton.fill_missing(np.asarray(motion.poses, np.float32), confidence)
-            normed, _ = skeleton.normalize(poses)
+            normed, params = skeleton.normalize(poses)
+            if yaw == 0.0:
+                root = np.asarray(params.root_trajectory, np.float64)
+                travel = ((root - root[:1]) / params.scale).astype(np.float32)
             if not np.isfinite(normed).all():
                 raise DataError(f"{source.motion_path}: poses still contain NaN after filling missing joints")
             views[float(yaw)] = normed.reshape(n, POSE_DIM).astype(np.float32)
@@ -360,7 +365,7 @@ class TrainingData:
         return Clip(
             name=source.name, style=source.style, style_id=self.styles.index(source.style), poses=views, mask=mask,
             music=raw, features=features, beat_times=beats, audio_path=audio_path, audio_offset_s=offset,
-            train_end=split_point(n, self.config.test_fraction), alignment=alignment,
+            train_end=split_point(n, self.config.test_fraction), alignment=alignment, travel=travel,
         )
 
     # ------------------------------------------------------------------------------------ statistics

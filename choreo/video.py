@@ -721,8 +721,10 @@ def render_sheet(
     line_width: Optional[int] = None,
     force: bool = False,
     follow: bool = False,
+    frames: Optional[Sequence[int]] = None,
 ) -> Path:
-    """A contact sheet PNG of ``n`` evenly spaced frames of ``poses (T, 21, 2)``, each labelled with its time.
+    """A contact sheet PNG of ``n`` evenly spaced frames of ``poses (T, 21, 2)``, each labelled with its time
+    (or of the given ``frames``: e.g. a strip across a join).
 
     All cells share one fit (the same scale as a video of the clip), in ``columns`` columns (default
     up to 6) of ``cell_size`` (width, height) pixels. ``follow`` as in :func:`render_video`.
@@ -733,6 +735,9 @@ def render_sheet(
     out_png = Path(out_png)
     if out_png.suffix.lower() != ".png":
         raise OutputError(f"{out_png}: the contact sheet must be a .png file")
+    if frames is not None:
+        indices = np.clip(np.asarray(list(frames), int), 0, len(p) - 1)
+        n = len(indices)
     n = min(n, len(p))
     cols = columns or min(n, 6)
     rows = -(-n // cols)
@@ -742,7 +747,8 @@ def render_sheet(
     bg = _bgr(parse_color(background))
     sheet = np.empty((rows * ch, cols * cw, 3), dtype=np.uint8)
     sheet[:] = bg
-    indices = np.linspace(0, len(p) - 1, n).round().astype(int)
+    if frames is None:
+        indices = np.linspace(0, len(p) - 1, n).round().astype(int)
     label = tuple(min(255, v + 110) for v in bg)
     for k, t in enumerate(indices):
         r, c = divmod(k, cols)

@@ -1,8 +1,10 @@
 """Build a motion-graph model (choreo.generators.graph) from the coach pack and a trained style encoder.
 
-    python scripts/build_graph.py DATA ENCODER.pt OUT.pt [--exclude-style locking] [--baseline]
+    python scripts/build_graph.py DATA ENCODER.pt OUT.pt [--exclude-style locking] [--baseline] [--redistributable]
 
 ``--baseline`` builds the random-real-window baseline family from the same bank instead.
+``--redistributable`` keeps only the clips whose terms in the pack's manifest allow redistribution
+(``choreo.generators.graph.build.redistributable``), so the model file may be shared.
 """
 
 from __future__ import annotations
@@ -31,6 +33,7 @@ def main(argv=None) -> None:
     parser.add_argument("--cache", default=None)
     parser.add_argument("--baseline", action="store_true")
     parser.add_argument("--max-style-seconds", type=float, default=GraphConfig.max_style_seconds)
+    parser.add_argument("--redistributable", action="store_true")
     parser.add_argument("--force", action="store_true")
     args = parser.parse_args(argv)
     torch.set_num_threads(1)
@@ -38,12 +41,19 @@ def main(argv=None) -> None:
     try:
         encoder = load_encoder(args.encoder)
         data = TrainingData(args.data, TrainConfig(yaw_degrees=(0.0,)), cache_dir=args.cache, exclude_styles=tuple(args.exclude_style))
+        if args.redistributable:
+            from choreo.generators.graph.build import keep_redistributable
+
+            left_out = keep_redistributable(data)
+            print(f"--redistributable: {len(data.clips)} clips kept ({', '.join(data.styles)}), {len(left_out)} left out")
+        report: dict = {}
         if args.baseline:
             model = BaselineGenerator.build(data, encoder)
         else:
-            model = GraphGenerator.build(data, encoder, GraphConfig(max_style_seconds=args.max_style_seconds))
+            model = GraphGenerator.build(data, encoder, GraphConfig(max_style_seconds=args.max_style_seconds), report=report)
         extra = {"styles": data.styles, "excluded_styles": list(args.exclude_style), "data_dir": str(args.data),
-                 "train_config": {"test_fraction": data.config.test_fraction}, "data": data.summary()}
+                 "train_config": {"test_fraction": data.config.test_fraction}, "data": data.summary(),
+                 "redistributable": bool(args.redistributable), "bank": report}
         save_generator(model, args.out, extra=extra, force=args.force)
     except ChoreoError as exc:
         print(f"error: {exc}", file=sys.stderr)

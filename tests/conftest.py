@@ -49,3 +49,40 @@ def _private_cache(tmp_path_factory):
         os.environ.pop("CHOREO_CACHE_DIR", None)
     else:
         os.environ["CHOREO_CACHE_DIR"] = previous
+
+
+# ------------------------------------------------------------------------------ a tiny motion graph
+TWO_STYLES = {
+    "popping": ["popping/motorica-popping-d01.npz", "popping/motorica-popping-d02.npz"],
+    "waltz": ["waltz/dwm-waltz-01.npz", "waltz/dwm-waltz-01.mp3", "waltz/dwm-waltz-04.npz", "waltz/dwm-waltz-04.mp3"],
+}
+
+
+@pytest.fixture(scope="session")
+def two_style_data(shared_data, tmp_path_factory):
+    """Real pack clips of two styles (symlinked: nothing of the pack is copied), as TrainingData."""
+    from choreo.config import TrainConfig
+    from choreo.data import TrainingData
+
+    root = tmp_path_factory.mktemp("families")
+    for style, files in TWO_STYLES.items():
+        (root / style).mkdir()
+        for rel in files:
+            os.symlink(shared_data / "coach-v1" / rel, root / style / Path(rel).name)
+    return TrainingData(root, TrainConfig(yaw_degrees=(0.0,)), cache_dir=tmp_path_factory.mktemp("cache"))
+
+
+@pytest.fixture(scope="session")
+def tiny_encoder(two_style_data):
+    from choreo.style_encoder import EncoderConfig, train_style_encoder
+
+    return train_style_encoder(two_style_data, EncoderConfig.tiny(), steps=400, batch_size=16, seed=0)
+
+
+@pytest.fixture(scope="session")
+def tiny_graph(two_style_data, tiny_encoder, shared_data):
+    from choreo.generators.graph import GraphConfig, GraphGenerator
+    from choreo.generators.graph.build import manifest_terms
+
+    terms = manifest_terms(shared_data / "coach-v1")  # the folder of symlinks has no manifest: the pack's terms
+    return GraphGenerator.build(two_style_data, tiny_encoder, GraphConfig.tiny(), terms=terms)

@@ -3,9 +3,6 @@ motion graph, on real pack clips (two styles) with a tiny encoder trained here."
 
 from __future__ import annotations
 
-import os
-from pathlib import Path
-
 import numpy as np
 import pytest
 import torch
@@ -13,37 +10,19 @@ import torch
 from choreo.conditioning import MusicInput
 from choreo.errors import ModelError
 
-STYLES = {
-    "popping": ["popping/motorica-popping-d01.npz", "popping/motorica-popping-d02.npz"],
-    "waltz": ["waltz/dwm-waltz-01.npz", "waltz/dwm-waltz-01.mp3", "waltz/dwm-waltz-04.npz", "waltz/dwm-waltz-04.mp3"],
-}
+@pytest.fixture(scope="module")
+def data(two_style_data):
+    return two_style_data
 
 
 @pytest.fixture(scope="module")
-def data(shared_data, tmp_path_factory):
-    from choreo.config import TrainConfig
-    from choreo.data import TrainingData
-
-    root = tmp_path_factory.mktemp("families")
-    for style, files in STYLES.items():
-        (root / style).mkdir()
-        for rel in files:  # symlinks: nothing of the pack is copied
-            os.symlink(shared_data / "coach-v1" / rel, root / style / Path(rel).name)
-    return TrainingData(root, TrainConfig(yaw_degrees=(0.0,)), cache_dir=tmp_path_factory.mktemp("cache"))
+def encoder(tiny_encoder):
+    return tiny_encoder
 
 
 @pytest.fixture(scope="module")
-def encoder(data):
-    from choreo.style_encoder import EncoderConfig, train_style_encoder
-
-    return train_style_encoder(data, EncoderConfig.tiny(), steps=400, batch_size=16, seed=0)
-
-
-@pytest.fixture(scope="module")
-def graph(data, encoder):
-    from choreo.generators.graph import GraphConfig, GraphGenerator
-
-    return GraphGenerator.build(data, encoder, GraphConfig.tiny())
+def graph(tiny_graph):
+    return tiny_graph
 
 
 def _click_music(seconds: float, bpm: float) -> MusicInput:
@@ -159,26 +138,34 @@ def test_graph_puts_the_dance_on_the_song_beats(graph):
 
 
 def test_graph_dances_a_users_own_style_from_its_clips(graph, data, tmp_path):
-    """A style the bank has never seen, fitted from the user's clip: its moves join the graph and lead."""
+    """A style the bank has never seen, fitted from the user's clip: its moves join the graph and lead. The
+    style file carries them: with the clip moved away, the same dance, bit for bit."""
     import choreo
+    from choreo.styles import Style
 
     clip = data.by_style["waltz"][0]
     np.save(tmp_path / "mine.npy", clip.poses[0.0][: clip.train_end].reshape(-1, 21, 2))
     without_waltz = graph.__class__(graph.config, graph.style_encoder, _drop_style(graph.bank, "waltz"))
     style, failures = choreo.fit_style([tmp_path / "mine.npy"], "my-waltz", model=without_waltz)
     assert not failures and style.clips[0]["path"] == str((tmp_path / "mine.npy").resolve())
+    assert 20 < style.fit_info["distinct_seconds"] <= clip.train_end / 30
+    style.save(tmp_path / "my-waltz.json")
+    assert str(tmp_path) not in (tmp_path / "my-waltz.json").read_text()  # no local paths in the shared file
+    style = Style.load(tmp_path / "my-waltz.json")
     extended = without_waltz.with_style(style)
     assert extended is not without_waltz and "my-waltz" in extended.bank.styles
     assert without_waltz.with_style(style) is extended  # cached
-    dance = choreo.generate("song", style, model=without_waltz, seed=0, music=_click_music(30, 100))
+    music = _click_music(30, 100)
+    dance = choreo.generate("song", tmp_path / "my-waltz.json", model=without_waltz, seed=0, music=music)
     own = extended.bank.styles.index("my-waltz")
-    # every frame of the dance is a (re-timed, blended) frame of some bank clip: most come from the user's
-    ends = extended.bank.starts
-    nearest = [int(np.searchsorted(ends, np.argmin(np.abs(extended.bank.poses - pose).sum((1, 2))), side="right") - 1)
-               for pose in dance.poses[::15]]
-    assert np.mean([extended.bank.style_of[k] == own for k in nearest]) > 0.7
-    (tmp_path / "mine.npy").write_bytes(b"changed")  # a clip that changed since the fit is not used
-    assert without_waltz.__class__(graph.config, graph.style_encoder, without_waltz.bank).with_style(style).bank.styles == without_waltz.bank.styles
+    assert {s["clip"] for s in dance.metadata["sources"]} <= set(extended.bank.names)
+    used = {s["clip"]: s["seconds"] for s in dance.metadata["sources"]}
+    assert used.get(style.moves[0]["name"], 0) > 0.7 * sum(used.values())  # the user's own moves lead
+    (tmp_path / "mine.npy").unlink()  # the video moved away: nothing changes
+    fresh = graph.__class__(graph.config, graph.style_encoder, without_waltz.bank)
+    again = choreo.generate("song", tmp_path / "my-waltz.json", model=fresh, seed=0, music=music)
+    np.testing.assert_array_equal(again.poses, dance.poses)
+    assert own == fresh.with_style(Style.load(tmp_path / "my-waltz.json")).own_style
 
 
 def _drop_style(bank, style: str):
@@ -191,7 +178,9 @@ def _drop_style(bank, style: str):
     styles = [s for s in bank.styles if s != style]
     style_of = np.array([styles.index(bank.styles[bank.style_of[k]]) for k in keep])
     return ClipBank(np.concatenate(poses), starts, style_of, styles, [bank.names[k] for k in keep],
-                    [bank.beats[k] for k in keep], [bank.window_embeddings[k] for k in keep], bank.window, bank.hop)
+                    [bank.beats[k] for k in keep], [bank.window_embeddings[k] for k in keep], bank.window, bank.hop,
+                    travel=[bank.travel[k] for k in keep], contacts=[bank.contacts[k] for k in keep],
+                    sources=[bank.sources[k] for k in keep], skeleton=bank.skeleton)
 
 
 def test_stage_loop_trains_checkpoints_resumes_and_skips(tmp_path):

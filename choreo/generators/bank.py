@@ -60,6 +60,10 @@ class ClipBank:
     window_embeddings: list[np.ndarray]
     window: int
     hop: int
+    travel: list[np.ndarray] | None = None  # per clip (T_k, 2): the dancer's 1-s average hip path, torso lengths
+    contacts: list[np.ndarray] | None = None  # per clip (T_k, 2) bool: right, left foot planted
+    sources: list[dict] | None = None  # per clip: {"clip": source clip id, "start_s": where it starts there, "terms": ...}
+    skeleton: np.ndarray | None = None  # (B,) the one body every clip was retargeted to (graph.body)
 
     @property
     def n_clips(self) -> int:
@@ -137,7 +141,16 @@ class ClipBank:
     # ------------------------------------------------------------------------------------ files
     def state(self) -> dict:
         """Tensors and plain values for a checkpoint (poses and embeddings in float16)."""
-        return {
+        optional = {}
+        if self.travel is not None:
+            optional["travel"] = [torch.from_numpy(np.asarray(t, np.float16)) for t in self.travel]
+        if self.contacts is not None:
+            optional["contacts"] = [torch.from_numpy(np.asarray(c, bool)) for c in self.contacts]
+        if self.sources is not None:
+            optional["sources"] = [dict(s) for s in self.sources]
+        if self.skeleton is not None:
+            optional["skeleton"] = torch.from_numpy(np.asarray(self.skeleton, np.float32))
+        return optional | {
             "poses": torch.from_numpy(self.poses.astype(np.float16)),
             "starts": torch.from_numpy(self.starts),
             "style_of": torch.from_numpy(self.style_of),
@@ -162,6 +175,10 @@ class ClipBank:
                 window_embeddings=[e.float().numpy() for e in state["window_embeddings"]],
                 window=int(state["window"]),
                 hop=int(state["hop"]),
+                travel=[t.float().numpy() for t in state["travel"]] if "travel" in state else None,
+                contacts=[c.numpy().astype(bool) for c in state["contacts"]] if "contacts" in state else None,
+                sources=[dict(s) for s in state["sources"]] if "sources" in state else None,
+                skeleton=state["skeleton"].numpy().astype(np.float64) if "skeleton" in state else None,
             )
         except (KeyError, AttributeError, TypeError) as exc:
             raise ModelError(f"{source}: the motion bank in this file is incomplete ({exc})") from None
@@ -190,7 +207,8 @@ class BankFamily:
         }
 
     @classmethod
-    def from_payload(cls, payload: dict, source: str):
+    def parts_from_payload(cls, payload: dict, source: str):
+        """(config, style encoder, bank) of a checkpoint's payload."""
         from ..style_encoder import StyleEncoder
 
         if "encoder" not in payload or "state" not in payload:
@@ -200,4 +218,8 @@ class BankFamily:
             config = cls.config_class(**values)
         except TypeError as exc:
             raise ModelError(f"{source}: bad {cls.family} config ({exc})") from None
-        return cls(config, StyleEncoder.from_payload(payload["encoder"], source), ClipBank.from_state(payload["state"], source))
+        return config, StyleEncoder.from_payload(payload["encoder"], source), ClipBank.from_state(payload["state"], source)
+
+    @classmethod
+    def from_payload(cls, payload: dict, source: str):
+        return cls(*cls.parts_from_payload(payload, source))

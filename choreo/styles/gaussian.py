@@ -112,6 +112,7 @@ class Style:
     description: str = ""  # one line for `choreo styles`
     fit_info: dict = field(default_factory=dict)  # how it was made (shrinkage used, floors, mix parts)
     format_version: int = STYLE_FORMAT_VERSION  # file layout version
+    moves: list[dict] = field(default_factory=list)  # the clips' own motion, for families that dance real moves
 
     @property
     def dim(self) -> int:

@@ -40,7 +40,8 @@ def _style_to_dict(style: Style) -> dict[str, Any]:
         "log_ratio": LOG_RATIO,
         "weight_floor": WEIGHT_FLOOR,
         "n_windows": int(style.n_windows),
-        "clips": [_clip_entry(c) for c in style.clips],
+        "clips": [{"name": c["name"], "sha256": c["sha256"]} for c in style.clips],  # no local paths in a shared file
+        **({"moves": [_encode_moves(m) for m in style.moves]} if style.moves else {}),
         "mean_attention": np.asarray(style.mean_attention, dtype=np.float64).tolist(),
         "mean_embedding": None
         if style.mean_embedding is None
@@ -167,6 +168,10 @@ def _style_from_dict(data: Any, source: str) -> Style:
     fit_info = data.get("fit_info", {})
     if not isinstance(fit_info, dict):
         raise _fail(source, "malformed style file: 'fit_info' must be an object")
+    moves = data.get("moves", [])
+    if not isinstance(moves, list):
+        raise _fail(source, "malformed style file: 'moves' must be a list")
+    moves = _decode_moves(moves, source)
     return Style(
         name=data["name"],
         mean=mean,
@@ -181,7 +186,63 @@ def _style_from_dict(data: Any, source: str) -> Style:
         description=description,
         fit_info=fit_info,
         format_version=version,
+        moves=moves,
     )
+
+
+MAX_MOVE_FRAMES = 30 * 60 * 30  # 30 minutes at 30 fps: what a style file's moves may expand to, in all
+
+
+def _b64(array: np.ndarray) -> str:
+    import base64
+
+    return base64.b64encode(np.ascontiguousarray(array, dtype="<f2").tobytes()).decode("ascii")
+
+
+def _encode_moves(move: dict) -> dict:
+    """A style's own clip, as its file carries it: model-space poses and travel in float16 (base64), its beats."""
+    poses = np.asarray(move["poses"], np.float32)
+    out = {"name": str(move["name"]), "sha256": str(move.get("sha256", "")), "frames": int(len(poses)),
+           "poses": _b64(poses), "travel": _b64(np.asarray(move["travel"], np.float32))}
+    if move.get("beats") is not None:
+        out["beats"] = np.round(np.asarray(move["beats"], np.float64), 4).tolist()
+    return out
+
+
+def _decode_moves(entries: list, source: str) -> list[dict]:
+    """The moves of a style file, checked: shapes, finite values, and at most MAX_MOVE_FRAMES frames in all."""
+    import base64
+    import binascii
+
+    out, total = [], 0
+    for entry in entries:
+        if not (isinstance(entry, dict) and isinstance(entry.get("name"), str) and isinstance(entry.get("frames"), int)
+                and isinstance(entry.get("poses"), str) and isinstance(entry.get("travel"), str)):
+            raise _fail(source, "malformed style file: each of 'moves' needs name, frames, poses and travel")
+        frames = entry["frames"]
+        total += max(frames, 0)
+        if frames < 1 or total > MAX_MOVE_FRAMES:
+            raise _fail(source, f"malformed style file: its moves hold {total} frames (at most {MAX_MOVE_FRAMES})")
+        try:
+            poses = np.frombuffer(base64.b64decode(entry["poses"], validate=True), "<f2")
+            travel = np.frombuffer(base64.b64decode(entry["travel"], validate=True), "<f2")
+        except (binascii.Error, ValueError):
+            raise _fail(source, f"malformed style file: the moves of {entry['name']!r} are not base64") from None
+        if poses.size != frames * 42 or travel.size != frames * 2:
+            raise _fail(source, f"malformed style file: the moves of {entry['name']!r} do not hold {frames} frames")
+        poses, travel = poses.astype(np.float32).reshape(frames, 21, 2), travel.astype(np.float32).reshape(frames, 2)
+        if not (np.isfinite(poses).all() and np.isfinite(travel).all()):
+            raise _fail(source, f"malformed style file: the moves of {entry['name']!r} hold NaN or infinite values")
+        beats = entry.get("beats")
+        if beats is not None:
+            try:
+                beats = np.asarray(beats, np.float64)
+            except (TypeError, ValueError):
+                raise _fail(source, f"malformed style file: the beats of {entry['name']!r} must be numbers") from None
+            if beats.ndim != 1 or not np.isfinite(beats).all() or len(beats) > frames:
+                raise _fail(source, f"malformed style file: the beats of {entry['name']!r} must be a list of finite numbers")
+        out.append({"name": entry["name"], "sha256": str(entry.get("sha256", "")), "poses": poses, "travel": travel, "beats": beats})
+    return out
 
 
 def check_model(style: Style, fingerprint, path: str | os.PathLike | None = None) -> None:

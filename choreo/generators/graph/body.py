@@ -1,0 +1,207 @@
+"""One body for every move: bones as angles, a shared skeleton, joins that turn limbs instead of morphing
+joints, and feet that hold.
+
+A pose (21, 2) is written as the MidHip position, and for every bone of a tree rooted at MidHip its
+direction (an angle) and its length relative to that bone's length in the shared skeleton (a front-view
+projection foreshortens a bone: a forearm pointing at the camera is short; that ratio is kept, clipped to
+at most 1.05). :func:`pose_from_angles` rebuilds joints by forward kinematics from the shared skeleton's
+lengths, so every bank clip, whatever its dancer's proportions, is danced by one body
+(:func:`retarget`), and a join can never change a bone's length by itself.
+
+Joins are inertialised (Bollo, GDC 2016; Holden's "dead blending"): the new move starts exactly where
+the last one left off, position and velocity, and the difference decays like a critically damped spring
+in angle space over ~0.15 s. Limbs turn into the new move; they do not slide through each other.
+
+Feet (:func:`foot_contacts`, :func:`lock_feet`): a foot planted in the source (low, nearly still with
+the dancer's travel) is held where it landed in the output by a two-bone IK on the leg (Kovar, Schreiner &
+Gleicher, "Footskate cleanup", SCA 2002), faded in and out over a few frames.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ...skeleton.layout import BONES, JOINT_INDEX, MIRROR
+
+_J = JOINT_INDEX
+ROOT = _J["MidHip"]
+
+
+def _tree() -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(parent, child, bone index into BONES) of every bone, ordered so that a parent is placed first."""
+    order, placed = [], {ROOT}
+    remaining = list(enumerate(BONES))
+    while remaining:
+        progressed = False
+        for item in list(remaining):
+            b, (u, v) = item
+            if u in placed or v in placed:
+                parent, child = (u, v) if u in placed else (v, u)
+                order.append((parent, child, b))
+                placed.add(child)
+                remaining.remove(item)
+                progressed = True
+        if not progressed:  # pragma: no cover - BONES is one tree
+            raise RuntimeError("the skeleton's bones do not form one tree")
+    parent, child, index = (np.array(x, np.int64) for x in zip(*order))
+    return parent, child, index
+
+
+PARENT, CHILD, BONE = _tree()
+N_BONES = len(PARENT)
+MIRROR_BONE = np.array([int(np.flatnonzero((PARENT == MIRROR[p]) & (CHILD == MIRROR[c]))[0]) for p, c in zip(PARENT, CHILD)])
+MAX_RATIO = 1.05
+LEGS = {"R": (_J["RHip"], _J["RKnee"], _J["RAnkle"], _J["RToe"]), "L": (_J["LHip"], _J["LKnee"], _J["LAnkle"], _J["LToe"])}
+
+
+def bone_vectors(poses: np.ndarray) -> np.ndarray:
+    """(T, 21, 2) -> (T, B, 2) child minus parent, in :data:`PARENT`/:data:`CHILD` order."""
+    return poses[:, CHILD] - poses[:, PARENT]
+
+
+def reference_lengths(poses: np.ndarray, quantile: float = 0.9) -> np.ndarray:
+    """A clip's own bone lengths (B,): a high quantile of each projected length (projection only shortens)."""
+    lengths = np.linalg.norm(bone_vectors(np.asarray(poses, np.float64)), axis=-1)
+    return np.maximum(np.nanquantile(lengths, quantile, axis=0), 1e-6)
+
+
+def to_angles(poses: np.ndarray, reference: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(T, 21, 2) -> (root (T, 2), angles (T, B), ratios (T, B)): bone directions and lengths over ``reference``."""
+    p = np.asarray(poses, np.float64)
+    vectors = bone_vectors(p)
+    angles = np.unwrap(np.arctan2(vectors[..., 1], vectors[..., 0]), axis=0)
+    ratios = np.minimum(np.linalg.norm(vectors, axis=-1) / reference, MAX_RATIO)
+    return p[:, ROOT].copy(), angles, ratios
+
+
+def pose_from_angles(root: np.ndarray, angles: np.ndarray, ratios: np.ndarray, lengths: np.ndarray) -> np.ndarray:
+    """Forward kinematics: (T, 2), (T, B), (T, B), skeleton lengths (B,) -> poses (T, 21, 2) float32."""
+    out = np.zeros((len(root), len(JOINT_INDEX), 2))
+    out[:, ROOT] = root
+    vectors = (ratios * lengths)[..., None] * np.stack([np.cos(angles), np.sin(angles)], -1)
+    for k in range(N_BONES):
+        out[:, CHILD[k]] = out[:, PARENT[k]] + vectors[:, k]
+    return out.astype(np.float32)
+
+
+def retarget(poses: np.ndarray, lengths: np.ndarray, reference: np.ndarray | None = None) -> np.ndarray:
+    """A clip (T, 21, 2) danced by the skeleton of ``lengths`` (B,): same root, bone directions and
+    foreshortening, the shared body's bone lengths."""
+    reference = reference_lengths(poses) if reference is None else reference
+    root, angles, ratios = to_angles(poses, reference)
+    return pose_from_angles(root, angles, ratios, lengths)
+
+
+def _wrap(angle: np.ndarray) -> np.ndarray:
+    return (angle + np.pi) % (2 * np.pi) - np.pi
+
+
+def inertialize(previous: np.ndarray, piece: np.ndarray, lengths: np.ndarray, halflife: float = 0.1, fps: float = 30.0) -> np.ndarray:
+    """``piece`` (L, 21, 2) joined to the dance so far: ``previous`` its last two poses (2, 21, 2).
+
+    The piece is moved so that it continues the last pose with its velocity (one step further), and that
+    offset (root position, bone angles and foreshortening ratios, and their velocities) decays as a
+    critically damped spring with ``halflife`` seconds. Bones keep the skeleton's ``lengths``."""
+    reference = lengths
+    r0, a0, q0 = to_angles(previous, reference)
+    r1, a1, q1 = to_angles(piece, reference)
+    # the pose one step after the last one, and the velocity there
+    target_r, target_a, target_q = 2 * r0[1] - r0[0], a0[1] + _wrap(a0[1] - a0[0]), 2 * q0[1] - q0[0]
+    v_r, v_a, v_q = r0[1] - r0[0], _wrap(a0[1] - a0[0]), q0[1] - q0[0]
+    if len(piece) >= 2:
+        w_r, w_a, w_q = r1[1] - r1[0], _wrap(a1[1] - a1[0]), q1[1] - q1[0]
+    else:
+        w_r, w_a, w_q = np.zeros_like(v_r), np.zeros_like(v_a), np.zeros_like(v_q)
+    y = 4 * np.log(2) / max(halflife * fps, 1e-6) / 2  # critical damping: x(t) = (x0 + (v0 + y x0) t) e^-yt
+    t = np.arange(len(piece))[:, None]
+    decay = np.exp(-y * t)
+
+    def spring(x0, v0):
+        return (x0[None] + (v0[None] + y * x0[None]) * t) * decay
+
+    root = r1 + spring(target_r - r1[0], v_r - w_r)
+    angles = a1 + spring(_wrap(target_a - a1[0]), v_a - w_a)
+    ratios = np.clip(q1 + spring(target_q - q1[0], v_q - w_q), 0.05, MAX_RATIO)
+    return pose_from_angles(root, angles, ratios, lengths)
+
+
+# ------------------------------------------------------------------------------------------------ feet
+def foot_contacts(world: np.ndarray, fps: float = 30.0, speed: float = 0.35, height: float = 0.25) -> np.ndarray:
+    """(T, 21, 2) poses WITH the dancer's travel (torso units, y up) -> (T, 2) bool: right, left foot planted.
+
+    A foot is planted where its ankle and toe move slower than ``speed`` torso/s and the ankle is within
+    ``height`` torso of the lowest ankle of the surrounding second."""
+    p = np.asarray(world, np.float64)
+    out = np.zeros((len(p), 2), bool)
+    if len(p) < 3:
+        return out
+    half = int(fps // 2)
+    ankles = p[:, [_J["RAnkle"], _J["LAnkle"]], 1]
+    low = np.array([ankles[max(0, t - half) : t + half + 1].min() for t in range(len(p))])  # (T,)
+    for side, (_, _, ankle, toe) in enumerate(LEGS.values()):
+        v = np.gradient(p[:, [ankle, toe]], axis=0) * fps
+        still = np.linalg.norm(v, axis=-1).max(-1) < speed
+        out[:, side] = still & (p[:, ankle, 1] - low <= height)
+    return out
+
+
+def _two_bone_ik(hip: np.ndarray, target: np.ndarray, knee_now: np.ndarray, l1: np.ndarray, l2: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Knee and ankle (N, 2) reaching ``target`` from ``hip`` with thigh ``l1`` and shin ``l2`` (N,), the knee
+    bent to the side it is bent now; out of reach, the leg points at the target, straight."""
+    d = target - hip
+    dist = np.linalg.norm(d, axis=-1)
+    reach = np.clip(dist, np.abs(l1 - l2) + 1e-6, (l1 + l2) * 0.999)
+    unit = d / np.maximum(dist, 1e-9)[:, None]
+    along = (l1**2 - l2**2 + reach**2) / (2 * reach)
+    h = np.sqrt(np.maximum(l1**2 - along**2, 0.0))
+    normal = np.stack([-unit[:, 1], unit[:, 0]], -1)
+    side = np.sign(((knee_now - hip) * normal).sum(-1))
+    side[side == 0] = 1.0
+    knee = hip + unit * along[:, None] + normal * (h * side)[:, None]
+    ankle = hip + unit * reach[:, None]
+    return knee, ankle
+
+
+def lock_feet(world: np.ndarray, contacts: np.ndarray, fade: int = 3, max_drift: float = 0.6) -> np.ndarray:
+    """Hold every planted foot where it landed: (T, 21, 2) with travel, (T, 2) bool -> corrected poses.
+
+    For each run of contact frames the ankle is pinned at its position in the run's first frame, the
+    knee and ankle placed by two-bone IK (the leg's own bone lengths in that frame), the toe moved with
+    the ankle; the correction fades in and out over ``fade`` frames. A run whose foot would have to
+    stretch the leg beyond reach or drift more than ``max_drift`` torso is released where it does."""
+    out = np.asarray(world, np.float64).copy()
+    n = len(out)
+    for side, (hip, knee, ankle, toe) in enumerate(LEGS.values()):
+        c = contacts[:, side]
+        edges = np.flatnonzero(np.diff(np.concatenate([[0], c.astype(np.int8), [0]])))
+        for start, stop in zip(edges[::2], edges[1::2]):
+            if stop - start < 2:
+                continue
+            pin = out[start, ankle].copy()
+            frames = np.arange(start, stop)
+            drift = np.linalg.norm(out[frames, ankle] - pin, axis=-1)
+            l1 = np.linalg.norm(out[frames, knee] - out[frames, hip], axis=-1)
+            l2 = np.linalg.norm(out[frames, ankle] - out[frames, knee], axis=-1)
+            reachable = (np.linalg.norm(pin - out[frames, hip], axis=-1) < 0.999 * (l1 + l2)) & (drift < max_drift)
+            if not reachable.all():
+                stop = start + int(np.argmin(reachable))
+                if stop - start < 2:
+                    continue
+                frames = frames[: stop - start]
+                l1, l2 = l1[: len(frames)], l2[: len(frames)]
+            # weight 1 inside the run, fading over `fade` frames at both ends (into the free motion)
+            weight = np.ones(len(frames))
+            ramp = min(fade, len(frames) // 2)
+            if ramp:
+                edge = (np.arange(ramp) + 1) / (ramp + 1)
+                if start > 0:
+                    weight[:ramp] = np.minimum(weight[:ramp], edge)
+                if stop < n:
+                    weight[-ramp:] = np.minimum(weight[-ramp:], edge[::-1])
+            target = out[frames, ankle] + weight[:, None] * (pin - out[frames, ankle])
+            new_knee, new_ankle = _two_bone_ik(out[frames, hip], target, out[frames, knee], l1, l2)
+            shift = new_ankle - out[frames, ankle]
+            out[frames, knee] = new_knee
+            out[frames, ankle] = new_ankle
+            out[frames, toe] += shift
+    return out.astype(np.float32)
