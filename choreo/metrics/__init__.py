@@ -31,6 +31,7 @@ The modules: ``motion`` (speed curves, dance beats, windows), ``rhythm``, ``real
 """
 
 from ..constants import FPS
+from . import naturalness  # issue 19's measures: M.naturalness.join_acceleration_ratio, ...
 from .classifier import ClassifierConfig, StyleClassifier, mirror_poses, window_features
 from .motion import MOTION_SMOOTH_S, cut_windows, joint_speeds, mean_joint_speed, motion_beats, split_windows
 from .novelty import NOVELTY_WINDOW_S, nearest_distances, novelty_features, novelty_ratio
