@@ -1,7 +1,7 @@
 """Naturalness of a dance as one dancer: joins, bodies, feet, glitches, travel, dynamics, a two-sample test.
 
-The measurement side of issue 19 ("One dancer, not a collage"). Every function is plain numpy (scipy for
-the classifier's optimiser) and works on any dance, real or generated:
+The measurement side of issue 19 ("One dancer, not a collage"). Every function is plain numpy (scipy's L-BFGS
+for the classifier, imported when it runs) and works on any dance, real or generated:
 
 - poses: float ``(T, 21, 2)`` in the choreo layout (:data:`choreo.skeleton.JOINTS`), y up, at ``fps``
   frames per second, in model space: 1 unit = one torso length |Neck - MidHip| (~0.5 m on a person).
@@ -29,7 +29,6 @@ from __future__ import annotations
 from typing import Optional, Sequence
 
 import numpy as np
-from scipy.optimize import minimize
 
 from ..conditioning import regular_beats
 from ..constants import FPS
@@ -429,6 +428,8 @@ def _window_matrix(dances: Sequence[np.ndarray], size: int, hop: int, fps: float
 
 def _fit_logistic(x: np.ndarray, y: np.ndarray, l2: float) -> np.ndarray:
     """Class-balanced L2 logistic regression (L-BFGS from zero weights: deterministic). -> (F + 1,)."""
+    from scipy.optimize import minimize
+
     weights = np.where(y == 1, 0.5 / max(1, (y == 1).sum()), 0.5 / max(1, (y == 0).sum()))
     xb = np.hstack([x, np.ones((len(x), 1))])
 
