@@ -463,7 +463,7 @@ def _split_for_groups(dances: Sequence[np.ndarray], parts: int) -> list[np.ndarr
 
 
 def two_sample_accuracy(generated_dances: Sequence[np.ndarray], real_dances: Sequence[np.ndarray], fps: float = FPS,
-                        window_s: float = 1.0, hop_s: Optional[float] = None, folds: int = 5, l2: float = 0.05,
+                        window_s: float = 1.0, hop_s: Optional[float] = None, folds: int = 5, l2: float = 5.0,
                         seed: int = 0, details: Optional[dict] = None) -> float:  # fmt: skip
     """Can a classifier tell generated dance from real? Balanced accuracy of a grouped cross-validated
     two-sample test: 0.5 = indistinguishable, 1 = always told apart. RE-CENTRED view.
@@ -473,9 +473,12 @@ def two_sample_accuracy(generated_dances: Sequence[np.ndarray], real_dances: Seq
     :func:`choreo.metrics.window_features` (pose, speed, acceleration, speed spectrum and bone-direction
     statistics), z-scored on the training folds. A class-balanced L2 logistic regression (``l2`` on the
     standardised weights; L-BFGS from zero: deterministic) is trained on ``folds - 1`` folds and predicts the
-    last. Folds are GROUPED by dance: all windows of one dance are on one side (dances are dealt to folds
-    per class, in a ``seed``-ed order, so each fold holds both classes). When a class has fewer dances than
-    ``folds``, its dances are cut into ``folds`` contiguous pieces, each a group (``details["split"]``
+    last. ``l2`` = 5 is a strong prior (the class-balanced loss weighs 1 in all), chosen so that real
+    against real is near chance: graph-v1 on 8 held-out songs x 2 seeds, at l2 = 0.05 / 1 / 5, popping's
+    train split vs its held-out split 0.62 / 0.60 / 0.51 and generated vs held-out 0.63 / 0.64 / 0.66;
+    waltz 0.81 / 0.79 / 0.77 and 0.98 / 0.95 / 0.90. Folds are GROUPED by dance: all windows of one dance
+    are on one side (dances are dealt to folds per class, in a ``seed``-ed order, so each fold holds both
+    classes). When a class has fewer dances than ``folds``, its dances are cut into ``folds`` contiguous pieces, each a group (``details["split"]``
     says so: adjacent pieces of one take are less independent than dances). The result pools every held-out
     prediction of every fold: the mean of the two classes' accuracies (so 0.5 is chance whatever the
     window counts). ``details``, when given, receives the window and dance counts. NaN when a class has no
