@@ -108,7 +108,8 @@ def graph_joins(beat_times: np.ndarray, n_frames: int) -> np.ndarray:
     """Where graph-v1 joins its moves: the first frame of every step of ``GRAPH_STEP_BEATS`` beats of the
     song's beat grid (``song_beat_grid``, its fill-in and extension of the music's beats), frame 0 excluded."""
     grid = song_beat_grid(beat_times, n_frames, GRAPH_DEFAULT_BPM)
-    return N.pseudo_joins(n_frames, grid, every_beats=GRAPH_STEP_BEATS)
+    starts = np.round(grid[::GRAPH_STEP_BEATS] * FPS).astype(np.int64)
+    return np.unique(starts[(starts > 0) & (starts < n_frames)])
 
 
 def dance_joins(dance, beat_times: np.ndarray) -> tuple[np.ndarray, str]:
@@ -163,13 +164,15 @@ def loud_quiet(items: Sequence[tuple[np.ndarray, np.ndarray]]) -> dict:
 
 
 def real_references(data: TrainingData, style: str, songs: Sequence[Song], raw: dict[str, tuple[np.ndarray, int]]) -> dict:
-    """Everything real of one style that the generated dances are set beside."""
+    """Everything real of one style that the generated dances are set beside (``songs``: every held-out song,
+    whose real dances of this style give the loud/quiet anchor)."""
     clips = data.by_style[style]
     held_out = [c.model_poses()[c.train_end :] for c in clips]
     train = [c.model_poses()[: c.train_end] for c in clips]
     details: dict = {}
     out: dict[str, Any] = {"clips": [c.name for c in clips]}
-    out["two_sample"] = N.two_sample_accuracy(train, held_out, details=details)
+    names = [c.name for c in clips]  # one clip's two splits in one fold
+    out["two_sample"] = N.two_sample_accuracy(train, held_out, groups=(names, names), details=details)
     out["two_sample_details"] = details
     items = []
     for clip in clips:
@@ -193,7 +196,7 @@ def real_references(data: TrainingData, style: str, songs: Sequence[Song], raw: 
 
 def generated_measures(entry, style: str, songs: Sequence[Song], seeds: Sequence[int], held_out: Sequence[np.ndarray]) -> tuple[dict, list]:
     """Dances of ``style`` on every song and seed, and their measures. -> (summary, the dances)."""
-    dances, rows, join_items, rms_items, sources = [], [], [], [], set()
+    dances, song_of, rows, join_items, rms_items, sources = [], [], [], [], [], set()
     for i, song in enumerate(songs):
         for seed in seeds:
             s = dance_seed(seed, i, 0)
@@ -202,13 +205,16 @@ def generated_measures(entry, style: str, songs: Sequence[Song], seeds: Sequence
             joins, source = dance_joins(dance, song.music.beat_times)
             sources.add(source)
             dances.append(poses)
+            song_of.append(song.name)
             join_items.append((poses, joins))
             rms_items.append((poses, song.music.features[:, RMS]))
             travel = N.hip_travel(poses)
             rows.append({"song": song.name, "seed": s, "frames": len(poses), "joins": int(len(joins)),
                          "feet": N.planted_foot_speed(poses), "travel": travel})  # fmt: skip
     details: dict = {}
-    summary: dict[str, Any] = {"two_sample": N.two_sample_accuracy(dances, held_out, details=details), "two_sample_details": details}
+    held_names = [f"real {k}" for k in range(len(held_out))]  # the dances of one song (its seeds) in one fold
+    accuracy = N.two_sample_accuracy(dances, held_out, groups=(song_of, held_names), details=details)
+    summary: dict[str, Any] = {"two_sample": accuracy, "two_sample_details": details}
     summary["joins"] = joins_summary(join_items)
     summary["join_source"] = sorted(sources)
     summary["feet"] = nanmedian([r["feet"] for r in rows])
@@ -219,7 +225,7 @@ def generated_measures(entry, style: str, songs: Sequence[Song], seeds: Sequence
     summary["in_frame_share"] = float(np.mean([r["travel"]["in_frame"] for r in rows])) if rows else float("nan")
     summary["loud_quiet"] = loud_quiet(rms_items)
     summary["dances"] = rows
-    return summary, dances
+    return summary, dances, song_of
 
 
 # ------------------------------------------------------------------------------------------- run
@@ -245,7 +251,8 @@ def run(args: argparse.Namespace) -> dict:
         for entry in entries:
             fit_train_split_styles(entry, data)
     with timed(timings, "held-out songs and real references"):
-        songs = S.recognition_songs(S.choose_songs(data, Counts()), args.songs)
+        every_song = S.choose_songs(data, Counts())
+        songs = S.recognition_songs(every_song, args.songs)
         if not songs:
             raise ChoreoError(f"{args.data}: no clip with real audio and beats: no held-out song")
         if args.quick:
@@ -253,23 +260,25 @@ def run(args: argparse.Namespace) -> dict:
         results["songs"] = [{"name": s.name, "style": s.style, "seconds": len(s.real) / FPS} for s in songs]
         names = {c.name for c in data.clips if c.style in styles}
         raw = {src.name: raw_clip(src.motion_path) for src in list_sources(args.data) if src.name in names}
-        real = {style: real_references(data, style, songs, raw) for style in styles}
+        real = {style: real_references(data, style, every_song, raw) for style in styles}
         results["real"] = real
     results["models"] = {}
     for entry in entries:
         with timed(timings, f"{entry.label}: generate and measure"):
-            per_style, every_dance, every_real = {}, [], []
+            per_style, every_dance, every_song_name, every_real = {}, [], [], []
             for style in styles:
                 if style not in entry.styles:
                     log(f"warning: {entry.label} has no style {style}")
                     continue
                 held_out = [c.model_poses()[c.train_end :] for c in data.by_style[style]]
-                per_style[style], dances = generated_measures(entry, style, songs, args.seeds, held_out)
+                per_style[style], dances, song_of = generated_measures(entry, style, songs, args.seeds, held_out)
                 every_dance += dances
+                every_song_name += song_of
                 every_real += held_out
                 log(f"  {style}: two-sample {fmt(per_style[style]['two_sample'], 2)}")
             pooled_details: dict = {}
-            pooled = N.two_sample_accuracy(every_dance, every_real, details=pooled_details)
+            pooled = N.two_sample_accuracy(every_dance, every_real, groups=(every_song_name, [f"real {k}" for k in range(len(every_real))]),
+                                           details=pooled_details)  # fmt: skip
             results["models"][entry.label] = {
                 "source": entry.source, "family": getattr(entry.model, "family", "?"), "per_style": per_style,
                 "two_sample_pooled": pooled, "two_sample_pooled_details": pooled_details,

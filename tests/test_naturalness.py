@@ -190,9 +190,12 @@ def test_two_sample_test_real_vs_itself_is_chance_and_real_vs_jittered_is_not(ru
     # every clip's windows dealt alternately to two "dances": the same motion on both sides
     a = [m[(np.arange(len(m)) // 30) % 2 == 0] for m in models]
     b = [m[(np.arange(len(m)) // 30) % 2 == 1] for m in models]
+    names = [f"clip {k}" for k in range(len(models))]  # one clip's two halves in one fold
     details: dict = {}
-    same = N.two_sample_accuracy(a, b, details=details)
-    assert 0.35 < same < 0.65 and details["folds"] == 5 and details["split"] == []
+    same = N.two_sample_accuracy(a, b, groups=(names, names), details=details)
+    assert 0.4 < same < 0.6 and details["folds"] == 5 and details["split"] == []
+    # without the clips as groups, a fold trains on a clip's one side and tests its other: below chance
+    assert N.two_sample_accuracy(a, b) < same
     rng = np.random.default_rng(0)
     jittered = [m + rng.normal(0, 0.03, m.shape) for m in a]  # 1.5 cm of detector noise per frame
     assert N.two_sample_accuracy(jittered, b) > 0.95
@@ -223,3 +226,15 @@ def test_the_detector_glitches_of_2d_clips_are_found(shared_data):
     clip = pack_clips(shared_data, "hiphop", dims=2, limit=1)[0]
     raw, _ = raw_and_model(shared_data, clip)
     assert N.spikes_per_minute(raw)["events"] > 2.0  # AIST++ 2D keypoints: the issue counts 4-13 a minute
+
+
+def test_two_sample_groups_keep_a_clip_on_one_side_of_every_fold(rumba):
+    models = [m for _, m in rumba]
+    first, second = [m[: len(m) // 2] for m in models], [m[len(m) // 2 :] for m in models]
+    names = [f"clip {k}" for k in range(len(models))]
+    details: dict = {}
+    grouped = N.two_sample_accuracy(first, second, groups=(names, names), details=details)
+    assert details["groups_generated"] == details["groups_real"] == len(models) and details["folds"] == 5
+    assert 0.3 < grouped < 0.8
+    with pytest.raises(ValueError):
+        N.two_sample_accuracy(first, second, groups=(names[:-1], names))

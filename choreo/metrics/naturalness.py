@@ -415,15 +415,15 @@ def loud_quiet_speed_ratio(poses: np.ndarray, rms: np.ndarray, fps: float = FPS,
 
 def _window_matrix(dances: Sequence[np.ndarray], size: int, hop: int, fps: float) -> tuple[np.ndarray, np.ndarray]:
     """window_features of every ``size``-frame window (re-centred dances), and the dance index of each."""
-    rows, groups = [], []
+    rows, owner = [], []
     for k, dance in enumerate(dances):
         if len(dance) < size:
             continue
         for window in cut_windows(recentred(dance, fps), size, hop, keep_short=False):
             rows.append(window_features(window, fps))
-            groups.append(k)
+            owner.append(k)
     width = len(rows[0]) if rows else 0
-    return (np.stack(rows) if rows else np.zeros((0, width))), np.asarray(groups, np.int64)
+    return (np.stack(rows) if rows else np.zeros((0, width))), np.asarray(owner, np.int64)
 
 
 def _fit_logistic(x: np.ndarray, y: np.ndarray, l2: float) -> np.ndarray:
@@ -435,8 +435,7 @@ def _fit_logistic(x: np.ndarray, y: np.ndarray, l2: float) -> np.ndarray:
 
     def loss(w: np.ndarray) -> tuple[float, np.ndarray]:
         z = xb @ w
-        # log(1 + exp(-s z)) with s = +-1, stably
-        signed = np.where(y == 1, z, -z)
+        signed = np.where(y == 1, z, -z)  # log(1 + exp(-signed)), stably
         value = np.sum(weights * np.logaddexp(0.0, -signed)) + 0.5 * l2 * np.sum(w[:-1] ** 2)
         prob = 0.5 * (1 + np.tanh(0.5 * z))  # sigmoid
         grad = xb.T @ (weights * (prob - y)) + l2 * np.concatenate([w[:-1], [0.0]])
@@ -446,65 +445,90 @@ def _fit_logistic(x: np.ndarray, y: np.ndarray, l2: float) -> np.ndarray:
     return result.x
 
 
-def _fold_of_groups(n_groups: int, folds: int, rng: np.random.Generator) -> np.ndarray:
-    """Each group's fold, groups dealt round robin in a seeded random order (fold sizes differ by <= 1)."""
-    fold = np.empty(n_groups, np.int64)
-    fold[rng.permutation(n_groups)] = np.arange(n_groups) % folds
+def _deal_folds(group_classes: dict, folds: int, rng: np.random.Generator) -> dict:
+    """Each group's fold: the groups holding only generated, only real, and both classes are dealt round
+    robin separately (each kind in a seeded random order), so every fold gets its share of each kind."""
+    fold, start = {}, 0
+    for kind in (frozenset({1}), frozenset({0}), frozenset({0, 1})):
+        names = sorted((g for g, c in group_classes.items() if c == kind), key=str)
+        for i, k in enumerate(rng.permutation(len(names))):
+            fold[names[k]] = (start + i) % folds
+        start += len(names)
     return fold
 
 
-def _split_for_groups(dances: Sequence[np.ndarray], parts: int) -> list[np.ndarray]:
-    """Too few dances for the folds: each dance cut into ``parts`` contiguous pieces (one group each)."""
-    out = []
-    for dance in dances:
-        bounds = np.linspace(0, len(dance), parts + 1).astype(int)
-        out += [dance[a:b] for a, b in zip(bounds[:-1], bounds[1:])]
-    return out
+def _split_for_groups(dances: Sequence[np.ndarray], groups: Sequence, parts: int, size: int) -> tuple[list, list]:
+    """Too few groups for the folds: each dance cut into up to ``parts`` contiguous pieces of at least one
+    window each, every piece a group of its own. -> (pieces, their group labels)."""
+    out, labels = [], []
+    for dance, group in zip(dances, groups):
+        n = max(1, min(parts, len(dance) // size))
+        bounds = np.linspace(0, len(dance), n + 1).astype(int)
+        for i, (a, b) in enumerate(zip(bounds[:-1], bounds[1:])):
+            out.append(dance[a:b])
+            labels.append((group, i))
+    return out, labels
 
 
 def two_sample_accuracy(generated_dances: Sequence[np.ndarray], real_dances: Sequence[np.ndarray], fps: float = FPS,
                         window_s: float = 1.0, hop_s: Optional[float] = None, folds: int = 5, l2: float = 5.0,
-                        seed: int = 0, details: Optional[dict] = None) -> float:  # fmt: skip
+                        seed: int = 0, groups: Optional[tuple[Sequence, Sequence]] = None,
+                        details: Optional[dict] = None) -> float:  # fmt: skip
     """Can a classifier tell generated dance from real? Balanced accuracy of a grouped cross-validated
     two-sample test: 0.5 = indistinguishable, 1 = always told apart. RE-CENTRED view.
 
     Every dance (T, 21, 2) is re-centred (:func:`recentred`), cut into ``window_s`` windows (1 s, hop
-    ``hop_s``, default no overlap), and each window described by
-    :func:`choreo.metrics.window_features` (pose, speed, acceleration, speed spectrum and bone-direction
-    statistics), z-scored on the training folds. A class-balanced L2 logistic regression (``l2`` on the
-    standardised weights; L-BFGS from zero: deterministic) is trained on ``folds - 1`` folds and predicts the
-    last. ``l2`` = 5 is a strong prior (the class-balanced loss weighs 1 in all), chosen so that real
-    against real is near chance: graph-v1 on 8 held-out songs x 2 seeds, at l2 = 0.05 / 1 / 5, popping's
-    train split vs its held-out split 0.62 / 0.60 / 0.51 and generated vs held-out 0.63 / 0.64 / 0.66;
-    waltz 0.81 / 0.79 / 0.77 and 0.98 / 0.95 / 0.90. Folds are GROUPED by dance: all windows of one dance
-    are on one side (dances are dealt to folds per class, in a ``seed``-ed order, so each fold holds both
-    classes). When a class has fewer dances than ``folds``, its dances are cut into ``folds`` contiguous pieces, each a group (``details["split"]``
-    says so: adjacent pieces of one take are less independent than dances). The result pools every held-out
-    prediction of every fold: the mean of the two classes' accuracies (so 0.5 is chance whatever the
-    window counts). ``details``, when given, receives the window and dance counts. NaN when a class has no
-    window.
+    ``hop_s``, default no overlap), and each window described by :func:`choreo.metrics.window_features`
+    (pose, speed, acceleration, speed spectrum and bone-direction statistics), z-scored on the training
+    folds. A class-balanced L2 logistic regression (``l2`` on the standardised weights; L-BFGS from zero:
+    deterministic) is trained on ``folds - 1`` folds and predicts the last. ``l2`` = 5 is a strong prior
+    (the class-balanced loss weighs 1 in all), chosen so that real against real is near chance. Measured
+    with benchmarks/evaluate_motion.py's grouping (graph-v1, 8 held-out songs x 2 seeds), at l2 = 0.05 /
+    1 / 5: popping's train split vs its held-out split 0.57 / 0.57 / 0.50, generated vs held-out 0.67 /
+    0.65 / 0.63; waltz 0.83 / 0.79 / 0.78 and 0.96 / 0.92 / 0.89; krump 0.43 / 0.45 / 0.47 and 0.53 /
+    0.57 / 0.54.
+
+    Folds are GROUPED: all windows of a group are on one side. By default every dance is its own group;
+    ``groups`` = (labels of the generated dances, labels of the real dances) puts dances with one label
+    together, across the two sides too: e.g. the dances of one song (its seeds), or the train and
+    held-out splits of one real clip (which would otherwise teach the classifier the clip's own style on
+    one side and test it on the other, below chance). Groups are dealt to folds in a ``seed``-ed order,
+    each kind (generated only, real only, both) round robin, so each fold holds both classes. When a side
+    has fewer groups than ``folds``, its dances are cut into up to ``folds`` contiguous pieces (of a window
+    at least), each a group (``details["split"]`` names the side: adjacent pieces of one take are less
+    independent than dances). The result pools every held-out prediction of every fold: the mean of the
+    two classes' accuracies (0.5 is chance whatever the window counts). ``details``, when given, receives
+    the window, group and fold counts. NaN when a class has no window.
     """
     size = int(round(window_s * fps))
     hop = int(round((hop_s or window_s) * fps))
-    info = {"split": []}
+    info: dict = {"split": []}
     sides = []
-    for name, dances in (("generated", generated_dances), ("real", real_dances)):
-        dances = [np.asarray(d) for d in dances if len(d) >= size]
-        if 0 < len(dances) < folds:
-            dances = _split_for_groups(dances, folds)
-            dances = [d for d in dances if len(d) >= size]
+    for side, (name, dances) in enumerate((("generated", generated_dances), ("real", real_dances))):
+        labels = list(groups[side]) if groups is not None else [(name, k) for k in range(len(dances))]
+        if len(labels) != len(dances):
+            raise ValueError(f"{len(labels)} group labels for {len(dances)} {name} dances")
+        kept = [(np.asarray(d), g) for d, g in zip(dances, labels) if len(d) >= size]
+        dances, labels = [d for d, _ in kept], [g for _, g in kept]
+        if 0 < len(set(labels)) < folds:
+            dances, labels = _split_for_groups(dances, labels, folds, size)
             info["split"].append(name)
-        sides.append(dances)
-    (x_gen, g_gen), (x_real, g_real) = (_window_matrix(d, size, hop, fps) for d in sides)
-    info.update(windows_generated=len(x_gen), windows_real=len(x_real), dances_generated=len(sides[0]), dances_real=len(sides[1]))
+        sides.append((dances, labels))
+    (x_gen, d_gen), (x_real, d_real) = (_window_matrix(d, size, hop, fps) for d, _ in sides)
+    g_gen = [sides[0][1][k] for k in d_gen]
+    g_real = [sides[1][1][k] for k in d_real]
+    info.update(windows_generated=len(x_gen), windows_real=len(x_real), groups_generated=len(set(g_gen)),
+                groups_real=len(set(g_real)))  # fmt: skip
     if details is not None:
         details.update(info)
     if len(x_gen) == 0 or len(x_real) == 0:
         return float("nan")
-    rng = np.random.default_rng(seed)
-    n_gen, n_real = int(g_gen.max()) + 1, int(g_real.max()) + 1
-    k = max(2, min(folds, len(np.unique(g_gen)), len(np.unique(g_real))))
-    fold = np.concatenate([_fold_of_groups(n_gen, k, rng)[g_gen], _fold_of_groups(n_real, k, rng)[g_real]])
+    group_classes: dict = {}
+    for g, c in [(g, 1) for g in g_gen] + [(g, 0) for g in g_real]:
+        group_classes[g] = group_classes.get(g, frozenset()) | {c}
+    k = max(2, min(folds, len(set(g_gen)), len(set(g_real))))
+    fold_of = _deal_folds(group_classes, k, np.random.default_rng(seed))
+    fold = np.array([fold_of[g] for g in g_gen + g_real])
     x = np.vstack([x_gen, x_real])
     y = np.concatenate([np.ones(len(x_gen)), np.zeros(len(x_real))])
     x = np.where(np.isfinite(x), x, 0.0)
