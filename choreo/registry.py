@@ -2,8 +2,8 @@
 
 ``models/registry.json`` (installed as the package ``choreo.models``) lists every shipped model::
 
-    {"format_version": 1, "default": "graph-v1",
-     "models": {"graph-v1": {"file": "graph-v1.pt", "sha256": "...", "styles": "styles/graph-v1",
+    {"format_version": 1, "default": "graph-v2",
+     "models": {"graph-v2": {"file": "graph-v2.pt", "sha256": "...", "styles": "styles/graph-v2",
                              "description": "..."}, "gendance-v1": {...}, "gendance-v2": {...}}}
 
 A registry name or a path to a ``.pt`` file both work wherever a model is asked for. A shipped file

@@ -544,7 +544,7 @@ def test_the_motion_graph_reads_no_harmony_and_dances_the_same(tmp_path):
     b = choreo.generate(path, "locking", model=graph, seed=3, music=rhythm)
     c = choreo.generate(path, "locking", model=graph, seed=3)  # reads the song itself, without harmony
     assert np.array_equal(a.poses, b.poses) and np.array_equal(a.poses, c.poses)
-    gendance = choreo.load_model("gendance-v1")
+    gendance = choreo.load_model("gendance-v2")
     assert uses_harmony(gendance) and gendance.uses_harmony is True and graph.uses_harmony is False
     from choreo.generators.base import FAMILIES
 

@@ -122,6 +122,10 @@ def test_graph_whole_song_has_no_seams_and_never_stands_still(graph, data):
     music = _click_music(60, 128)
     dance = graph.generate(music, _style_mean(graph, "popping"), seed=0)
     step = np.linalg.norm(np.diff(dance, axis=0), axis=-1).max(-1)  # largest joint move per frame
+    near_join = np.zeros(len(step), bool)
+    for j in graph.last_plan["joins"]:
+        near_join[max(0, j - 3) : j + 2] = True
+    step = step[near_join]  # at the joins (inside a move, a double-time hit may be faster than any real frame)
     real = np.concatenate([c.poses[0.0][: c.train_end].reshape(-1, 21, 2) for c in data.by_style["popping"]])
     real_step = np.linalg.norm(np.diff(real, axis=0), axis=-1).max(-1)
     assert step.max() <= 1.5 * np.percentile(real_step, 99.9)  # joins are blended: no jump beyond the real moves'
@@ -180,7 +184,7 @@ def _drop_style(bank, style: str):
     return ClipBank(np.concatenate(poses), starts, style_of, styles, [bank.names[k] for k in keep],
                     [bank.beats[k] for k in keep], [bank.window_embeddings[k] for k in keep], bank.window, bank.hop,
                     travel=[bank.travel[k] for k in keep], contacts=[bank.contacts[k] for k in keep],
-                    sources=[bank.sources[k] for k in keep], skeleton=bank.skeleton)
+                    sources=[bank.sources[k] for k in keep], skeleton=np.delete(bank.skeleton, index, axis=0))
 
 
 def test_stage_loop_trains_checkpoints_resumes_and_skips(tmp_path):

@@ -81,23 +81,24 @@ def test_skipped_beat_grids_are_filled_at_the_fundamental_beat(shared_data):
     np.testing.assert_allclose(fundamental_beats(steady), steady)  # a full grid stays as it is
 
 
-def test_one_body_every_clip_retargeted_to_the_shared_skeleton(tiny_graph, two_style_data):
+def test_one_body_per_style_every_clip_retargeted_to_it(tiny_graph, two_style_data):
     from choreo.generators.graph import body
     from choreo.generators.graph.build import prepare_clip
 
-    lengths = tiny_graph.bank.skeleton
-    for k in range(tiny_graph.bank.n_clips):  # a bone is never longer than the body's (foreshortened: shorter)
-        ratio = np.linalg.norm(body.bone_vectors(tiny_graph.bank.clip(k)), axis=-1) / lengths
+    bank = tiny_graph.bank
+    for k in range(bank.n_clips):  # a bone is never longer than the body's (foreshortened: shorter)
+        ratio = np.linalg.norm(body.bone_vectors(bank.clip(k)), axis=-1) / bank.skeleton[bank.style_of[k]]
         assert ratio.max() <= body.MAX_RATIO + 0.01
-    # each dancer's own proportions are gone: every bone's near-full length is the body's, in every clip
-    own = []
+    # each dancer's own proportions are gone: every bone's near-full length is the style's body's, in every clip
     for clip in two_style_data.clips:
         poses = clip.model_poses()[: clip.train_end]
-        own.append(body.reference_lengths(poses))
+        lengths = bank.skeleton[bank.styles.index(clip.style)]
         retargeted = prepare_clip(poses, clip.travel, clip.beat_times, lengths)[0]
         np.testing.assert_allclose(body.reference_lengths(retargeted), lengths, rtol=0.03)
-    own = np.stack(own)
-    assert (own.max(0) / own.min(0)).max() > 1.1  # they did differ: the thigh of one dancer is not another's
+        np.testing.assert_allclose(lengths, lengths[body.MIRROR_BONE])  # left and right alike: a mirrored move has the same body
+    # the sources define their joints differently (Dance with Melody's thigh is far longer than Motorica's):
+    # one body for both styles would deform one of them
+    assert np.abs(bank.skeleton[0] / bank.skeleton[1] - 1).max() > 0.2
 
 
 def test_bank_sources_name_the_clips_and_their_terms_from_the_manifest(tiny_graph, shared_data):
@@ -138,8 +139,8 @@ def test_bones_keep_their_length_across_joins(tiny_graph, popping_dance):
     from choreo.generators.graph import body
 
     poses, plan, _ = popping_dance
-    ratio = np.linalg.norm(body.bone_vectors(poses), axis=-1) / tiny_graph.bank.skeleton
-    assert ratio.max() <= body.MAX_RATIO + 1e-3
+    ratio = np.linalg.norm(body.bone_vectors(poses), axis=-1) / tiny_graph.bank.skeleton[popping_dance[2]["body_style"]]
+    assert ratio.max() <= body.MAX_RATIO + 5e-3  # (float16 bank)
     lengths = bone_lengths(poses)
     joins = [j for j in plan["joins"] if 4 <= j < len(poses) - 4]
     torso = [i for i, (a, b) in enumerate(BONES) if {a, b} == {J["Neck"], J["MidHip"]}]
@@ -176,7 +177,7 @@ def test_same_seed_same_dance_and_the_metadata_of_a_dance(tiny_graph):
     plan = tiny_graph.last_plan
     used = plan["sources"]
     assert used and {u["clip"] for u in used} <= set(tiny_graph.bank.names)
-    assert abs(sum(u["seconds"] for u in used) - 20) < 3  # about the song's length, clip by clip
+    assert 0.6 * 20 < sum(u["seconds"] for u in used) < 1.5 * 20  # the source seconds danced (re-timed to the song)
 
 
 def test_quiet_passages_are_danced_smaller_and_a_break_is_held(tiny_graph):

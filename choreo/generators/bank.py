@@ -63,7 +63,7 @@ class ClipBank:
     travel: list[np.ndarray] | None = None  # per clip (T_k, 2): the dancer's 1-s average hip path, torso lengths
     contacts: list[np.ndarray] | None = None  # per clip (T_k, 2) bool: right, left foot planted
     sources: list[dict] | None = None  # per clip: {"clip": source clip id, "start_s": where it starts there, "terms": ...}
-    skeleton: np.ndarray | None = None  # (B,) the one body every clip was retargeted to (graph.body)
+    skeleton: np.ndarray | None = None  # (S, B) per style: the one body its clips were retargeted to (graph.body)
 
     @property
     def n_clips(self) -> int:

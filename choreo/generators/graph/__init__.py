@@ -5,8 +5,8 @@ After ChoreoMaster (Chen et al., SIGGRAPH 2021) and motion graphs (Kovar et al.,
 the paper's style knowledge as the selector:
 
 1. **The bank** (:mod:`.build`): the train split of every clip, cleaned (glitches repaired, still
-   intros, outros and calibration poses left out, near-duplicates kept once), retargeted to one
-   skeleton, with the dancer's travel across the floor and its foot contacts.
+   intros, outros and calibration poses left out, near-duplicates kept once), every clip retargeted to
+   its style's one body, with the dancer's travel across the floor and its foot contacts.
 2. **Moves and transitions** (:mod:`.plan`): the clips are cut at their beats into moves of 1, 2 and
    4 beats, plain and mirrored. When the graph is built, every beat finds the beats it can hand over
    to: similar pose and velocity, with the cut free to move a few frames.
@@ -50,7 +50,7 @@ class GraphConfig:
     move_beats: tuple[int, ...] = (1, 2, 4)  # lengths of the moves cut from each clip, in its beats
     step_beats: int = 2  # song beats danced per move
     bank_hop: int = 15  # frames between the bank's style windows
-    max_style_seconds: float = 200.0  # distinct train-split seconds kept per style (bounds the shipped size)
+    max_style_seconds: float = 0.0  # distinct train-split seconds kept per style (0: all of it, deduplicated)
     duplicate_threshold: float = 0.06  # beats nearer than this (mean joint difference, torso) to kept ones are dropped
     min_move_speed: float = 0.25  # moves slower than this mean joint speed (torso/s) are dropped
     style_weight: float = 6.0  # score per unit of style distance (over its median), times style_strength
@@ -69,11 +69,13 @@ class GraphConfig:
     default_bpm: float = 110.0  # beat grid for music without beats
     states: int = 900  # moves considered per dance (the best for the style; plain and mirrored)
     halflife: float = 0.2  # s: how fast a join's offset decays (inertialisation)
-    stage: float = 1.6  # torso lengths each side of centre the dancer's hips may travel
+    stage: float = 1.2  # torso lengths each side of centre the dancer's hips may travel
     quiet_db: float = 18.0  # a step this many dB under the song's loud steps is danced smallest
     hold_db: float = 30.0  # ...and one this far under, or silent, is a hold (a freeze)
     quiet_scale: float = 0.35  # the amplitude of the quietest dancing (1 = the move as recorded)
     structure: bool = True  # repeated sections of the song get the same moves
+    mirror: bool = True  # moves may also be danced mirrored (left and right swapped)
+    normalize_joins: bool = True  # each move's hand-overs are a probability (sum 1): easy "hub" moves do not take over
 
     @classmethod
     def tiny(cls) -> "GraphConfig":
@@ -144,21 +146,24 @@ class GraphGenerator(UsesStyleEncoder, BankFamily):
     uses_harmony = False  # it dances to the beats, loudness, onsets and timbre (RMS, ONSET, MFCC, beat_times)
     plans_structure = True  # generate(..., structure=False) turns off the repeated sections
 
-    def __init__(self, config: GraphConfig, encoder: StyleEncoder, bank: ClipBank, transitions: dict | None = None):
+    def __init__(self, config: GraphConfig, encoder: StyleEncoder, bank: ClipBank, transitions: dict | None = None,
+                 cut_points: list | None = None):
         self.config, self.style_encoder, self.bank = config, encoder, bank
         self.extra: dict = {}
         self.own_style: int | None = None  # set by with_style: the style whose own moves lead
         self.last_plan: dict = {}
-        if bank.skeleton is None:
+        if bank.skeleton is None or np.ndim(bank.skeleton) == 1:
             from .build import shared_skeleton
 
-            bank.skeleton = shared_skeleton([bank.clip(k) for k in range(bank.n_clips)])
+            one = shared_skeleton([bank.clip(k) for k in range(bank.n_clips)]) if bank.skeleton is None else bank.skeleton
+            bank.skeleton = np.tile(np.asarray(one, np.float64), (len(bank.styles), 1))
         if bank.travel is None:
             bank.travel = [np.zeros((len(bank.clip(k)), 2), np.float32) for k in range(bank.n_clips)]
         if bank.contacts is None:
             bank.contacts = [body.foot_contacts(bank.clip(k)) for k in range(bank.n_clips)]
         if bank.sources is None:
             bank.sources = [{"clip": n, "start_s": 0.0, "terms": ""} for n in bank.names]
+        self.cut_points = cut_points if cut_points is not None else self._cut_points()
         self._index_moves()
         self.transitions = transitions if transitions is not None else self._find_transitions()
 
@@ -180,6 +185,8 @@ class GraphGenerator(UsesStyleEncoder, BankFamily):
         t = self.transitions
         out["transitions"] = {"entry": torch.from_numpy(t["entry"]), "cost": torch.from_numpy(t["cost"].astype(np.float16)),
                               "offset": torch.from_numpy(t["offset"])}
+        out["cut_points"] = [{"beats": torch.from_numpy(np.asarray(b, np.float64)), "accented": torch.from_numpy(np.asarray(a, bool))}
+                             for b, a in self.cut_points]
         return out
 
     @classmethod
@@ -190,9 +197,18 @@ class GraphGenerator(UsesStyleEncoder, BankFamily):
         if isinstance(stored, dict) and {"entry", "cost", "offset"} <= set(stored):
             transitions = {"entry": stored["entry"].numpy().astype(np.int32), "cost": stored["cost"].float().numpy(),
                            "offset": stored["offset"].numpy().astype(np.int8)}
-        return cls(config, encoder, bank, transitions)
+        cut_points = None
+        stored = payload.get("cut_points")
+        if isinstance(stored, list) and len(stored) == bank.n_clips:
+            cut_points = [(c["beats"].numpy(), c["accented"].numpy().astype(bool)) for c in stored]
+        return cls(config, encoder, bank, transitions, cut_points)
 
     # ------------------------------------------------------------------------------------ moves
+    def _cut_points(self) -> list[tuple[np.ndarray, np.ndarray]]:
+        """Per clip: its beats moved to the dancer's slow-downs (:func:`snap_to_motion_beats`), and which moved."""
+        return [snap_to_motion_beats(np.asarray(self.bank.beats[k], float), self.bank.clip(k), self.config.snap_fraction, return_snapped=True)
+                for k in range(self.bank.n_clips)]
+
     def _index_moves(self) -> None:
         """Cut every clip at its (snapped) beats into moves; keep their times, style embedding, energy."""
         bank, config = self.bank, self.config
@@ -201,7 +217,7 @@ class GraphGenerator(UsesStyleEncoder, BankFamily):
         offset = 0
         for k in range(bank.n_clips):
             poses = bank.clip(k)
-            beats, accented = snap_to_motion_beats(np.asarray(bank.beats[k], float), poses, config.snap_fraction, return_snapped=True)
+            beats, accented = self.cut_points[k]
             inside = (beats >= 0) & (beats * FPS <= len(poses) - 2 - config.cut_frames)
             beats, accented = beats[inside], accented[inside]
             self.clip_beats.append(beats)
@@ -209,26 +225,30 @@ class GraphGenerator(UsesStyleEncoder, BankFamily):
             windows = bank.window_embeddings[k]
             step_speed = np.linalg.norm(np.diff(poses, axis=0), axis=-1).mean(-1)
             cumulative = np.concatenate([[0.0], np.cumsum(step_speed)])
+            accent_sum = np.concatenate([[0.0], np.cumsum(accented)])
             for length in config.move_beats:
-                for i in range(len(beats) - length):
-                    a, b = beats[i], beats[i + length]
-                    lo, hi = int(a * FPS), min(int(np.ceil(b * FPS)) + 1, len(poses))
-                    if hi - lo < 3:
-                        continue
-                    mean_speed = float((cumulative[hi - 1] - cumulative[lo]) / (hi - 1 - lo) * FPS)
-                    if mean_speed < config.min_move_speed:
-                        continue
-                    centre = 0.5 * (a + b) * FPS
-                    j = int(np.clip(round((centre - bank.window / 2) / bank.hop), 0, len(windows) - 1))
-                    clip_of.append(k)
-                    first_beat.append(offset + i)
-                    length_of.append(length)
-                    embedding.append(windows[j])
-                    speed.append(mean_speed)
-                    accents.append(float(accented[i : i + length + 1].mean()))
+                i = np.arange(max(0, len(beats) - length))
+                a, b = beats[i], beats[i + length]
+                lo = (a * FPS).astype(np.int64)
+                hi = np.minimum(np.ceil(b * FPS).astype(np.int64) + 1, len(poses))
+                ok = hi - lo >= 3
+                i, a, b, lo, hi = i[ok], a[ok], b[ok], lo[ok], hi[ok]
+                mean_speed = (cumulative[hi - 1] - cumulative[lo]) / (hi - 1 - lo) * FPS
+                ok = mean_speed >= config.min_move_speed
+                i, a, b, mean_speed = i[ok], a[ok], b[ok], mean_speed[ok]
+                centre = 0.5 * (a + b) * FPS
+                j = np.clip(np.round((centre - bank.window / 2) / bank.hop), 0, len(windows) - 1).astype(np.int64)
+                clip_of.append(np.full(len(i), k))
+                first_beat.append(offset + i)
+                length_of.append(np.full(len(i), length))
+                embedding.append(windows[j])
+                speed.append(mean_speed)
+                accents.append((accent_sum[i + length + 1] - accent_sum[i]) / (length + 1))
             offset += len(beats)
-        if not clip_of:
+        clip_of, first_beat, length_of = np.concatenate(clip_of), np.concatenate(first_beat), np.concatenate(length_of)
+        if not len(clip_of):
             raise ModelError("the motion bank has no move: every clip is too still or has fewer than 2 beats")
+        embedding, speed, accents = np.concatenate(embedding), np.concatenate(speed), np.concatenate(accents)
         self.n_beats = offset
         self.beat_clip = np.concatenate([np.full(len(b), k) for k, b in enumerate(self.clip_beats)]).astype(np.int64)
         self.beat_time = np.concatenate(self.clip_beats)
@@ -331,21 +351,24 @@ class GraphGenerator(UsesStyleEncoder, BankFamily):
 
     def with_clips(self, style: str, clips: list) -> "GraphGenerator":
         """A new graph with more clips of one (new) style: [(name, poses (T, 21, 2) model space, travel (T, 2) or
-        None, beat times (s) or None)], each cleaned and retargeted to this bank's skeleton; the user's own
-        proportions are kept by their style file's skeleton, not the bank's (see :func:`.build.prepare_clip`)."""
+        None, beat times (s) or None)], each cleaned and retargeted to one body: the user's own proportions
+        (the median of the clips' own bone lengths), not the bank's."""
         from ..bank import _half
-        from .build import prepare_clip
+        from .build import prepare_clip, shared_skeleton
 
         bank = self.bank
         styles = list(bank.styles) + ([style] if style not in bank.styles else [])
         index = styles.index(style)
+        own_body = shared_skeleton([np.asarray(c[1], np.float32) for c in clips if len(c[1]) > bank.window])
+        bodies = np.concatenate([bank.skeleton, own_body[None]]) if index == len(bank.skeleton) else bank.skeleton.copy()
+        bodies[index] = own_body
         parts = {k: list(getattr(bank, k)) for k in ("names", "beats", "window_embeddings", "travel", "contacts", "sources")}
         poses, starts, style_of = [bank.poses], list(bank.starts), list(bank.style_of)
         for name, clip, travel, beat_times in clips:
             clip = np.asarray(clip, np.float32)
             if len(clip) < bank.window + 1 or not np.isfinite(clip).all():
                 continue
-            retargeted, travel, contacts, grid, _, usable = prepare_clip(clip, travel, beat_times, bank.skeleton)
+            retargeted, travel, contacts, grid, _, usable = prepare_clip(clip, travel, beat_times, own_body)
             lo = int(np.argmax(usable)) if usable.any() else 0
             hi = len(usable) - int(np.argmax(usable[::-1])) if usable.any() else len(usable)
             if hi - lo < bank.window + 1:
@@ -366,11 +389,18 @@ class GraphGenerator(UsesStyleEncoder, BankFamily):
             return self
         new_bank = ClipBank(np.concatenate(poses), np.asarray(starts, np.int64), np.asarray(style_of, np.int64), styles,
                             parts["names"], parts["beats"], parts["window_embeddings"], bank.window, bank.hop,
-                            travel=parts["travel"], contacts=parts["contacts"], sources=parts["sources"], skeleton=bank.skeleton)
+                            travel=parts["travel"], contacts=parts["contacts"], sources=parts["sources"], skeleton=bodies)
         extended = GraphGenerator(self.config, self.style_encoder, new_bank)
         extended.extra = dict(self.extra, extended_with=style)
         extended.own_style = index
         return extended
+
+    def body_style(self, styles_danced: np.ndarray) -> int:
+        """The style whose body dances: the named style's (:meth:`with_style`), else the style of most of the
+        moves danced (``styles_danced``: the style of each step's move)."""
+        if self.own_style is not None:
+            return int(self.own_style)
+        return int(np.bincount(np.asarray(styles_danced, np.int64), minlength=len(self.bank.styles)).argmax())
 
     def own_seconds(self) -> float:
         """Seconds of distinct material of the leading style (the user's clips, or the named bank style)."""
@@ -484,6 +514,12 @@ class GraphGenerator(UsesStyleEncoder, BankFamily):
         src, dst, cost, offset, on = self._edges(moves)
         scale = max(float(np.median(cost[~on])) if (~on).any() else 0.05, 1e-3)
         weight = -config.transition_weight * cost / scale - config.successor_penalty * on
+        if config.normalize_joins:  # p(next move | this move): a move with many easy hand-overs is no hub
+            by_src = np.argsort(src, kind="stable")
+            sources, first = np.unique(src[by_src], return_index=True)
+            out_mass = np.zeros(2 * n)
+            out_mass[sources] = np.logaddexp.reduceat(weight[by_src], first)
+            weight = weight - out_mass[src]
         # step scores of every state (plain and mirrored share them)
         duration = self.move_end[moves] - self.move_start[moves]
         base = style_score[moves] + config.accent_weight * self.move_accent[moves]
@@ -494,7 +530,7 @@ class GraphGenerator(UsesStyleEncoder, BankFamily):
             u = base + np.where((ratio >= low) & (ratio <= high), 0.0, -4.0 - 4.0 * np.abs(np.log(ratio)))
             if has_audio:
                 u = u - config.energy_weight * np.abs(self.move_energy[moves] - energy_rank[t])
-            unary[t] = np.concatenate([u, u])
+            unary[t] = np.concatenate([u, u if config.mirror else np.full(n, -np.inf)])
         path, hard = plan.sample_path(unary, src, dst, weight, rng)
         repeats = plan.repeated_sections(timbre) if structure and has_audio else {}
         if repeats:
@@ -522,7 +558,8 @@ class GraphGenerator(UsesStyleEncoder, BankFamily):
         rel = np.empty((total, NUM_JOINTS, 2), np.float32)
         travel_step = np.zeros((total, 2), np.float32)
         contacts = np.zeros((total, 2), bool)
-        lengths = self.bank.skeleton
+        body_style = self.body_style(self.move_style[move_of])
+        lengths = self.bank.skeleton[body_style]
         used: dict[str, float] = {}
         previous = None
         if init_pose is not None:
@@ -538,6 +575,8 @@ class GraphGenerator(UsesStyleEncoder, BankFamily):
             source = self.warp(knots, knots_song, times)
             source_prev = self.warp(knots, knots_song, np.maximum(times - 1 / FPS, knots_song[0]))
             piece = self._poses_at(clip, source)
+            if self.bank.style_of[clip] != body_style:  # another style's move, danced by this dance's body
+                piece = body.retarget(piece, lengths, reference=self.bank.skeleton[self.bank.style_of[clip]])
             moved = self._interpolate(self.bank.travel[clip], source) - self._interpolate(self.bank.travel[clip], source_prev)
             feet = self.bank.contacts[clip][np.clip(np.round(source * FPS).astype(int), 0, len(self.bank.contacts[clip]) - 1)]
             if flip:
@@ -574,7 +613,7 @@ class GraphGenerator(UsesStyleEncoder, BankFamily):
             "sources": [{"clip": c, "seconds": round(v, 1), "terms": terms.get(c, "")} for c, v in sorted(used.items(), key=lambda x: -x[1])],
         }
         self.last_detail = {"moves": move_of, "mirrored": flip_of, "starts": np.array([a for a, _ in spans]), "kinds": kinds,
-                            "contacts": contacts, "amplitude": amplitude, "hold": hold, "repeats": repeats}
+                            "contacts": contacts, "amplitude": amplitude, "hold": hold, "repeats": repeats, "body_style": body_style}
         if progress is not None:
             progress(total, total)
         return out
@@ -619,7 +658,7 @@ class GraphGenerator(UsesStyleEncoder, BankFamily):
         for t in range(len(steps)):
             position += float(dx[t])
             over = abs(position) - self.config.stage
-            if over > 0:
-                position -= np.sign(position) * min(over, 0.1 * over + 0.004)
+            if over > 0:  # walked back over ~0.3 s (the planted feet hold: the legs take it)
+                position -= np.sign(position) * min(over, 0.1 * over + 0.01)
             x[t] = position
         return np.stack([x, np.zeros(len(x))], 1).astype(np.float32)

@@ -126,28 +126,31 @@ def inertialize(previous: np.ndarray, piece: np.ndarray, lengths: np.ndarray, ha
 
 
 # ------------------------------------------------------------------------------------------------ feet
-def foot_contacts(world: np.ndarray, fps: float = 30.0, speed: float = 0.35, height: float = 0.25) -> np.ndarray:
+def foot_contacts(world: np.ndarray, fps: float = 30.0, speed: float = 0.5, height: float = 0.12) -> np.ndarray:
     """(T, 21, 2) poses WITH the dancer's travel (torso units, y up) -> (T, 2) bool: right, left foot planted.
 
-    A foot is planted where its ankle and toe move slower than ``speed`` torso/s and the ankle is within
-    ``height`` torso of the lowest ankle of the surrounding second."""
+    A foot is planted where its ankle or toe is within ``height`` torso of the floor (the lowest ankle or
+    toe of the surrounding second: model space has no fixed floor) and the foot moves slower than
+    ``speed`` torso/s."""
     p = np.asarray(world, np.float64)
     out = np.zeros((len(p), 2), bool)
     if len(p) < 3:
         return out
     half = int(fps // 2)
-    ankles = p[:, [_J["RAnkle"], _J["LAnkle"]], 1]
-    low = np.array([ankles[max(0, t - half) : t + half + 1].min() for t in range(len(p))])  # (T,)
+    feet = [j for leg in LEGS.values() for j in leg[2:]]
+    lowest = p[:, feet, 1].min(1)
+    floor = np.array([lowest[max(0, t - half) : t + half + 1].min() for t in range(len(p))])
     for side, (_, _, ankle, toe) in enumerate(LEGS.values()):
-        v = np.gradient(p[:, [ankle, toe]], axis=0) * fps
-        still = np.linalg.norm(v, axis=-1).max(-1) < speed
-        out[:, side] = still & (p[:, ankle, 1] - low <= height)
+        v = np.linalg.norm(np.gradient(p[:, [ankle, toe]], axis=0) * fps, axis=-1).min(-1)
+        low = np.minimum(p[:, ankle, 1], p[:, toe, 1]) - floor <= height
+        out[:, side] = low & (v < speed)
     return out
 
 
-def _two_bone_ik(hip: np.ndarray, target: np.ndarray, knee_now: np.ndarray, l1: np.ndarray, l2: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def _two_bone_ik(hip: np.ndarray, target: np.ndarray, side, l1: np.ndarray, l2: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Knee and ankle (N, 2) reaching ``target`` from ``hip`` with thigh ``l1`` and shin ``l2`` (N,), the knee
-    bent to the side it is bent now; out of reach, the leg points at the target, straight."""
+    bent to ``side`` (N,) or one side for all (+1: counter-clockwise of hip -> ankle); out of reach, the leg
+    points at the target, straight."""
     d = target - hip
     dist = np.linalg.norm(d, axis=-1)
     reach = np.clip(dist, np.abs(l1 - l2) + 1e-6, (l1 + l2) * 0.999)
@@ -155,8 +158,6 @@ def _two_bone_ik(hip: np.ndarray, target: np.ndarray, knee_now: np.ndarray, l1: 
     along = (l1**2 - l2**2 + reach**2) / (2 * reach)
     h = np.sqrt(np.maximum(l1**2 - along**2, 0.0))
     normal = np.stack([-unit[:, 1], unit[:, 0]], -1)
-    side = np.sign(((knee_now - hip) * normal).sum(-1))
-    side[side == 0] = 1.0
     knee = hip + unit * along[:, None] + normal * (h * side)[:, None]
     ankle = hip + unit * reach[:, None]
     return knee, ankle
@@ -165,7 +166,7 @@ def _two_bone_ik(hip: np.ndarray, target: np.ndarray, knee_now: np.ndarray, l1: 
 def lock_feet(world: np.ndarray, contacts: np.ndarray, fade: int = 3, max_drift: float = 0.6) -> np.ndarray:
     """Hold every planted foot where it landed: (T, 21, 2) with travel, (T, 2) bool -> corrected poses.
 
-    For each run of contact frames the ankle is pinned at its position in the run's first frame, the
+    For each run of contact frames the ankle and toe are pinned at their positions in the run's first frame, the
     knee and ankle placed by two-bone IK (the leg's own bone lengths in that frame), the toe moved with
     the ankle; the correction fades in and out over ``fade`` frames. A run whose foot would have to
     stretch the leg beyond reach or drift more than ``max_drift`` torso is released where it does."""
@@ -177,12 +178,12 @@ def lock_feet(world: np.ndarray, contacts: np.ndarray, fade: int = 3, max_drift:
         for start, stop in zip(edges[::2], edges[1::2]):
             if stop - start < 2:
                 continue
-            pin = out[start, ankle].copy()
+            pin, toe_pin = out[start, ankle].copy(), out[start, toe].copy()
             frames = np.arange(start, stop)
             drift = np.linalg.norm(out[frames, ankle] - pin, axis=-1)
             l1 = np.linalg.norm(out[frames, knee] - out[frames, hip], axis=-1)
             l2 = np.linalg.norm(out[frames, ankle] - out[frames, knee], axis=-1)
-            reachable = (np.linalg.norm(pin - out[frames, hip], axis=-1) < 0.999 * (l1 + l2)) & (drift < max_drift)
+            reachable = drift < max_drift  # beyond the leg's reach the leg points at the pin, straight
             if not reachable.all():
                 stop = start + int(np.argmin(reachable))
                 if stop - start < 2:
@@ -199,9 +200,19 @@ def lock_feet(world: np.ndarray, contacts: np.ndarray, fade: int = 3, max_drift:
                 if stop < n:
                     weight[-ramp:] = np.minimum(weight[-ramp:], edge[::-1])
             target = out[frames, ankle] + weight[:, None] * (pin - out[frames, ankle])
-            new_knee, new_ankle = _two_bone_ik(out[frames, hip], target, out[frames, knee], l1, l2)
+            # the knee bends the way it bends in the move, frame by frame; where the leg is nearly straight
+            # (no clear side) it keeps the side it had
+            thigh, leg = out[frames, knee] - out[frames, hip], out[frames, ankle] - out[frames, hip]
+            bend = leg[:, 0] * thigh[:, 1] - leg[:, 1] * thigh[:, 0]
+            side = np.sign(bend)
+            side[np.abs(bend) < 0.02 * (l1 * l2)] = 0
+            known = np.flatnonzero(side)
+            side = side[known[np.clip(np.searchsorted(known, np.arange(len(side)), "right") - 1, 0, None)]] if len(known) else np.ones(len(side))
+            side[side == 0] = 1.0
+            new_knee, new_ankle = _two_bone_ik(out[frames, hip], target, side, l1, l2)
             shift = new_ankle - out[frames, ankle]
             out[frames, knee] = new_knee
             out[frames, ankle] = new_ankle
-            out[frames, toe] += shift
+            out[frames, toe] += shift  # the foot comes along, then its toe holds where it was planted too
+            out[frames, toe] += weight[:, None] * (toe_pin + (new_ankle - pin) - out[frames, toe])
     return out.astype(np.float32)

@@ -9,7 +9,7 @@ For every clip's train split (:func:`bank_from_data`):
 3. beats whose motion repeats material already kept are dropped (:func:`.clean.duplicate_beats`), and
    a style over its budget keeps evenly spread blocks of beats (not the clips' openings);
 4. what is left is cut into segments (runs of kept beats at least one style window long), each
-   retargeted to the bank's one skeleton (:func:`.body.retarget`), with its travel, its foot contacts,
+   retargeted to its style's one body (:func:`.body.retarget`), with its travel, its foot contacts,
    the style encoder's window embeddings and where it came from (clip id, seconds, terms).
 """
 
@@ -130,11 +130,13 @@ def bank_from_data(data, encoder, max_style_frames: int | None, duplicate_thresh
         raw.append((clip, poses))
     if not raw:
         raise ModelError("no clip long enough for a style window: nothing to put in the bank")
-    skeleton = shared_skeleton([p for _, p in raw])
+    # one body per style: the sources define their joints differently (a Motorica thigh is 0.66 of the
+    # torso, the pack's median 0.99), so one body for all would deform every style but the commonest
+    skeleton = np.stack([shared_skeleton([p for c, p in raw if c.style == s] or [p for _, p in raw]) for s in data.styles])
     prepared = []
     for clip, poses in raw:
         travel = None if clip.travel is None else clip.travel[: len(poses)]
-        prepared.append((clip, *prepare_clip(poses, travel, clip.beat_times, skeleton)))
+        prepared.append((clip, *prepare_clip(poses, travel, clip.beat_times, skeleton[data.styles.index(clip.style)])))
     # per clip: which beats (beat i spans grid[i] .. grid[i + 2]) are usable and distinct
     by_style: dict[str, list[int]] = {}
     for i, item in enumerate(prepared):
