@@ -235,8 +235,8 @@ def test_sigterm_during_render_leaves_no_temp_file(tmp_path):
 
 
 def terminate_while_rendering(proc, out: Path, signum=None) -> None:
-    """SIGTERM (or ``signum``) ``proc`` once its video's temp file is in ``out``; it must end with 128 +
-    the signal and one line."""
+    """SIGTERM (or ``signum``) ``proc`` once its video's temp file is in ``out``; it must clean up, say so in
+    one line and end by that signal (so a shell running it stops too)."""
     import signal
     import time
 
@@ -249,7 +249,7 @@ def terminate_while_rendering(proc, out: Path, signum=None) -> None:
     time.sleep(0.3)
     proc.send_signal(signum)
     _, err = proc.communicate(timeout=60)
-    assert proc.returncode == 128 + signum, err
+    assert proc.returncode == -signum, err
     assert ("terminated" if signum == signal.SIGTERM else "the terminal closed") in err and "Traceback" not in err
     assert len(err.strip().splitlines()) == 1, err
 

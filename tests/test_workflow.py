@@ -434,7 +434,7 @@ def test_generate_render_of_two_songs_in_a_fresh_process_is_the_api_dance_with_i
 
 @pytest.mark.parametrize("signame", ["SIGTERM", "SIGHUP"])
 def test_sigterm_during_generate_render_ends_the_helpers_and_leaves_nothing(tmp_path, signame):
-    """Stopped while the video is being made: exit 143; the finished dance (.npy + .json) stays, no video
+    """Stopped while the video is being made: ended by the signal; the finished dance (.npy + .json) stays, no video
     and no temp file beside it, no helper process (the music reader) and no soundtrack or parts folder
     left in the temp dir."""
     import tempfile

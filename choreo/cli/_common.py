@@ -111,32 +111,65 @@ def first_run_note(quiet: bool) -> bool:
 
 
 class Terminated(KeyboardInterrupt):
-    """SIGTERM or SIGHUP (the terminal closed), raised where the program is, so every ``finally`` and
-    temp-file cleanup runs as on Ctrl-C. ``signum`` is the signal."""
+    """Ctrl-C (SIGINT), SIGTERM or SIGHUP (the terminal closed), raised where the program is, so every
+    ``finally`` and temp-file cleanup runs. ``signum`` is the signal: once the cleanup is done, the
+    command ends *by* that signal (see :func:`_die_by`), so the shell or script that ran it stops too."""
 
     def __init__(self, signum: int = signal.SIGTERM):
         super().__init__(signum)
         self.signum = signum
 
 
-_ENDING_SIGNALS = tuple(getattr(signal, name) for name in ("SIGTERM", "SIGHUP") if hasattr(signal, name))
+_ENDING_SIGNALS = tuple(getattr(signal, name) for name in ("SIGINT", "SIGTERM", "SIGHUP") if hasattr(signal, name))
 
 
-def _on_sigterm(signum, frame) -> None:
+def _while_cleaning_up(signum, frame) -> None:
+    """A second ending signal while the first one's cleanup runs (a terminal's Ctrl-C reaches every process
+    of the group, and a script may forward it as well): the cleanup is not broken off by it."""
+
+
+def _on_signal(signum, frame) -> None:
+    for sig in _ENDING_SIGNALS:
+        if signal.getsignal(sig) is _on_signal:
+            signal.signal(sig, _while_cleaning_up)
     raise Terminated(signum)
 
 
 @contextlib.contextmanager
-def _sigterm_as_interrupt() -> Iterator[None]:
+def _signals_as_interrupt() -> Iterator[None]:
+    """SIGINT, SIGTERM and SIGHUP raise :class:`Terminated` in the main thread. A signal that this process
+    was started with ignored stays ignored (``nohup``, or a shell's ``&`` that ignores Ctrl-C)."""
     if threading.current_thread() is not threading.main_thread():
         yield
         return
-    previous = {sig: signal.signal(sig, _on_sigterm) for sig in _ENDING_SIGNALS}
+    previous = {}
+    for sig in _ENDING_SIGNALS:
+        if signal.getsignal(sig) is not signal.SIG_IGN:
+            previous[sig] = signal.signal(sig, _on_signal)
     try:
         yield
     finally:
         for sig, handler in previous.items():
-            signal.signal(sig, handler)
+            if signal.getsignal(sig) in (_on_signal, _while_cleaning_up):
+                signal.signal(sig, handler)
+
+
+def _die_by(signum: int) -> typer.Exit:
+    """End this process by ``signum`` (the default action, as if it had never been caught), so that a shell
+    sees "killed by SIGINT" and stops its script or loop instead of going on to the next command; only
+    where that does not end the process, the Exit with the shell's code for it, 128 + the signal."""
+    import sys
+
+    for stream in (sys.stdout, sys.stderr):
+        with contextlib.suppress(Exception):
+            stream.flush()
+    with contextlib.suppress(OSError, ValueError):
+        signal.signal(signum, signal.SIG_DFL)
+        os.kill(os.getpid(), signum)
+    return typer.Exit(128 + signum)
+
+
+_SIGNAL_WORDS = {getattr(signal, "SIGINT", -1): "interrupted", getattr(signal, "SIGHUP", -1): "the terminal closed"}
 
 
 def command(*args, **kwargs) -> Callable:
@@ -148,14 +181,15 @@ def command(*args, **kwargs) -> Callable:
         @functools.wraps(func)
         def wrapper(*a, **kw):
             try:
-                with _sigterm_as_interrupt():
+                with _signals_as_interrupt():
                     return func(*a, **kw)
             except ChoreoError as exc:
                 raise fail(str(exc)) from None
-            except Terminated as exc:
-                what = "the terminal closed" if exc.signum == getattr(signal, "SIGHUP", None) else "terminated"
-                raise fail(f"{what} (nothing half-written was left behind)", 128 + exc.signum) from None
-            except KeyboardInterrupt:
+            except Terminated as exc:  # a real signal: cleaned up; now end by it
+                what = _SIGNAL_WORDS.get(exc.signum, "terminated")
+                fail(f"{what} (nothing half-written was left behind)")
+                raise _die_by(exc.signum) from None
+            except KeyboardInterrupt:  # raised by code, not by a signal
                 raise fail("interrupted (nothing half-written was left behind)", 130) from None
             except (typer.Exit, typer.Abort, SystemExit):
                 raise
