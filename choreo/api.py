@@ -49,8 +49,20 @@ def load_model(name_or_path: Union[str, os.PathLike] = "default"):
     path, entry = resolve_model(name_or_path)
     model = load_generator(path)
     model.choreo_source = entry.name if entry else str(path)
-    model.choreo_styles_dir = entry.styles_dir if entry else Path(path).parent / "styles"
+    model.choreo_styles_dir = _styles_dir(path, entry)
     return model
+
+
+def _styles_dir(path, entry) -> Path:
+    return entry.styles_dir if entry else Path(path).parent / "styles"
+
+
+def model_styles_dir(name_or_path: Union[str, os.PathLike] = "default") -> Path:
+    """The folder of a model's shipped styles, without loading the model (no torch): what
+    :func:`load_model` sets as ``choreo_styles_dir``. An unknown model is a ModelError, as there."""
+    from .registry import resolve_model
+
+    return _styles_dir(*resolve_model(name_or_path))
 
 
 def _as_model(model):
@@ -66,11 +78,15 @@ def accepted_fingerprints(model) -> frozenset:
 
 
 def style_dirs(model=None) -> list[Path]:
-    """Where style names are looked up: your style folder first (your own fit wins), then the model's."""
+    """Where style names are looked up: your style folder first (your own fit wins), then the model's.
+
+    ``model``: a loaded model, or a model's name or path (then nothing is loaded: see :func:`model_styles_dir`)."""
     from .styles import user_style_dir
 
     dirs = [user_style_dir()]
-    if model is not None and getattr(model, "choreo_styles_dir", None) is not None:
+    if isinstance(model, (str, os.PathLike)):
+        dirs.append(model_styles_dir(model))
+    elif model is not None and getattr(model, "choreo_styles_dir", None) is not None:
         dirs.append(Path(model.choreo_styles_dir))
     return dirs
 

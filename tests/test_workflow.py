@@ -245,12 +245,12 @@ def test_batch_script_finds_the_venv_shows_progress_and_resumes(song, tmp_path):
     run = lambda *args: subprocess.run(["bash", str(project / "examples" / "batch.sh"), *args], env=env, capture_output=True, text=True, timeout=300)  # noqa: E731
     first = run(str(songs), str(tmp_path / "out"), "popping")
     assert first.returncode == 0, first.stderr
-    assert "[1/1] popping" in first.stderr and "wrote" in first.stderr and "a.popping.mp4" in first.stderr
+    assert "1 song(s) x 1 style(s)" in first.stderr and "wrote" in first.stderr and "a.popping.mp4" in first.stderr
     shutil.copy(song, songs / "b.wav")
     again = run("--skip-existing", str(songs), str(tmp_path / "out"), "popping")
     assert again.returncode == 0, again.stderr
     assert "skipped" in again.stderr and "b.popping" in again.stderr
-    assert (tmp_path / "out" / "popping" / "b.popping.mp4").is_file()
+    assert (tmp_path / "out" / "b.popping.mp4").is_file()  # one folder for the batch: the names say the style
 
 
 # 16. a fake .mp3 is "not an audio file", in plain words (no libsndfile "possibly a pipe?")
@@ -470,5 +470,7 @@ def test_skip_existing_reads_nothing_ahead_for_a_song_that_is_done(tmp_path, mon
     monkeypatch.setattr(MusicReader, "ahead", lambda self, song, harmony=True: queued.append(Path(song).name) or real(self, song, harmony))
     r = runner.invoke(app, ["generate", *map(str, songs), "--style", "locking", "--seed", "1", "--skip-existing", "-o", str(tmp_path / "out")])
     assert r.exit_code == 0, r.output
-    assert "s0.wav" not in queued and queued == ["s2.wav"]  # s1 is read here while s2 is read there
+    # What is done is known before the model loads (issue 22): s1, the first song left, is read ahead
+    # while the model loads, s2 while s1 is danced.
+    assert "s0.wav" not in queued and queued == ["s1.wav", "s2.wav"]
     assert all((tmp_path / "out" / f"s{k}.locking.npy").exists() for k in range(3))

@@ -109,13 +109,33 @@ def generate_command(
         raise ChoreoError(f"--spread must be a finite number >= 0, got {spread}")
     if not (0 <= style_strength < math.inf):
         raise ChoreoError(f"--style-strength must be a finite number >= 0, got {style_strength}")
+    # Everything that can be checked without the model is checked here, before torch is even imported:
+    # a style typo, a bad -o, a missing song or a batch with nothing left to do costs a fraction of a second.
+    specs = _checked_styles(api, style, mix, model, quiet)
+    if init_pose is not None and init_pose != "random":
+        api.read_init_pose(init_pose)  # a bad --init-pose fails once, before any song is read
+    if out is not None and out.suffix == ".npy" and len(specs) > 1:
+        raise OutputError(f"-o {out}: one file name for {len(specs)} styles; give a folder instead")
+    failures: list[tuple[str, str]] = []
+    present = []
+    for song in songs:
+        if song.exists():
+            present.append(song)
+        else:
+            failures.extend((_dance_name(song, label, len(specs)), _missing(song)) for _, label in specs)
+    plan, skipped = _plan(present, specs, out, len(songs), render, sheet, skip_existing, force, export)
+    todo = [song for song, jobs in plan if any(job[1] not in skipped for job in jobs)]
+    total = len(failures) + sum(len(jobs) for _, jobs in plan)
+    if not todo:  # nothing to dance: no model, no music
+        _say_skipped(plan, skipped, quiet)
+        report_batch(failures, total, "dance" if len(specs) > 1 else "song")
+        return
     from ..audio.reader import MusicReader
 
-    # With --skip-existing the first song may be done already (known only once the model has named
-    # the styles): nothing is read ahead before the model then.
-    first = None if skip_existing else next((s for s in songs if api.is_audio_song(s)), None)
+    # The first song still to do is read ahead, in a second process, while the model loads here.
+    first = next((s for s in todo if api.is_audio_song(s)), None)
     note = first_run_note(quiet) if first is not None else False
-    with MusicReader(api.load_music, api.add_harmony, enabled=None if any(api.is_audio_song(s) for s in songs) else False) as reader:
+    with MusicReader(api.load_music, api.add_harmony, enabled=None if first is not None else False) as reader:
         # While the model loads here, a second process reads the first song's rhythm channels (all that the
         # default model dances to; the harmony follows there if the model turns out to want it).
         if first is not None:
@@ -124,46 +144,59 @@ def generate_command(
                 from ..audio.beats import precompile
 
                 precompile()
-        _generate(api, reader, songs, style, mix, spread, style_strength, seed, init_pose, render, sheet, fast,
-                  out, skip_existing, model, force, quiet, export)
+        _generate(api, reader, plan, skipped, specs, failures, total, seed, spread, style_strength, init_pose, fast,
+                  model, force or skip_existing, quiet, export)
 
 
-def _generate(api, reader, songs, style, mix, spread, style_strength, seed, init_pose, render, sheet, fast, out,
-              skip_existing, model, force, quiet, export) -> None:
-    import secrets
+# The words a flag's value would be: `--render true` makes "true" a song, which then is not there.
+_FLAG_WORDS = frozenset({"true", "false", "yes", "no", "on", "off", "0", "1"})
 
-    from ..audio import numba_cache
 
-    from ..generators.base import uses_harmony
-    from ..styles import parse_mix
+def _missing(song: Path) -> str:
+    if song.name.lower() in _FLAG_WORDS:
+        return f"{song}: no such file (a flag such as --render takes no value: write --render, not --render {song})"
+    return f"{song}: no such file"
 
-    loaded = api.load_model(model)
+
+def _dance_name(song, label: str, n_styles: int) -> str:
+    return str(song) if n_styles == 1 else f"{song} ({label})"
+
+
+def _checked_styles(api, style, mix, model, quiet) -> list:
+    """``[(spec, label)]`` for the --style/--mix given, every name found and every file read, without loading
+    the model: the names are looked up in your style folder and the model's (registry.json says where)."""
+    from ..styles import Style, parse_mix, resolve_style
+
+    dirs = api.style_dirs(model)  # an unknown --model fails here too
     specs = []
     for text in _style_specs(style, mix):
         spec = parse_mix(text) if api._is_mix(text) else text
-        api.load_style(spec, loaded)  # a bad style fails once, before any song is read
-        spec = api.canonical_style(spec, loaded)  # "Hip-Hop" -> "hiphop": file names say the style's name
+        for name in [n for n, _ in spec] if isinstance(spec, list) else [spec]:
+            Style.load(resolve_style(name, dirs))  # "unknown style 'lockng' (did you mean 'locking'? ...)"
+        spec = api.canonical_style(spec, model)  # "Hip-Hop" -> "hiphop": file names say the style's name
         if isinstance(spec, list):
             note = _mix_note(spec)
             if note and not quiet:
                 console.print(f"[yellow]note:[/] {escape(note)}", soft_wrap=True)
         specs.append((spec, api.style_label(spec)))
-    if init_pose is not None and init_pose != "random":
-        api.read_init_pose(init_pose)  # a bad --init-pose fails once, before any song is read
-    if out is not None and out.suffix == ".npy" and len(specs) > 1:
-        raise OutputError(f"-o {out}: one file name for {len(specs)} styles; give a folder instead")
-    plan = []  # per song: [(spec, npy, mp4, png)]
+    return specs
+
+
+def _plan(songs, specs, out, n_songs, render, sheet, skip_existing, force, export):
+    """Per song, its dances ``[(spec, npy, mp4, png)]``, and the .npy of those already there (with
+    --skip-existing); every output is checked writable first rather than after minutes of work."""
+    from ..io_utils import check_writable
+
+    plan = []
     for song in songs:
         jobs = []
         for spec, label in specs:
-            npy, mp4 = _outputs(song, label, out, len(songs), render)
+            npy, mp4 = _outputs(song, label, out, n_songs, render)
             jobs.append((spec, npy, mp4, npy.with_suffix(".png") if sheet else None))
         plan.append((song, jobs))
-    from ..io_utils import check_writable
-
     claimed: dict[Path, Path] = {}
     skipped: set[Path] = set()
-    for song, jobs in plan:  # refuse up front rather than after minutes of work
+    for song, jobs in plan:
         for spec, npy, mp4, png in jobs:
             if npy.resolve() in claimed:
                 other = claimed[npy.resolve()]
@@ -180,21 +213,38 @@ def _generate(api, reader, songs, style, mix, spread, style_strength, seed, init
                 from ..export import check_folder_writable, export_folder
 
                 check_folder_writable(export_folder(npy.parent, npy.stem, export), force or skip_existing)
+    return plan, skipped
+
+
+def _say_skipped(jobs_or_plan, skipped, quiet) -> None:
+    for _, npy, _, _ in (job for _, jobs in jobs_or_plan for job in jobs):
+        if npy in skipped and not quiet:
+            console.print(f"[dim]skipped[/] {escape(str(npy))} (already there)", soft_wrap=True)
+
+
+def _generate(api, reader, plan, skipped, specs, failures, total, seed, spread, style_strength, init_pose, fast,
+              model, force, quiet, export) -> None:
+    import secrets
+
+    from ..audio import numba_cache
+
+    from ..generators.base import uses_harmony
+
+    loaded = api.load_model(model)
+    for spec, _ in specs:
+        api.load_style(spec, loaded)  # a style fitted for another model fails once, before any song is read
     if seed is None:  # one drawn seed for the batch, printed, so the whole batch can be made again
         seed = secrets.randbits(31)
-    failures: list[tuple[str, str]] = []
-    total = sum(len(jobs) for _, jobs in plan)
     # Songs whose music the second process reads, one ahead of the song being danced and rendered.
     to_read = [song for song, jobs in plan if api.is_audio_song(song) and any(job[1] not in skipped for job in jobs)]
     following = dict(zip(to_read, to_read[1:]))
     harmony = uses_harmony(loaded)  # the chroma and pitch channels, only for a model that reads them
     with progress(quiet) as bar:
         task = bar.add_task("generating", total=total)
+        bar.advance(task, len(failures))
         for n, (song, jobs) in enumerate(plan, 1):
             todo = [job for job in jobs if job[1] not in skipped]
-            for _, npy, _, _ in jobs:
-                if npy in skipped and not quiet:
-                    console.print(f"[dim]skipped[/] {escape(str(npy))} (already there)", soft_wrap=True)
+            _say_skipped([(song, jobs)], skipped, quiet)
             bar.advance(task, len(jobs) - len(todo))
             if not todo:
                 continue
@@ -228,9 +278,9 @@ def _generate(api, reader, songs, style, mix, spread, style_strength, seed, init
                 for spec, npy, mp4, png in todo:
                     try:
                         _one_dance(api, bar, task, where, song, music, spec, npy, mp4, png, loaded, seed, spread, init_pose,
-                                   style_strength, force or skip_existing, quiet, export, fast, soundtrack)
+                                   style_strength, force, quiet, export, fast, soundtrack)
                     except ChoreoError as exc:
-                        failures.append((str(song) if len(specs) == 1 else f"{song} ({api.style_label(spec)})", str(exc)))
+                        failures.append((_dance_name(song, api.style_label(spec), len(specs)), str(exc)))
                     bar.advance(task)
     report_batch(failures, total, "dance" if len(specs) > 1 else "song")
 

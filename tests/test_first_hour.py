@@ -1,0 +1,94 @@
+"""Issue 22: the first hour of a new user, without a stumble.
+
+Cheap mistakes are reported before the model loads (item 3): these run the real command in a fresh
+process where importing torch ends it with exit code 99, so "checked before the model" is tested, not
+timed. Then the help text (item 4) and the small oddities (item 7).
+"""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+from typer.testing import CliRunner
+
+from choreo.cli import app
+
+REPO = Path(__file__).resolve().parents[1]
+runner = CliRunner()
+
+
+@pytest.fixture()
+def no_torch(tmp_path):
+    """Run ``choreo ARGS...`` in a fresh process in ``tmp_path`` in which ``import torch`` exits 99."""
+    fake = tmp_path / "fake-torch"
+    fake.mkdir()
+    (fake / "torch.py").write_text("import os\nos._exit(99)\n")
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(fake), str(REPO)]), CHOREO_STYLE_DIR=str(tmp_path / "styles"))
+
+    def run(*args: str) -> subprocess.CompletedProcess:
+        return subprocess.run([sys.executable, "-m", "choreo.cli", *args], cwd=tmp_path, env=env, capture_output=True,
+                              text=True, timeout=60)
+
+    return run
+
+
+@pytest.fixture()
+def song(tmp_path) -> Path:
+    from choreo.synth import example_song, write_wav
+
+    return write_wav(tmp_path / "song.wav", example_song(seconds=2, bpm=120, sr=22050, seed=1), 22050)
+
+
+def test_a_style_typo_is_reported_before_the_model_loads(no_torch, song):
+    r = no_torch("generate", str(song), "--style", "lockng")
+    assert r.returncode == 1, r
+    assert "unknown style 'lockng' (did you mean 'locking'?" in r.stderr and r.stderr.count("\n") == 1
+    r = no_torch("generate", str(song), "--mix", "popping=0.5,lockng=0.5")
+    assert r.returncode == 1 and "did you mean 'locking'?" in r.stderr, r
+
+
+def test_one_npy_name_for_two_songs_is_reported_before_the_model_loads(no_torch, song, tmp_path):
+    other = song.with_name("other.wav")
+    other.write_bytes(song.read_bytes())
+    r = no_torch("generate", str(song), str(other), "--style", "locking", "-o", "two.npy")
+    assert r.returncode == 1 and "-o two.npy: one file name for 2 songs" in r.stderr, r
+    r = no_torch("generate", str(song), "--style", "locking,popping", "-o", "two.npy")
+    assert r.returncode == 1 and "one file name for 2 styles" in r.stderr, r
+
+
+def test_a_missing_song_is_reported_before_the_model_loads(no_torch, tmp_path):
+    r = no_torch("generate", "nosuch.wav", "--style", "locking")
+    assert r.returncode == 1, r
+    assert r.stderr == "error: nosuch.wav: no such file\n"  # one line, no progress bar before it
+    r = no_torch("generate", "a.wav", "b.wav", "--style", "locking")
+    assert r.returncode == 1 and "2 of 2 song(s) failed" in r.stderr and "b.wav: no such file" in r.stderr, r
+
+
+def test_an_unknown_model_is_reported_before_anything_loads(no_torch, song):
+    r = no_torch("generate", str(song), "--style", "locking", "--model", "graph-v9")
+    assert r.returncode == 1 and "unknown model 'graph-v9'" in r.stderr, r
+
+
+def test_a_resume_with_nothing_left_to_do_loads_nothing(no_torch, song, tmp_path):
+    out = tmp_path / "out"
+    out.mkdir()
+    for style in ("locking", "hiphop"):
+        for suffix in (".npy", ".json", ".mp4"):
+            (out / f"song.{style}{suffix}").write_bytes(b"x")
+    r = no_torch("generate", str(song), "--style", "locking,Hip-Hop", "--render", "-o", str(out), "--skip-existing")
+    assert r.returncode == 0, r
+    assert r.stderr.count("skipped") == 2 and "song.hiphop.npy (already there)" in r.stderr
+    r = no_torch("generate", str(song), "--style", "locking", "--render", "--sheet", "-o", str(out), "--skip-existing")
+    assert r.returncode == 99, r  # the .png is not there: that dance is made, so the model loads
+
+
+def test_a_flag_given_a_value_says_so(tmp_path, song, monkeypatch):
+    """`--render true`: "true" is taken as a song, and its error line says that --render takes no value."""
+    monkeypatch.setenv("CHOREO_STYLE_DIR", str(tmp_path / "styles"))
+    monkeypatch.chdir(tmp_path)
+    r = runner.invoke(app, ["generate", "true", "--style", "locking", "--render"])
+    assert r.exit_code == 1 and "write --render, not --render true" in r.output, r.output
