@@ -427,7 +427,8 @@ def generate(
 
     One attention-weight vector is drawn from the style's Gaussian (``spread`` scales its spread: 0 gives
     the style's mean), turned into a style embedding, and the generator dances the whole song with it,
-    continuously, from an initial pose (a pose-VAE sample unless ``init_pose`` is given).
+    continuously, from an initial pose (unless ``init_pose`` is given, one the model draws: a move of the style
+    for the motion graph, a pose-VAE sample for GenDance).
     Same ``seed``, same dance; without one a fresh seed is drawn and recorded in the metadata.
     ``music`` may pass pre-extracted MusicFeatures (then ``song`` only names it).
     ``style_strength`` S: 0 ignores the style, 1 is the default, > 1 asks for more of it (what it does

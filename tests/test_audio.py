@@ -580,7 +580,9 @@ def test_first_run_note_until_a_song_was_read(tmp_path, monkeypatch):
     assert again.exit_code == 0 and "first run" not in again.output
     marker.unlink()
     quiet = runner.invoke(app, ["generate", str(song), "--style", "locking", "--seed", "1", "-q", "-o", str(tmp_path / "c")])
-    assert quiet.exit_code == 0 and quiet.output == "" and marker.exists()  # -q: no note, but it is recorded
+    assert quiet.exit_code == 0 and marker.exists()  # -q: no note, but it is recorded
+    dance = tmp_path / "c" / "song.locking.npy"
+    assert quiet.output.splitlines() == [str(dance), str(dance.with_suffix(".json"))]  # only the paths written
     monkeypatch.undo()
     real = numba_cache._warm_marker()  # the real marker is keyed by where librosa lives
     import importlib.util

@@ -92,3 +92,40 @@ def test_a_flag_given_a_value_says_so(tmp_path, song, monkeypatch):
     monkeypatch.chdir(tmp_path)
     r = runner.invoke(app, ["generate", "true", "--style", "locking", "--render"])
     assert r.exit_code == 1 and "write --render, not --render true" in r.output, r.output
+
+
+# Item 4: help text.
+def test_flags_show_no_type_and_arguments_use_the_usual_notation():
+    for command in ("generate", "render", "styles", "extract", "export", "fit-style", "evaluate", "train", "models"):
+        r = runner.invoke(app, [command, "--help"], terminal_width=120)
+        assert r.exit_code == 0, (command, r.output)
+        assert "<bool>" not in r.output and "{" not in r.output.split("Usage:")[1].splitlines()[0], (command, r.output)
+    usage = runner.invoke(app, ["generate", "--help"], terminal_width=120).output.split("Usage:")[1].splitlines()[0]
+    assert usage.split() == ["choreo", "generate", "[OPTIONS]", "SONGS..."]
+    usage = runner.invoke(app, ["inspect-styles", "--help"], terminal_width=120).output.split("Usage:")[1].splitlines()[0]
+    assert usage.split()[-1] == "[STYLES]..."
+    assert "<bool>" not in runner.invoke(app, ["--help"], terminal_width=120).output
+
+
+def test_models_lists_the_registry_and_marks_the_default():
+    from choreo.registry import default_model_name, registry
+
+    r = runner.invoke(app, ["models"], terminal_width=200)
+    assert r.exit_code == 0, r.output
+    assert f"{default_model_name()} (default)" in r.output
+    for name, entry in registry().items():
+        assert name in r.output and entry.description[:30] in r.output
+    import typer
+
+    helps = {p.name: p.help for p in typer.main.get_command(app).commands["generate"].params}
+    assert "`choreo models`" in helps["model"]
+    assert helps["init_pose"].startswith("How the dance starts: 'random' (the default)") and "motion graph" in helps["init_pose"]
+
+
+def test_quiet_prints_the_paths_written_one_a_line(tmp_path, song, monkeypatch):
+    monkeypatch.setenv("CHOREO_STYLE_DIR", str(tmp_path / "styles"))
+    out = tmp_path / "out dir"  # a space: the line is the path as it is
+    r = runner.invoke(app, ["generate", str(song), "--style", "locking,popping", "--sheet", "--seed", "1", "-q", "-o", str(out)])
+    assert r.exit_code == 0, r.output
+    assert r.output.splitlines() == [str(out / f"song.{style}{ext}") for style in ("locking", "popping")
+                                     for ext in (".npy", ".json", ".png")]

@@ -19,7 +19,7 @@ from typing import Annotated, Callable, Iterator, Optional
 import typer
 from rich.console import Console
 from rich.markup import escape
-from typer.core import TyperGroup
+from typer.core import TyperCommand, TyperGroup
 
 from ..errors import ChoreoError
 
@@ -44,12 +44,42 @@ def _one_line_usage_errors() -> Iterator[None]:
 # The order of `choreo --help`: by how often a user needs each command (the import order of the command
 # modules does not matter); a command not named here comes after these, in the order it was registered.
 COMMAND_ORDER = (
-    "generate", "render", "styles", "fit-style", "extract", "export", "evaluate",
+    "generate", "render", "styles", "models", "fit-style", "extract", "export", "evaluate",
     "sample-style", "inspect-styles", "train",
 )
 
 
-class _Group(TyperGroup):
+class _PlainHelp:
+    """Help as command lines are usually written: a flag (``--render``) shows no type, where typer shows
+    ``<bool>`` as if it took a value (and ``--render true`` then makes "true" a song); arguments are
+    ``SONGS...`` and ``[STYLES]...`` in the usage line, not ``{songs}...``."""
+
+    def get_params(self, ctx):
+        params = super().get_params(ctx)
+        for param in params:
+            if getattr(param, "is_flag", False) and param.metavar is None:
+                param.metavar = ""  # typer's help prints the metavar, when there is one, instead of the type
+        return params
+
+    def collect_usage_pieces(self, ctx):
+        pieces = [self.options_metavar] if self.options_metavar else []
+        for param in self.get_params(ctx):
+            if param.param_type_name != "argument":
+                pieces.extend(param.get_usage_pieces(ctx))
+                continue
+            name = (param.metavar or param.name or "").upper()
+            pieces.append((name if param.required else f"[{name}]") + ("..." if param.nargs != 1 else ""))
+        return pieces
+
+
+class _Command(_PlainHelp, TyperCommand):
+    pass
+
+
+class _Group(_PlainHelp, TyperGroup):
+    def collect_usage_pieces(self, ctx):
+        return TyperGroup.collect_usage_pieces(self, ctx)  # "[OPTIONS] COMMAND [ARGS]...", as typer writes it
+
     def list_commands(self, ctx):
         names = list(super().list_commands(ctx))
         rank = {name: i for i, name in enumerate(COMMAND_ORDER)}
@@ -177,6 +207,7 @@ def command(*args, **kwargs) -> Callable:
 
     def decorate(func: Callable) -> Callable:
         kwargs.setdefault("help", reflow_help(func.__doc__))
+        kwargs.setdefault("cls", _Command)
 
         @functools.wraps(func)
         def wrapper(*a, **kw):
@@ -203,8 +234,19 @@ def command(*args, **kwargs) -> Callable:
     return decorate
 
 
+def print_paths(paths) -> None:
+    """The files written, one path a line on stdout, as they are (no markup, never wrapped): what a script
+    reads. ``render`` and ``export`` always print them; the other commands with --quiet (else a "wrote" line
+    on stderr says it for people)."""
+    import sys
+
+    for path in paths:
+        sys.stdout.write(f"{path}\n")
+    sys.stdout.flush()
+
+
 # Option aliases shared by the commands, so every command spells them the same way.
-Quiet = Annotated[bool, typer.Option("--quiet", "-q", help="Print nothing but errors (no progress bars).")]
+Quiet = Annotated[bool, typer.Option("--quiet", "-q", help="For scripts: no progress bars, notes or warnings; only the paths written, one a line on stdout (errors still go to stderr).")]
 Force = Annotated[bool, typer.Option("--force", "-f", help="Overwrite output files that already exist.")]
 Seed = Annotated[
     Optional[int], typer.Option("--seed", "-s", min=0, help="Random seed: the same seed gives the same result. Default: a fresh one each run.")
@@ -213,7 +255,7 @@ OutDir = Annotated[
     Optional[Path], typer.Option("--out-dir", "-o", help="Folder for the outputs (default: the current folder).")
 ]
 ModelOpt = Annotated[
-    str, typer.Option("--model", "-m", help="A shipped model name (see `choreo styles`) or a path to a .pt model file.")
+    str, typer.Option("--model", "-m", help="A shipped model name (`choreo models` lists them and marks the default), a .pt model file or a training run folder.")
 ]
 
 

@@ -9,7 +9,7 @@ from typing import Annotated, List, Optional
 import typer
 
 from ..errors import ChoreoError, OutputError
-from ._common import Force, OutDir, Quiet, command, console, out, progress, report_batch
+from ._common import Force, OutDir, Quiet, command, console, print_paths, progress, report_batch
 
 FORMAT_HELP = "openpose-json, pose-images, pose-video, csv or json."
 
@@ -84,7 +84,7 @@ def export_command(
                 for note in result.notes:
                     if not quiet:
                         console.print(f"[yellow]note:[/] {note}", soft_wrap=True)
-                out.print(str(result.folder))
+                print_paths([result.folder])
             except ChoreoError as exc:
                 failures.append((str(dance), str(exc)))
             bar.advance(task)

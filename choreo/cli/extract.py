@@ -9,7 +9,7 @@ from typing import Annotated, List, Optional
 import typer
 
 from ..errors import ChoreoError
-from ._common import Force, OutDir, Quiet, command, console, fail, first_run_note, progress, report_batch
+from ._common import Force, OutDir, Quiet, command, console, fail, first_run_note, print_paths, progress, report_batch
 
 # Inputs that are dance clips, not songs: handed to choreo.motion_io.
 MOTION_SUFFIXES = frozenset({".npz", ".bvh", ".json", ".npy"})
@@ -167,7 +167,9 @@ def _extract_song(song: Path, out_dir: Path, force: bool, written_by: dict[Path,
     from ..audio import numba_cache
 
     numba_cache.mark_warm()
-    if not quiet:
+    if quiet:
+        print_paths([target])
+    else:
         bar.console.print(
             f"[green]wrote[/] {target}  ({music.n_frames} frames, {music.duration:.1f} s, "
             f"{music.tempo:.1f} BPM, {len(music.beat_times)} beats)",
@@ -194,7 +196,9 @@ def _extract_video(video: Path, out_dir: Path, force: bool, person, start, end, 
                                claimed=written_by)
     finally:
         bar.remove_task(task)
-    if not quiet:
+    if quiet:
+        print_paths(result.written + ([result.soundtrack] if result.soundtrack is not None else []))
+    else:
         p = result.poses
         how = "from the cache" if p.from_cache else f"{p.frames_per_second:.0f} frames/s"
         for path, share in zip(result.written, p.found or [1.0] * len(result.written)):
@@ -220,7 +224,9 @@ def _extract_motion(
                if value is not None}
     result = extract_motion(clip, out_dir, force, **options)
     written, failures = result if isinstance(result, tuple) else (result, [])
-    if not quiet:
+    if quiet:
+        print_paths(written)
+    else:
         for path in written:
             bar.console.print(f"[green]wrote[/] {path}", soft_wrap=True)
     failures = [_split_message(reason, name) for name, reason in failures]

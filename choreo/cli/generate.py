@@ -10,7 +10,7 @@ from typing import Annotated, List, Optional
 import typer
 
 from ..errors import ChoreoError, OutputError
-from ._common import Force, ModelOpt, Quiet, command, console, escape, first_run_note, progress, report_batch
+from ._common import Force, ModelOpt, Quiet, command, console, escape, first_run_note, print_paths, progress, report_batch
 
 
 # -o names a file when it ends like one; anything else is a folder (which may have a dot in its name).
@@ -65,9 +65,9 @@ def generate_command(
     spread: Annotated[float, typer.Option("--spread", help="How far from the style's mean to sample: 0 = the mean, 1 = as varied as the coach clips.")] = 1.0,
     style_strength: Annotated[float, typer.Option("--style-strength", help="How much the style steers the dance: 0 = ignore it, 1 = default, > 1 = more of it (recorded in the .json).")] = 1.0,
     seed: Annotated[Optional[int], typer.Option("--seed", "-s", min=0, help="Random seed: the same seed gives the same result. Each song's own seed is derived from it and the song's file name (recorded in the .json as song_seed). Default: a fresh one each run.")] = None,
-    init_pose: Annotated[Optional[str], typer.Option("--init-pose", help="'random' (a pose-VAE sample) or a dance/pose file whose first frame starts the dance.")] = None,
+    init_pose: Annotated[Optional[str], typer.Option("--init-pose", help="How the dance starts: 'random' (the default), a pose the model draws itself (the motion graph: a move of the style; GenDance models: a pose-VAE sample); or a dance/pose file whose first frame starts the dance.")] = None,
     render: Annotated[bool, typer.Option("--render", "-r", help="Also render each dance to a stick-figure MP4 whose soundtrack is the song (for a .music.npz: the song it was extracted from, when it is still there).")] = False,
-    sheet: Annotated[bool, typer.Option("--sheet", help="Also write a contact sheet of 12 frames, <song>.<style>.png, for a quick look.")] = False,
+    sheet: Annotated[bool, typer.Option("--sheet", help="Also write a contact sheet of 12 frames beside each dance, <song>.<style>.png, for a quick look (a flag here, as --render; `choreo render --sheet FILE.png` names its one file).")] = False,
     fast: Annotated[bool, typer.Option("--fast", help="With --render: a quick preview video (x264 ultrafast, as `render --fast`): faster, about 3-4x the file size.")] = False,
     out: Annotated[Optional[Path], typer.Option("--out", "-o", help="Output folder (default: here), or a .npy file name for one song.")] = None,
     skip_existing: Annotated[bool, typer.Option("--skip-existing", help="Skip a song whose outputs are all there already (to resume a batch), instead of refusing.")] = False,
@@ -321,7 +321,9 @@ def _one_dance(api, bar, task, where, song, music, spec, npy, mp4, png, loaded, 
         from ..export import export_dance
 
         written.append(export_dance(npy, export, npy.parent, force=force).folder)
-    if not quiet:
+    if quiet:
+        print_paths(written)
+    else:
         names = ", ".join(str(p) for p in written[:-1]) + f" and {written[-1]}"
         console.print(f"[green]wrote[/] {escape(names)}  ({dance.seconds:.1f} s, seed {dance.metadata['seed']}, "
                       f"song seed {dance.metadata['song_seed']})", soft_wrap=True)

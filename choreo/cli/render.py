@@ -11,7 +11,7 @@ from typing import Annotated, Optional
 import typer
 
 from ..errors import OutputError
-from ._common import Force, Quiet, command, console, out, progress
+from ._common import Force, Quiet, command, console, print_paths, progress
 
 
 class Layout(str, Enum):
@@ -71,7 +71,7 @@ def render(
         Optional[Path], typer.Option("--output", "-o", help="The MP4 to write. Default: <dance name>.mp4 in the current folder.")
     ] = None,
     sheet: Annotated[
-        Optional[Path], typer.Option("--sheet", help="Also write a contact sheet of 12 frames to this PNG.")
+        Optional[Path], typer.Option("--sheet", help="Also write a contact sheet of 12 frames to this PNG (`generate --sheet` is a flag: the PNG goes beside each dance).")
     ] = None,
     no_video: Annotated[bool, typer.Option("--no-video", help="Write only the --sheet, no MP4.")] = False,
     size: Annotated[str, typer.Option("--size", help="Video size WIDTHxHEIGHT (even numbers).")] = "640x480",
@@ -185,10 +185,10 @@ def render(
                 preset="ultrafast" if fast else "stick",
                 **style,
             )
-        out.print(str(video))
+        print_paths([video])
     if sheet is not None:
         render_sheet(poses, sheet, fps=fps, force=force, **style)
-        out.print(str(sheet))
+        print_paths([sheet])
 
 
 def _render_over(dance: Path, over: Path, output: Optional[Path], name: str, layout, source_fps, fast: bool,
@@ -210,7 +210,7 @@ def _render_over(dance: Path, over: Path, output: Optional[Path], name: str, lay
         render_overlay(over, [(motion.poses, motion.music_offset_s)], target, image_size=motion.image_size, force=force,
                        progress=lambda done, total: bar.update(task, completed=done, total=total),
                        preset="ultrafast" if fast else "veryfast", name=str(dance), source_sha256=_source_sha256(dance))
-    out.print(str(target))
+    print_paths([target])
 
 
 def _source_sha256(clip: Path) -> Optional[str]:

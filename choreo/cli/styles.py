@@ -12,7 +12,7 @@ import typer
 
 from ..api import accepted_fingerprints
 from ..errors import ChoreoError, StyleError
-from ._common import Force, ModelOpt, Quiet, Seed, failure_line, command, console, escape, out, progress
+from ._common import Force, ModelOpt, Quiet, Seed, failure_line, command, console, escape, out, print_paths, progress
 
 
 _STYLE_NAME = re.compile(r"[A-Za-z0-9_][A-Za-z0-9_.-]*")
@@ -139,7 +139,9 @@ def fit_style_command(
     style.save(out_path, force=force)
     for path, reason in failures:
         console.print(f"[yellow]skipped[/] {escape(failure_line(path, reason))}", soft_wrap=True)
-    if not quiet:
+    if quiet:
+        print_paths([out_path])
+    else:
         console.print(f"[green]wrote[/] {out_path}: style {style.name!r} from {len(style.clips)} clip(s), {style.n_windows} windows")
         for note in _video_notes(style, person):
             console.print(note, soft_wrap=True)
