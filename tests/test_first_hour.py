@@ -129,3 +129,35 @@ def test_quiet_prints_the_paths_written_one_a_line(tmp_path, song, monkeypatch):
     assert r.exit_code == 0, r.output
     assert r.output.splitlines() == [str(out / f"song.{style}{ext}") for style in ("locking", "popping")
                                      for ext in (".npy", ".json", ".png")]
+
+
+# Item 7: silent oddities.
+def test_a_beatless_song_says_which_tempo_the_dance_keeps(tmp_path, monkeypatch):
+    import numpy as np
+
+    from choreo.synth import write_wav
+
+    monkeypatch.setenv("CHOREO_STYLE_DIR", str(tmp_path / "styles"))
+    silent = write_wav(tmp_path / "silent.wav", np.zeros(3 * 22050, np.float32), 22050)
+    r = runner.invoke(app, ["generate", str(silent), "--style", "locking", "--seed", "1", "-o", str(tmp_path)])
+    assert r.exit_code == 0, r.output
+    said = " ".join(r.output.split())
+    assert "silent.wav: no beats found" in said and "BPM grid" in said, said
+
+
+def test_rendering_a_dances_json_points_to_its_npy(tmp_path):
+    import json
+
+    (tmp_path / "song.locking.npy").write_bytes(b"")
+    (tmp_path / "song.locking.json").write_text(json.dumps({"choreo_version": "0.1.0", "model": "graph-v1", "style": "locking"}))
+    r = runner.invoke(app, ["render", str(tmp_path / "song.locking.json")])
+    assert r.exit_code == 1 and f"choreo render {tmp_path / 'song.locking.npy'}" in " ".join(r.output.split()), r.output
+
+
+def test_styles_prints_short_whole_folders_below_the_table(tmp_path, monkeypatch):
+    monkeypatch.setenv("CHOREO_STYLE_DIR", str(Path.home() / ".no-such-choreo-styles"))
+    r = runner.invoke(app, ["styles"])
+    assert r.exit_code == 0, r.output
+    assert "yours:   ~/.no-such-choreo-styles  (none yet" in r.output
+    rows = [line for line in r.output.splitlines() if line.startswith("│ locking")]
+    assert len(rows) == 1 and "model's" in rows[0] and str(Path.home()) not in r.output

@@ -278,8 +278,9 @@ def test_tables_keep_whole_names(song, tmp_path):
     import choreo
 
     shipped = str(choreo.load_model().choreo_styles_dir)
-    where = "".join(line.split("│")[2].strip() for line in r.output.splitlines() if line.count("│") == 6)
-    assert shipped in where, r.output  # folded over lines, never cut
+    from choreo.cli._common import short_path
+
+    assert f"model's: {short_path(shipped)}" in r.output.splitlines(), r.output  # whole, below the table (issue 22)
     assert "…" not in r.output
 
 

@@ -234,6 +234,15 @@ def command(*args, **kwargs) -> Callable:
     return decorate
 
 
+def short_path(path) -> str:
+    """A path for people to read: the home folder as ``~`` (``~/.config/choreo/styles``)."""
+    path, home = Path(path), Path.home()
+    try:
+        return str(Path("~") / path.relative_to(home)) if path != home else "~"
+    except ValueError:
+        return str(path)
+
+
 def print_paths(paths) -> None:
     """The files written, one path a line on stdout, as they are (no markup, never wrapped): what a script
     reads. ``render`` and ``export`` always print them; the other commands with --quiet (else a "wrote" line

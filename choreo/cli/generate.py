@@ -216,6 +216,14 @@ def _plan(songs, specs, out, n_songs, render, sheet, skip_existing, force, expor
     return plan, skipped
 
 
+def _no_beats(song, model) -> str:
+    """What a dance does on a song without beats (silence, or no steady pulse: tempo_bpm 0 in its .json)."""
+    grid = getattr(getattr(model, "config", None), "default_bpm", None)
+    what = (f"the dance steps on a steady {grid:g} BPM grid instead" if isinstance(grid, (int, float)) and grid > 0
+            else "the dance follows the music's loudness and onsets only")
+    return f"{song.name}: no beats found (silence, or no steady pulse; tempo_bpm 0 in the .json): {what}"
+
+
 def _say_skipped(jobs_or_plan, skipped, quiet) -> None:
     for _, npy, _, _ in (job for _, jobs in jobs_or_plan for job in jobs):
         if npy in skipped and not quiet:
@@ -275,6 +283,8 @@ def _generate(api, reader, plan, skipped, specs, failures, total, seed, spread, 
                 finally:  # the next song is read there while this one is danced and rendered
                     if song in following:
                         reader.ahead(following[song], harmony=harmony)
+                if not quiet and len(getattr(music, "beat_times", ())) < 2:
+                    console.print(f"[yellow]warning:[/] {escape(_no_beats(song, loaded))}", soft_wrap=True)
                 for spec, npy, mp4, png in todo:
                     try:
                         _one_dance(api, bar, task, where, song, music, spec, npy, mp4, png, loaded, seed, spread, init_pose,

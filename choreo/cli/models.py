@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from ._common import command, escape, out
+from ._common import command, escape, out, short_path
 
 
 @command("models")
@@ -24,7 +24,7 @@ def models_command() -> None:
 
     entries = registry()
     default = default_model_name()
-    table = Table(title=f"models in {escape(_short(models_dir()))}")
+    table = Table(title=f"models in {escape(short_path(models_dir()))}")
     for column in ("name", "size", "styles", "description"):
         table.add_column(column, overflow="fold")
     for name, entry in sorted(entries.items(), key=lambda item: (item[0] != default, item[0])):
@@ -37,13 +37,3 @@ def models_command() -> None:
         return
     out.print(table)
 
-
-def _short(path) -> str:
-    """A path with the home folder as ``~``."""
-    from pathlib import Path
-
-    path, home = Path(path), Path.home()
-    try:
-        return "~/" + str(path.relative_to(home)) if path != home else "~"
-    except ValueError:
-        return str(path)

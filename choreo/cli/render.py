@@ -44,6 +44,22 @@ def _sidecar_song(dance: Path) -> tuple[Optional[Path], Optional[str]]:
     return None, f"the song in {sidecar} ({song}) is not there: rendering without music"
 
 
+def _refuse_dance_metadata(path: Path) -> None:
+    """``render song.locking.json``, the .json that `generate` writes beside a dance: say to render the .npy."""
+    if path.suffix.lower() != ".json" or not path.is_file():
+        return
+    import json
+
+    try:
+        data = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, ValueError):
+        return  # not JSON: the reader says what it is
+    if isinstance(data, dict) and "choreo_version" in data and "model" in data:
+        dance = path.with_suffix(".npy")
+        where = f": choreo render {dance}" if dance.is_file() else f" ({dance.name}, which is not there)"
+        raise OutputError(f"{path}: is how a dance was made (its metadata), not the dance; render the dance{where}")
+
+
 @command("render")
 def render(
     dance: Annotated[
@@ -136,6 +152,7 @@ def render(
         raise OutputError(f"--source-fps must be a number > 0, got {source_fps}")
     if music_offset is not None and not math.isfinite(music_offset):
         raise OutputError(f"--music-offset must be a finite number of seconds, got {music_offset}")
+    _refuse_dance_metadata(dance)
     name = _clip_name(dance)
     if over is not None:
         return _render_over(dance, over, output, name, layout, source_fps, fast, force, quiet)

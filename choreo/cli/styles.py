@@ -12,7 +12,7 @@ import typer
 
 from ..api import accepted_fingerprints
 from ..errors import ChoreoError, StyleError
-from ._common import Force, ModelOpt, Quiet, Seed, failure_line, command, console, escape, out, print_paths, progress
+from ._common import Force, ModelOpt, Quiet, Seed, failure_line, command, console, escape, out, print_paths, progress, short_path
 
 
 _STYLE_NAME = re.compile(r"[A-Za-z0-9_][A-Za-z0-9_.-]*")
@@ -24,7 +24,8 @@ def styles_command(
 ) -> None:
     """List the styles you can name with --style: those shipped with the model and your own.
 
-    Prints a table: name, folder, how many coach windows and clips it was fitted on, description.
+    Prints a table: name, whose it is (yours or the model's), how many coach windows and clips it was
+    fitted on, description; then the two folders.
     Your own style files live in $CHOREO_STYLE_DIR, else ~/.config/choreo/styles
     (`choreo fit-style` writes there when no --out is given).
 
@@ -41,10 +42,10 @@ def styles_command(
 
     loaded = api.load_model(model)
     table = Table(title=f"styles for model {getattr(loaded, 'choreo_source', model)}")
-    for column in ("name", "where", "windows", "clips", "description"):
+    for column in ("name", "from", "windows", "clips", "description"):
         table.add_column(column, overflow="fold")
-    table.columns[1].no_wrap = False
     dirs = api.style_dirs(loaded)
+    whose = {str(folder): "yours" if k == 0 else "model's" for k, folder in enumerate(dirs)}  # folders listed below
     winner = dict(list_styles(dirs))  # the folder that a bare --style NAME reads (your own first)
     shadowed = []
     for folder in dirs:
@@ -53,18 +54,22 @@ def styles_command(
             try:
                 style = Style.load(path)
             except ChoreoError as exc:
-                table.add_row(name, escape(str(folder)), "-", "-", f"[red]unreadable: {escape(str(exc))}[/]")
+                table.add_row(name, whose[str(folder)], "-", "-", f"[red]unreadable: {escape(str(exc))}[/]")
                 continue
             other = style.model_fingerprint not in accepted_fingerprints(loaded)
             description = ("[yellow](for another model)[/] " if other else "") + escape(style.description or "")
             if loses:
                 shadowed.append(name)
-                description = f"[dim](shadowed by yours: --style {name} reads {escape(str(winner[name]))})[/] " + description
+                description = f"[dim](shadowed by yours: --style {name} reads yours)[/] " + description
                 name = f"[dim]{name}[/]"
             elif any(n == name for n, _ in _later(dirs, folder, list_styles)):
                 description = "[bold](yours; wins over the shipped one)[/] " + description
-            table.add_row(name, escape(str(folder)), str(style.n_windows), str(len(style.clips)), description)
+            table.add_row(name, whose[str(folder)], str(style.n_windows), str(len(style.clips)), description)
     out.print(table)
+    for k, folder in enumerate(dirs):  # whole paths, never cut or folded inside a table cell
+        what = "yours:  " if k == 0 else "model's:"
+        note = "" if Path(folder).is_dir() or k else "  (none yet: `choreo fit-style` writes there)"
+        out.print(f"{what} {escape(short_path(folder))}{note}", soft_wrap=True)
     if shadowed:
         console.print(f"[yellow]note:[/] your own style(s) {', '.join(sorted(set(shadowed)))} shadow the shipped one(s) "
                       "of the same name; give the shipped file's path to use it", soft_wrap=True)
