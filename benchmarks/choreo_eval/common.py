@@ -219,11 +219,16 @@ def fit_unseen_style(entry: Entry, data: TrainingData, name: str) -> None:
     """A style the model never trained on, fitted the way a user does: ``choreo.api.fit_style`` on clip
     files (each clip's train split written as a model-space .npy), so that families which dance the
     user's own moves (the motion graph) find the clips through the style file, as they would for a user."""
+    import atexit
+    import shutil
     import tempfile
 
     from choreo.api import fit_style as fit_from_clips
 
     folder = Path(tempfile.mkdtemp(prefix=f"choreo-eval-{name}-"))
+    # The style file names these clips, and the motion graph reads them when it dances the style: they stay
+    # while this process runs, and go when it ends (tests and evaluations left one folder per run in TMPDIR).
+    atexit.register(shutil.rmtree, folder, ignore_errors=True)
     paths = []
     for clip in data.by_style[name]:
         path = folder / f"{Path(clip.name).name}.npy"
