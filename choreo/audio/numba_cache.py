@@ -98,7 +98,7 @@ def mark_warm() -> None:
             pass
 
 
-FIRST_RUN_NOTE = ("the first run compiles librosa's numba kernels into {folder} (about 20 s, once for this "
+FIRST_RUN_NOTE = ("the first run compiles librosa's numba kernels into {folder} (30-50 s on a 2-core CPU, once for this "
                   "install); later runs load them")
 
 
