@@ -161,3 +161,27 @@ def test_styles_prints_short_whole_folders_below_the_table(tmp_path, monkeypatch
     assert "yours:   ~/.no-such-choreo-styles  (none yet" in r.output
     rows = [line for line in r.output.splitlines() if line.startswith("│ locking")]
     assert len(rows) == 1 and "model's" in rows[0] and str(Path.home()) not in r.output
+
+
+def test_an_overlay_shorter_than_its_video_says_what_it_leaves_out(tmp_path):
+    """`render CLIP --over VIDEO` runs from the clip's first frame to its last: a video's fade-out with nobody
+    in it (or a clip cut with --start/--end) is left out, and a note says so."""
+    from types import SimpleNamespace
+
+    import imageio_ffmpeg
+    import numpy as np
+
+    from choreo.cli.render import _overlay_span_note
+
+    video = tmp_path / "class.mp4"
+    writer = imageio_ffmpeg.write_frames(str(video), (64, 48), fps=30, quality=5, macro_block_size=16)
+    writer.send(None)
+    for _ in range(240):  # 8 s
+        writer.send(np.zeros((48, 64, 3), np.uint8).tobytes())
+    writer.close()
+    clip = SimpleNamespace(poses=np.zeros((90, 21, 2), np.float32), music_offset_s=2.0)  # 2-5 s
+    note = _overlay_span_note(video, clip)
+    assert note is not None and "covers 2.0-5.0 s of class.mp4" in note, note
+    assert "its first 2.0 s and its last 3.0 s are left out" in note, note
+    whole = SimpleNamespace(poses=np.zeros((240, 21, 2), np.float32), music_offset_s=0.0)
+    assert _overlay_span_note(video, whole) is None

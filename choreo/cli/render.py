@@ -227,7 +227,30 @@ def _render_over(dance: Path, over: Path, output: Optional[Path], name: str, lay
         render_overlay(over, [(motion.poses, motion.music_offset_s)], target, image_size=motion.image_size, force=force,
                        progress=lambda done, total: bar.update(task, completed=done, total=total),
                        preset="ultrafast" if fast else "veryfast", name=str(dance), source_sha256=_source_sha256(dance))
+    if not quiet:
+        note = _overlay_span_note(over, motion)
+        if note:
+            console.print(f"[dim]note:[/] {note}", soft_wrap=True)
     print_paths([target])
+
+
+def _overlay_span_note(video: Path, motion) -> Optional[str]:
+    """The overlay runs from the clip's first frame to its last: say so when that leaves out more than a
+    second of the video (a fade-out with nobody in it, or a clip extracted with --start/--end)."""
+    from ..pose.video import probe
+
+    try:
+        seconds = probe(video).seconds
+    except Exception:  # noqa: BLE001 - a note only; the overlay itself was written
+        return None
+    start = max(0.0, float(motion.music_offset_s or 0.0))
+    end = min(seconds, start + len(motion.poses) / 30.0)
+    left_out = [f"its first {start:.1f} s" if start > 1.0 else "", f"its last {seconds - end:.1f} s" if seconds - end > 1.0 else ""]
+    left_out = [part for part in left_out if part]
+    if not seconds or not left_out:
+        return None
+    return (f"the overlay covers {start:.1f}-{end:.1f} s of {video.name} ({seconds:.1f} s), where the clip is: "
+            f"{' and '.join(left_out)} are left out")
 
 
 def _source_sha256(clip: Path) -> Optional[str]:
