@@ -185,3 +185,24 @@ def test_an_overlay_shorter_than_its_video_says_what_it_leaves_out(tmp_path):
     assert "its first 2.0 s and its last 3.0 s are left out" in note, note
     whole = SimpleNamespace(poses=np.zeros((240, 21, 2), np.float32), music_offset_s=0.0)
     assert _overlay_span_note(video, whole) is None
+
+
+def test_styles_does_not_offer_a_style_of_another_model(tmp_path, monkeypatch):
+    """Issue 22 item 5: `choreo styles --model M` listed styles that M cannot dance; they are named in a note."""
+    import json
+
+    import choreo
+
+    mine = tmp_path / "styles"
+    mine.mkdir()
+    shipped = Path(choreo.api.model_styles_dir("default")) / "popping.json"
+    data = json.loads(shipped.read_text())
+    data.update(name="robot", model_fingerprint="0" * 64)
+    (mine / "robot.json").write_text(json.dumps(data))
+    (mine / "waltz2.json").write_text(shipped.read_text())  # this model's: listed
+    monkeypatch.setenv("CHOREO_STYLE_DIR", str(mine))
+    r = runner.invoke(app, ["styles"])
+    assert r.exit_code == 0, r.output
+    names = [line.split("│")[1].strip() for line in r.output.splitlines() if line.startswith("│ ") and line.split("│")[1].strip()]
+    assert "waltz2" in names and "robot" not in names, r.output
+    assert "not listed, fitted for another model: robot" in " ".join(r.output.split())

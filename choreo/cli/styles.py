@@ -25,7 +25,8 @@ def styles_command(
     """List the styles you can name with --style: those shipped with the model and your own.
 
     Prints a table: name, whose it is (yours or the model's), how many coach windows and clips it was
-    fitted on, description; then the two folders.
+    fitted on, description; then the two folders. Styles fitted for another model are not listed (a note
+    names them).
     Your own style files live in $CHOREO_STYLE_DIR, else ~/.config/choreo/styles
     (`choreo fit-style` writes there when no --out is given).
 
@@ -47,7 +48,7 @@ def styles_command(
     dirs = api.style_dirs(loaded)
     whose = {str(folder): "yours" if k == 0 else "model's" for k, folder in enumerate(dirs)}  # folders listed below
     winner = dict(list_styles(dirs))  # the folder that a bare --style NAME reads (your own first)
-    shadowed = []
+    shadowed, others = [], []
     for folder in dirs:
         for name, path in list_styles([folder]):
             loses = winner.get(name) != path
@@ -56,8 +57,12 @@ def styles_command(
             except ChoreoError as exc:
                 table.add_row(name, whose[str(folder)], "-", "-", f"[red]unreadable: {escape(str(exc))}[/]")
                 continue
-            other = style.model_fingerprint not in accepted_fingerprints(loaded)
-            description = ("[yellow](for another model)[/] " if other else "") + escape(style.description or "")
+            if style.model_fingerprint not in accepted_fingerprints(loaded):
+                others.append(name)  # --style NAME cannot be danced by this model: not offered (a note below)
+                if loses:
+                    shadowed.append(name)
+                continue
+            description = escape(style.description or "")
             if loses:
                 shadowed.append(name)
                 description = f"[dim](shadowed by yours: --style {name} reads yours)[/] " + description
@@ -70,6 +75,10 @@ def styles_command(
         what = "yours:  " if k == 0 else "model's:"
         note = "" if Path(folder).is_dir() or k else "  (none yet: `choreo fit-style` writes there)"
         out.print(f"{what} {escape(short_path(folder))}{note}", soft_wrap=True)
+    if others:
+        console.print(f"[yellow]note:[/] not listed, fitted for another model: {', '.join(sorted(set(others)))} "
+                      f"(refit with `choreo fit-style CLIPS --name NAME --model {escape(str(model))}` to dance them with this one)",
+                      soft_wrap=True)
     if shadowed:
         console.print(f"[yellow]note:[/] your own style(s) {', '.join(sorted(set(shadowed)))} shadow the shipped one(s) "
                       "of the same name; give the shipped file's path to use it", soft_wrap=True)
