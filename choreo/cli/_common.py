@@ -249,9 +249,16 @@ def print_paths(paths) -> None:
     on stderr says it for people)."""
     import sys
 
+    from rich.file_proxy import FileProxy
+
+    stream = sys.stdout
+    if isinstance(stream, FileProxy) and not stream.rich_proxied_file.isatty():
+        # A progress bar on the terminal (stderr) redirects stdout above itself, on stderr: a script's
+        # `choreo export ... > paths.txt` would get nothing. Lines for a file or pipe go to it.
+        stream = stream.rich_proxied_file
     for path in paths:
-        sys.stdout.write(f"{path}\n")
-    sys.stdout.flush()
+        stream.write(f"{path}\n")
+    stream.flush()
 
 
 # Option aliases shared by the commands, so every command spells them the same way.
