@@ -19,7 +19,7 @@ from typing import Annotated, Callable, Iterator, Optional
 import typer
 from rich.console import Console
 from rich.markup import escape
-from typer.core import TyperGroup
+from typer.core import TyperCommand, TyperGroup
 
 from ..errors import ChoreoError
 
@@ -44,12 +44,42 @@ def _one_line_usage_errors() -> Iterator[None]:
 # The order of `choreo --help`: by how often a user needs each command (the import order of the command
 # modules does not matter); a command not named here comes after these, in the order it was registered.
 COMMAND_ORDER = (
-    "generate", "render", "styles", "fit-style", "extract", "export", "evaluate",
+    "generate", "render", "styles", "models", "fit-style", "extract", "export", "evaluate",
     "sample-style", "inspect-styles", "train",
 )
 
 
-class _Group(TyperGroup):
+class _PlainHelp:
+    """Help as command lines are usually written: a flag (``--render``) shows no type, where typer shows
+    ``<bool>`` as if it took a value (and ``--render true`` then makes "true" a song); arguments are
+    ``SONGS...`` and ``[STYLES]...`` in the usage line, not ``{songs}...``."""
+
+    def get_params(self, ctx):
+        params = super().get_params(ctx)
+        for param in params:
+            if getattr(param, "is_flag", False) and param.metavar is None:
+                param.metavar = ""  # typer's help prints the metavar, when there is one, instead of the type
+        return params
+
+    def collect_usage_pieces(self, ctx):
+        pieces = [self.options_metavar] if self.options_metavar else []
+        for param in self.get_params(ctx):
+            if param.param_type_name != "argument":
+                pieces.extend(param.get_usage_pieces(ctx))
+                continue
+            name = (param.metavar or param.name or "").upper()
+            pieces.append((name if param.required else f"[{name}]") + ("..." if param.nargs != 1 else ""))
+        return pieces
+
+
+class _Command(_PlainHelp, TyperCommand):
+    pass
+
+
+class _Group(_PlainHelp, TyperGroup):
+    def collect_usage_pieces(self, ctx):
+        return TyperGroup.collect_usage_pieces(self, ctx)  # "[OPTIONS] COMMAND [ARGS]...", as typer writes it
+
     def list_commands(self, ctx):
         names = list(super().list_commands(ctx))
         rank = {name: i for i, name in enumerate(COMMAND_ORDER)}
@@ -111,32 +141,65 @@ def first_run_note(quiet: bool) -> bool:
 
 
 class Terminated(KeyboardInterrupt):
-    """SIGTERM or SIGHUP (the terminal closed), raised where the program is, so every ``finally`` and
-    temp-file cleanup runs as on Ctrl-C. ``signum`` is the signal."""
+    """Ctrl-C (SIGINT), SIGTERM or SIGHUP (the terminal closed), raised where the program is, so every
+    ``finally`` and temp-file cleanup runs. ``signum`` is the signal: once the cleanup is done, the
+    command ends *by* that signal (see :func:`_die_by`), so the shell or script that ran it stops too."""
 
     def __init__(self, signum: int = signal.SIGTERM):
         super().__init__(signum)
         self.signum = signum
 
 
-_ENDING_SIGNALS = tuple(getattr(signal, name) for name in ("SIGTERM", "SIGHUP") if hasattr(signal, name))
+_ENDING_SIGNALS = tuple(getattr(signal, name) for name in ("SIGINT", "SIGTERM", "SIGHUP") if hasattr(signal, name))
 
 
-def _on_sigterm(signum, frame) -> None:
+def _while_cleaning_up(signum, frame) -> None:
+    """A second ending signal while the first one's cleanup runs (a terminal's Ctrl-C reaches every process
+    of the group, and a script may forward it as well): the cleanup is not broken off by it."""
+
+
+def _on_signal(signum, frame) -> None:
+    for sig in _ENDING_SIGNALS:
+        if signal.getsignal(sig) is _on_signal:
+            signal.signal(sig, _while_cleaning_up)
     raise Terminated(signum)
 
 
 @contextlib.contextmanager
-def _sigterm_as_interrupt() -> Iterator[None]:
+def _signals_as_interrupt() -> Iterator[None]:
+    """SIGINT, SIGTERM and SIGHUP raise :class:`Terminated` in the main thread. A signal that this process
+    was started with ignored stays ignored (``nohup``, or a shell's ``&`` that ignores Ctrl-C)."""
     if threading.current_thread() is not threading.main_thread():
         yield
         return
-    previous = {sig: signal.signal(sig, _on_sigterm) for sig in _ENDING_SIGNALS}
+    previous = {}
+    for sig in _ENDING_SIGNALS:
+        if signal.getsignal(sig) is not signal.SIG_IGN:
+            previous[sig] = signal.signal(sig, _on_signal)
     try:
         yield
     finally:
         for sig, handler in previous.items():
-            signal.signal(sig, handler)
+            if signal.getsignal(sig) in (_on_signal, _while_cleaning_up):
+                signal.signal(sig, handler)
+
+
+def _die_by(signum: int) -> typer.Exit:
+    """End this process by ``signum`` (the default action, as if it had never been caught), so that a shell
+    sees "killed by SIGINT" and stops its script or loop instead of going on to the next command; only
+    where that does not end the process, the Exit with the shell's code for it, 128 + the signal."""
+    import sys
+
+    for stream in (sys.stdout, sys.stderr):
+        with contextlib.suppress(Exception):
+            stream.flush()
+    with contextlib.suppress(OSError, ValueError):
+        signal.signal(signum, signal.SIG_DFL)
+        os.kill(os.getpid(), signum)
+    return typer.Exit(128 + signum)
+
+
+_SIGNAL_WORDS = {getattr(signal, "SIGINT", -1): "interrupted", getattr(signal, "SIGHUP", -1): "the terminal closed"}
 
 
 def command(*args, **kwargs) -> Callable:
@@ -144,18 +207,20 @@ def command(*args, **kwargs) -> Callable:
 
     def decorate(func: Callable) -> Callable:
         kwargs.setdefault("help", reflow_help(func.__doc__))
+        kwargs.setdefault("cls", _Command)
 
         @functools.wraps(func)
         def wrapper(*a, **kw):
             try:
-                with _sigterm_as_interrupt():
+                with _signals_as_interrupt():
                     return func(*a, **kw)
             except ChoreoError as exc:
                 raise fail(str(exc)) from None
-            except Terminated as exc:
-                what = "the terminal closed" if exc.signum == getattr(signal, "SIGHUP", None) else "terminated"
-                raise fail(f"{what} (nothing half-written was left behind)", 128 + exc.signum) from None
-            except KeyboardInterrupt:
+            except Terminated as exc:  # a real signal: cleaned up; now end by it
+                what = _SIGNAL_WORDS.get(exc.signum, "terminated")
+                fail(f"{what} (nothing half-written was left behind)")
+                raise _die_by(exc.signum) from None
+            except KeyboardInterrupt:  # raised by code, not by a signal
                 raise fail("interrupted (nothing half-written was left behind)", 130) from None
             except (typer.Exit, typer.Abort, SystemExit):
                 raise
@@ -169,8 +234,35 @@ def command(*args, **kwargs) -> Callable:
     return decorate
 
 
+def short_path(path) -> str:
+    """A path for people to read: the home folder as ``~`` (``~/.config/choreo/styles``)."""
+    path, home = Path(path), Path.home()
+    try:
+        return str(Path("~") / path.relative_to(home)) if path != home else "~"
+    except ValueError:
+        return str(path)
+
+
+def print_paths(paths) -> None:
+    """The files written, one path a line on stdout, as they are (no markup, never wrapped): what a script
+    reads. ``render`` and ``export`` always print them; the other commands with --quiet (else a "wrote" line
+    on stderr says it for people)."""
+    import sys
+
+    from rich.file_proxy import FileProxy
+
+    stream = sys.stdout
+    if isinstance(stream, FileProxy) and not stream.rich_proxied_file.isatty():
+        # A progress bar on the terminal (stderr) redirects stdout above itself, on stderr: a script's
+        # `choreo export ... > paths.txt` would get nothing. Lines for a file or pipe go to it.
+        stream = stream.rich_proxied_file
+    for path in paths:
+        stream.write(f"{path}\n")
+    stream.flush()
+
+
 # Option aliases shared by the commands, so every command spells them the same way.
-Quiet = Annotated[bool, typer.Option("--quiet", "-q", help="Print nothing but errors (no progress bars).")]
+Quiet = Annotated[bool, typer.Option("--quiet", "-q", help="For scripts: no progress bars, notes or warnings; only the paths written, one a line on stdout (errors still go to stderr).")]
 Force = Annotated[bool, typer.Option("--force", "-f", help="Overwrite output files that already exist.")]
 Seed = Annotated[
     Optional[int], typer.Option("--seed", "-s", min=0, help="Random seed: the same seed gives the same result. Default: a fresh one each run.")
@@ -179,7 +271,7 @@ OutDir = Annotated[
     Optional[Path], typer.Option("--out-dir", "-o", help="Folder for the outputs (default: the current folder).")
 ]
 ModelOpt = Annotated[
-    str, typer.Option("--model", "-m", help="A shipped model name (see `choreo styles`) or a path to a .pt model file.")
+    str, typer.Option("--model", "-m", help="A shipped model name (`choreo models` lists them and marks the default), a .pt model file or a training run folder.")
 ]
 
 

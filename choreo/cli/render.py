@@ -11,7 +11,7 @@ from typing import Annotated, Optional
 import typer
 
 from ..errors import OutputError
-from ._common import Force, Quiet, command, console, out, progress
+from ._common import Force, Quiet, command, console, print_paths, progress
 
 
 class Layout(str, Enum):
@@ -44,6 +44,22 @@ def _sidecar_song(dance: Path) -> tuple[Optional[Path], Optional[str]]:
     return None, f"the song in {sidecar} ({song}) is not there: rendering without music"
 
 
+def _refuse_dance_metadata(path: Path) -> None:
+    """``render song.locking.json``, the .json that `generate` writes beside a dance: say to render the .npy."""
+    if path.suffix.lower() != ".json" or not path.is_file():
+        return
+    import json
+
+    try:
+        data = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, ValueError):
+        return  # not JSON: the reader says what it is
+    if isinstance(data, dict) and "choreo_version" in data and "model" in data:
+        dance = path.with_suffix(".npy")
+        where = f": choreo render {dance}" if dance.is_file() else f" ({dance.name}, which is not there)"
+        raise OutputError(f"{path}: is how a dance was made (its metadata), not the dance; render the dance{where}")
+
+
 @command("render")
 def render(
     dance: Annotated[
@@ -71,7 +87,7 @@ def render(
         Optional[Path], typer.Option("--output", "-o", help="The MP4 to write. Default: <dance name>.mp4 in the current folder.")
     ] = None,
     sheet: Annotated[
-        Optional[Path], typer.Option("--sheet", help="Also write a contact sheet of 12 frames to this PNG.")
+        Optional[Path], typer.Option("--sheet", help="Also write a contact sheet of 12 frames to this PNG (`generate --sheet` is a flag: the PNG goes beside each dance).")
     ] = None,
     no_video: Annotated[bool, typer.Option("--no-video", help="Write only the --sheet, no MP4.")] = False,
     size: Annotated[str, typer.Option("--size", help="Video size WIDTHxHEIGHT (even numbers).")] = "640x480",
@@ -136,6 +152,7 @@ def render(
         raise OutputError(f"--source-fps must be a number > 0, got {source_fps}")
     if music_offset is not None and not math.isfinite(music_offset):
         raise OutputError(f"--music-offset must be a finite number of seconds, got {music_offset}")
+    _refuse_dance_metadata(dance)
     name = _clip_name(dance)
     if over is not None:
         return _render_over(dance, over, output, name, layout, source_fps, fast, force, quiet)
@@ -185,10 +202,10 @@ def render(
                 preset="ultrafast" if fast else "stick",
                 **style,
             )
-        out.print(str(video))
+        print_paths([video])
     if sheet is not None:
         render_sheet(poses, sheet, fps=fps, force=force, **style)
-        out.print(str(sheet))
+        print_paths([sheet])
 
 
 def _render_over(dance: Path, over: Path, output: Optional[Path], name: str, layout, source_fps, fast: bool,
@@ -210,7 +227,30 @@ def _render_over(dance: Path, over: Path, output: Optional[Path], name: str, lay
         render_overlay(over, [(motion.poses, motion.music_offset_s)], target, image_size=motion.image_size, force=force,
                        progress=lambda done, total: bar.update(task, completed=done, total=total),
                        preset="ultrafast" if fast else "veryfast", name=str(dance), source_sha256=_source_sha256(dance))
-    out.print(str(target))
+    if not quiet:
+        note = _overlay_span_note(over, motion)
+        if note:
+            console.print(f"[dim]note:[/] {note}", soft_wrap=True)
+    print_paths([target])
+
+
+def _overlay_span_note(video: Path, motion) -> Optional[str]:
+    """The overlay runs from the clip's first frame to its last: say so when that leaves out more than a
+    second of the video (a fade-out with nobody in it, or a clip extracted with --start/--end)."""
+    from ..pose.video import probe
+
+    try:
+        seconds = probe(video).seconds
+    except Exception:  # noqa: BLE001 - a note only; the overlay itself was written
+        return None
+    start = max(0.0, float(motion.music_offset_s or 0.0))
+    end = min(seconds, start + len(motion.poses) / 30.0)
+    left_out = [f"its first {start:.1f} s" if start > 1.0 else "", f"its last {seconds - end:.1f} s" if seconds - end > 1.0 else ""]
+    left_out = [part for part in left_out if part]
+    if not seconds or not left_out:
+        return None
+    return (f"the overlay covers {start:.1f}-{end:.1f} s of {video.name} ({seconds:.1f} s), where the clip is: "
+            f"{' and '.join(left_out)} are left out")
 
 
 def _source_sha256(clip: Path) -> Optional[str]:
