@@ -425,6 +425,9 @@ def style_label(spec: StyleSpec) -> str:
     return text
 
 
+SHORT_STYLE_SECONDS = 30.0  # a style with less distinct material than this gets a warning (fit-style, generate)
+
+
 def generate(
     song: Union[str, os.PathLike],
     style: StyleSpec,

@@ -32,9 +32,9 @@ RUN=${1:-/tmp/choreo-$NAME}
 if [ "${SKIP_TRAIN:-0}" != 1 ]; then
   mkdir -p "$RUN"
   if [ "$FAMILY" = graph ]; then
-    "$PY" scripts/train_encoder.py "$PACK" "$RUN/encoder.pt" --steps 2000 --seed 0 --cache "$RUN/cache" --force
     OPEN=()
     [ "${REDISTRIBUTABLE:-0}" = 1 ] && OPEN=(--redistributable)
+    "$PY" scripts/train_encoder.py "$PACK" "$RUN/encoder.pt" --steps 2000 --seed 0 --cache "$RUN/cache" --force "${OPEN[@]}"
     "$PY" scripts/build_graph.py "$PACK" "$RUN/encoder.pt" "$RUN/model.pt" --cache "$RUN/cache" --force "${OPEN[@]}"
   else
     "$CHOREO" train "$PACK" -o "$RUN" --config "$CONFIG" --steps "$STEPS" --seed 0 --threads 1

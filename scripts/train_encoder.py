@@ -32,11 +32,16 @@ def main(argv=None) -> None:
     parser.add_argument("--exclude-style", action="append", default=[])
     parser.add_argument("--cache", default=None, help="music feature cache folder")
     parser.add_argument("--tiny", action="store_true", help="tiny sizes (tests)")
+    parser.add_argument("--redistributable", action="store_true", help="only the clips whose terms allow redistribution")
     parser.add_argument("--force", action="store_true")
     args = parser.parse_args(argv)
     torch.set_num_threads(1)
     try:
         data = TrainingData(args.data, TrainConfig(), cache_dir=args.cache, exclude_styles=tuple(args.exclude_style))
+        if args.redistributable:
+            from choreo.generators.graph.build import keep_redistributable
+
+            keep_redistributable(data)
         config = EncoderConfig.tiny() if args.tiny else EncoderConfig()
         started = time.time()
 
@@ -46,7 +51,8 @@ def main(argv=None) -> None:
 
         encoder = train_style_encoder(data, config, steps=args.steps, batch_size=args.batch, seed=args.seed, on_step=log)
         payload = encoder.payload()
-        payload["extra"] = {"styles": data.styles, "excluded_styles": list(args.exclude_style), "steps": args.steps, "seed": args.seed}
+        payload["extra"] = {"styles": data.styles, "excluded_styles": list(args.exclude_style), "steps": args.steps, "seed": args.seed,
+                            "redistributable": bool(args.redistributable)}
         with atomic_path(args.out, args.force) as tmp:
             torch.save(payload, tmp)
     except ChoreoError as exc:

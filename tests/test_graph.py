@@ -161,8 +161,8 @@ def test_planted_feet_hold_and_the_dancer_travels_inside_the_stage(tiny_graph, p
     for side, ankle in enumerate((J["RAnkle"], J["LAnkle"])):
         edges = np.flatnonzero(np.diff(np.concatenate([[0], contacts[:, side].astype(np.int8), [0]])))
         for a, b in zip(edges[::2], edges[1::2]):
-            if b - a >= 10:  # inside the run (past the fade-in and out), the ankle stays put
-                inner = poses[a + 3 : b - 3, ankle]
+            if b - a >= 14:  # inside the run (past the 5-frame fade-in and out), the ankle stays put
+                inner = poses[a + 5 : b - 5, ankle]
                 drift.append(np.abs(inner - inner[0]).max())
     assert len(drift) > 5 and np.median(drift) < 0.02
     hip = poses[:, J["MidHip"], 0]
@@ -217,3 +217,39 @@ def test_a_repeated_section_gets_the_same_moves_and_structure_off_does_not(tiny_
     off = dict(tiny_graph.last_detail)
     assert tiny_graph.last_plan["repeated_steps"] == 0
     assert np.mean(off["moves"][first[:n]] == off["moves"][second[:n]]) < 0.5
+
+
+# ------------------------------------------------------------------------------- the CLI, the shipped model
+def test_a_short_user_style_says_how_little_it_has_and_a_dance_names_its_sources(shared_data, tmp_path, monkeypatch):
+    """fit-style from 10 s of a real clip warns (under 30 s of distinct moves), so does generate; the dance's
+    .json lists the source clips it was made of, with seconds and terms, and they are the user's own."""
+    import json
+
+    from typer.testing import CliRunner
+
+    from choreo.cli import app
+    from choreo.motion_io import read_motion
+    from choreo.skeleton import normalize
+    from choreo.synth import example_song, write_wav
+
+    monkeypatch.setenv("CHOREO_STYLE_DIR", str(tmp_path / "styles"))
+    motion = read_motion(shared_data / "coach-v1" / "popping" / "motorica-popping-d02.npz")
+    poses, _ = normalize(motion.poses)
+    np.save(tmp_path / "mine.npy", np.nan_to_num(poses[900:1200]))  # 10 s of a real dance
+    runner = CliRunner()
+    r = runner.invoke(app, ["fit-style", str(tmp_path / "mine.npy"), "--name", "mine", "--out", str(tmp_path / "mine.json")])
+    assert r.exit_code == 0, r.output
+    assert "of distinct moves" in r.output and "warning: only" in r.output
+    write_wav(tmp_path / "song.wav", example_song(seconds=12, bpm=110, sr=22050, seed=2), 22050)
+    r = runner.invoke(app, ["generate", str(tmp_path / "song.wav"), "--style", str(tmp_path / "mine.json"), "--seed", "0",
+                            "-o", str(tmp_path), "--structure", "off"])
+    assert r.exit_code == 0, r.output
+    assert "distinct moves" in r.output
+    meta = json.loads(next(tmp_path.glob("song.*.json")).read_text())
+    assert meta["structure"] is False and meta["style_seconds"] < 30
+    used = {s["clip"]: s for s in meta["sources"]}
+    assert "mine" in used and used["mine"]["terms"] == "the user's own clip"
+    assert used["mine"]["seconds"] > 0.5 * sum(s["seconds"] for s in meta["sources"])
+    manifest = {c["id"]: c["license"] for c in json.loads((shared_data / "coach-v1" / "manifest.json").read_text())["clips"]}
+    for name, source in used.items():  # any move the bank lent: its terms are the pack's own
+        assert name == "mine" or source["terms"] == manifest[name]

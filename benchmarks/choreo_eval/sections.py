@@ -1,7 +1,8 @@
 """The measuring parts of benchmarks/evaluate_model.py, one function per section of its tables.
 
 Every styled dance is made by ``choreo.api.generate(song, style, model=..., seed=..., music=...)``; the
-"no style embedding" row calls the generator itself with a zero embedding (``common.generate_unstyled``).
+"no style embedding" row calls the generator itself with a zero embedding (``common.generate_unstyled``). Every
+generated dance is measured in model space, as the real clips are: its travel across the floor taken out.
 """
 
 from __future__ import annotations
@@ -12,7 +13,21 @@ from typing import Any, Sequence
 import numpy as np
 
 from choreo import metrics as M
-from choreo.api import generate
+from choreo.api import generate as _generate
+from choreo.skeleton import normalize
+
+
+class _InModelSpace:
+    """A generated dance measured as the real clips are: in model space, its travel across the floor (the
+    1-s average hip path, which the real clips' model space removes) taken out. The motion graph travels;
+    without this its root velocity would count against it in every kinetic feature."""
+
+    def __init__(self, dance):
+        self.poses, self.metadata = normalize(dance.poses)[0], dance.metadata
+
+
+def generate(*args, **kwargs):
+    return _InModelSpace(_generate(*args, **kwargs))
 from choreo.audio import SAMPLE_RATE, MusicFeatures, music_features
 from choreo.constants import FPS
 from choreo.data import TrainingData
@@ -99,7 +114,7 @@ def held_out_rows(entries: Sequence[Entry], songs: Sequence[Song], data: Trainin
             for entry in entries:
                 if song.style in entry.styles:
                     add(entry.label, i, generate(song.name, entry.styles[song.style], model=entry.model, seed=seed, music=song.music).poses)
-                    add(entry.label + UNSTYLED, i, generate_unstyled(entry.model, song.music, seed))
+                    add(entry.label + UNSTYLED, i, normalize(generate_unstyled(entry.model, song.music, seed))[0])
             window = random_train_window(data, song.style, len(song.real), rng)
             if window is not None:
                 add("baseline", i, window)

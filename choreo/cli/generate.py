@@ -64,6 +64,7 @@ def generate_command(
     mix: Annotated[Optional[str], typer.Option("--mix", help='Blend styles in attention-weight space, e.g. "popping=0.7,locking=0.3" (weights are renormalised to sum 1).')] = None,
     spread: Annotated[float, typer.Option("--spread", help="How far from the style's mean to sample: 0 = the mean, 1 = as varied as the coach clips.")] = 1.0,
     style_strength: Annotated[float, typer.Option("--style-strength", help="How much the style steers the dance: 0 = ignore it, 1 = default, > 1 = more of it (recorded in the .json).")] = 1.0,
+    structure: Annotated[str, typer.Option("--structure", help="on: repeated sections of the song (a chorus) get the same moves, or their mirror image, as a choreographer would; off: every section is danced anew. The motion-graph model only.", show_default=True)] = "on",
     seed: Annotated[Optional[int], typer.Option("--seed", "-s", min=0, help="Random seed: the same seed gives the same result. Each song's own seed is derived from it and the song's file name (recorded in the .json as song_seed). Default: a fresh one each run.")] = None,
     init_pose: Annotated[Optional[str], typer.Option("--init-pose", help="How the dance starts: 'random' (the default), a pose the model draws itself (the motion graph: a move of the style; GenDance models: a pose-VAE sample); or a dance/pose file whose first frame starts the dance.")] = None,
     render: Annotated[bool, typer.Option("--render", "-r", help="Also render each dance to a stick-figure MP4 whose soundtrack is the song (for a .music.npz: the song it was extracted from, when it is still there).")] = False,
@@ -95,6 +96,8 @@ def generate_command(
     """
     from .. import api
 
+    if structure not in ("on", "off"):
+        raise ChoreoError(f"--structure must be on or off, got {structure!r}")
     if not style and mix is None:
         raise ChoreoError("give --style NAME|FILE (repeatable) or --mix \"a=0.7,b=0.3\" (see `choreo styles`)")
     if export is not None:
@@ -145,7 +148,7 @@ def generate_command(
 
                 precompile()
         _generate(api, reader, plan, skipped, specs, failures, total, seed, spread, style_strength, init_pose, fast,
-                  model, force or skip_existing, quiet, export)
+                  model, force or skip_existing, quiet, export, structure == "on")
 
 
 # The words a flag's value would be: `--render true` makes "true" a song, which then is not there.
@@ -231,7 +234,7 @@ def _say_skipped(jobs_or_plan, skipped, quiet) -> None:
 
 
 def _generate(api, reader, plan, skipped, specs, failures, total, seed, spread, style_strength, init_pose, fast,
-              model, force, quiet, export) -> None:
+              model, force, quiet, export, structure: bool = True) -> None:
     import secrets
 
     from ..audio import numba_cache
@@ -288,7 +291,7 @@ def _generate(api, reader, plan, skipped, specs, failures, total, seed, spread, 
                 for spec, npy, mp4, png in todo:
                     try:
                         _one_dance(api, bar, task, where, song, music, spec, npy, mp4, png, loaded, seed, spread, init_pose,
-                                   style_strength, force, quiet, export, fast, soundtrack)
+                                   style_strength, force, quiet, export, fast, soundtrack, structure)
                     except ChoreoError as exc:
                         failures.append((_dance_name(song, api.style_label(spec), len(specs)), str(exc)))
                     bar.advance(task)
@@ -296,11 +299,15 @@ def _generate(api, reader, plan, skipped, specs, failures, total, seed, spread, 
 
 
 def _one_dance(api, bar, task, where, song, music, spec, npy, mp4, png, loaded, seed, spread, init_pose, style_strength, force, quiet, export=None,
-               fast: bool = False, soundtrack=None) -> None:
+               fast: bool = False, soundtrack=None, structure: bool = True) -> None:
     label = api.style_label(spec)
     bar.update(task, description=f"{where}: {label}: dance")
     dance = api.generate(song, spec, model=loaded, seed=seed, spread=spread, init_pose=init_pose, music=music,
-                         style_strength=style_strength, seed_salt=song.name)
+                         style_strength=style_strength, seed_salt=song.name, structure=structure)
+    seconds = dance.metadata.get("style_seconds")
+    if seconds is not None and seconds < api.SHORT_STYLE_SECONDS and not quiet:
+        console.print(f"[yellow]warning:[/] style {escape(label)} has only {seconds:.0f} s of distinct moves: a long song "
+                      f"repeats them (fit it from more coach clips, {api.SHORT_STYLE_SECONDS:.0f} s or more)", soft_wrap=True)
     dance.save(npy, force=force)
     written = [npy, npy.with_suffix(".json")]
     still = dance.metadata.get("frozen_share", 0.0)

@@ -156,9 +156,14 @@ def fit_style_command(
     if quiet:
         print_paths([out_path])
     else:
-        console.print(f"[green]wrote[/] {out_path}: style {style.name!r} from {len(style.clips)} clip(s), {style.n_windows} windows")
+        seconds = style.fit_info.get("distinct_seconds")
+        moves = f", {seconds:.0f} s of distinct moves" if seconds is not None else ""
+        console.print(f"[green]wrote[/] {out_path}: style {style.name!r} from {len(style.clips)} clip(s), {style.n_windows} windows{moves}")
         for note in _video_notes(style, person):
             console.print(note, soft_wrap=True)
+        if seconds is not None and seconds < api.SHORT_STYLE_SECONDS:
+            console.print(f"[yellow]warning:[/] only {seconds:.0f} s of distinct moves: a 3-minute dance repeats each of them "
+                          f"about {180 / max(seconds, 1):.0f} times (give {api.SHORT_STYLE_SECONDS:.0f} s or more of coach clips)", soft_wrap=True)
     if failures:
         raise typer.Exit(1)
 

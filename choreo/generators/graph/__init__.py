@@ -305,8 +305,8 @@ class GraphGenerator(UsesStyleEncoder, BankFamily):
         return self._interpolate(self.bank.clip(clip), seconds)
 
     def warp(self, knots: np.ndarray, song_beats: np.ndarray, song_times: np.ndarray) -> np.ndarray:
-        """Song times (s) inside one step -> source times of a move whose beats are ``knots``: piecewise linear
-        through the beats, each of the move's beats on a song beat. A move of L beats on a step of S song
+        """Song times (s) inside one step -> source times of a move whose beats are ``knots``: a monotone cubic
+        (piecewise linear for two knots) through the beats, each of the move's beats on a song beat. A move of L beats on a step of S song
         beats pairs every (L / n)-th move beat with every (S / n)-th song beat, n = min(L, S)."""
         length, steps = len(knots) - 1, len(song_beats) - 1
         n = max(1, min(length, steps))
@@ -314,6 +314,10 @@ class GraphGenerator(UsesStyleEncoder, BankFamily):
             knots, song_beats = knots[[0, -1]], song_beats[[0, -1]]
         else:
             knots, song_beats = knots[:: length // n], song_beats[:: steps // n]
+        if len(knots) > 2 and np.all(np.diff(knots) > 0) and np.all(np.diff(song_beats) > 0):
+            from scipy.interpolate import PchipInterpolator  # monotone and smooth: no speed jump at the inner beats
+
+            return PchipInterpolator(song_beats, knots, extrapolate=True)(song_times)
         return np.interp(song_times, song_beats, knots)
 
     @property
@@ -470,8 +474,9 @@ class GraphGenerator(UsesStyleEncoder, BankFamily):
         return src[order], dst[order], cost[order], offset[order], on[order]
 
     def _music(self, music, total: int, spans, step_knots):
-        """Per step: energy rank, loudness under the song's loud steps (dB), and the timbre for repeats."""
-        features = np.asarray(music.features, np.float32)
+        """Per step: energy rank, loudness under the song's loud steps (dB), and the timbre for repeats, each
+        rounded so that the last bits of the features (one BLAS thread or two) never change a dance."""
+        features = np.round(np.asarray(music.features, np.float64), 4)
         rms = np.maximum(features[:, RMS], 1e-6)
         onset = features[:, ONSET]
         loudness = rms + onset / (np.abs(onset).max() + 1e-6) * rms.mean()
@@ -480,7 +485,7 @@ class GraphGenerator(UsesStyleEncoder, BankFamily):
         loud = np.percentile(level, 90) if len(level) else 0.0
         timbre = np.array([np.concatenate([features[a:b, MFCC].mean(0), [level[i] / 10.0]]) if b > a else np.zeros(21)
                            for i, (a, b) in enumerate(spans)])
-        return energy, level - loud, timbre
+        return energy, np.round(level - loud, 2), np.round(timbre, 2)
 
     def generate(self, music, style_embedding, *, seed=None, init_pose=None, progress=None, style_strength=1.0, structure=None) -> np.ndarray:
         """A dance for the whole song (see the module docstring): poses (T, 21, 2), model space plus the travel."""

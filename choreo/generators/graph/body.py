@@ -163,7 +163,7 @@ def _two_bone_ik(hip: np.ndarray, target: np.ndarray, side, l1: np.ndarray, l2: 
     return knee, ankle
 
 
-def lock_feet(world: np.ndarray, contacts: np.ndarray, fade: int = 3, max_drift: float = 0.6) -> np.ndarray:
+def lock_feet(world: np.ndarray, contacts: np.ndarray, fade: int = 5, max_drift: float = 0.6) -> np.ndarray:
     """Hold every planted foot where it landed: (T, 21, 2) with travel, (T, 2) bool -> corrected poses.
 
     For each run of contact frames the ankle and toe are pinned at their positions in the run's first frame, the

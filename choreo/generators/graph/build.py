@@ -81,6 +81,9 @@ def keep_redistributable(data) -> list[str]:
     for clip in data.clips:
         clip.style_id = data.styles.index(clip.style)
     data.by_style = {s: [c for c in data.clips if c.style == s] for s in data.styles}
+    frames = np.array([sum(c.train_end for c in data.by_style[s]) for s in data.styles], float)
+    weights = frames ** data.config.style_balance
+    data.style_probs = weights / weights.sum()
     return left_out
 
 
@@ -221,7 +224,7 @@ def distinct_seconds(clips: list[tuple[np.ndarray, np.ndarray | None]], threshol
             if usable[lo:hi].all():
                 rows.append(clean.beat_descriptor(poses, grid[b], grid[b + 2]))
                 lengths.append(grid[b + 1] - grid[b])
-        descriptors.append(np.asarray(rows).reshape(len(rows), -1))
+        descriptors.append(np.asarray(rows, np.float32).reshape(len(rows), 8 * NUM_JOINTS * 2))
         spans.append(np.asarray(lengths))
     duplicate = clean.duplicate_beats(descriptors, threshold)
     return float(sum(s[~d].sum() for s, d in zip(spans, duplicate) if len(s)))
