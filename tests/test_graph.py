@@ -121,7 +121,12 @@ def popping_dance(tiny_graph):
 def test_joins_only_through_transitions_below_the_threshold(tiny_graph, popping_dance):
     _, plan, detail = popping_dance
     t = tiny_graph.transitions
-    assert np.all(t["cost"][t["entry"] >= 0] <= tiny_graph.config.transition_threshold)
+    above = (t["entry"] >= 0) & (t["cost"] > tiny_graph.config.transition_threshold)
+    # only a beat's 3 nearest entries of its own style may lie above the threshold (a small style's way on)
+    entry_style = tiny_graph.bank.style_of[tiny_graph.beat_clip[np.maximum(t["entry"], 0) // 2]]
+    exit_style = tiny_graph.bank.style_of[tiny_graph.beat_clip][:, None]
+    assert np.all(entry_style[above] == np.broadcast_to(exit_style, above.shape)[above])
+    assert above.sum(1).max() <= 3 and above.mean() < 0.1
     assert plan["cuts"] == 0 and len(plan["joins"]) > 10
     # every hand-over of the dance is a transition of the graph (or simply playing on)
     moves, mirrored = detail["moves"], detail["mirrored"]
@@ -138,11 +143,14 @@ def test_bones_keep_their_length_across_joins(tiny_graph, popping_dance):
     (foreshortened) length no faster than the moves themselves do."""
     from choreo.generators.graph import body
 
-    poses, plan, _ = popping_dance
-    ratio = np.linalg.norm(body.bone_vectors(poses), axis=-1) / tiny_graph.bank.skeleton[popping_dance[2]["body_style"]]
+    poses, plan, detail = popping_dance
+    ratio = np.linalg.norm(body.bone_vectors(poses), axis=-1) / tiny_graph.bank.skeleton[detail["body_style"]]
     assert ratio.max() <= body.MAX_RATIO + 5e-3  # (float16 bank)
     lengths = bone_lengths(poses)
-    joins = [j for j in plan["joins"] if 4 <= j < len(poses) - 4]
+    # the hand-overs below the compatibility threshold (a small style's few above it are its only way on)
+    below = {int(a) for a, c in zip(detail["starts"], detail["join_cost"]) if c <= tiny_graph.config.transition_threshold}
+    assert len(below) >= 0.5 * len(plan["joins"])  # (a tiny bank of 30 s a style: the full one, 95 %)
+    joins = [j for j in plan["joins"] if 4 <= j < len(poses) - 4 and j in below]
     torso = [i for i, (a, b) in enumerate(BONES) if {a, b} == {J["Neck"], J["MidHip"]}]
     for j in joins:
         before, after = np.median(lengths[j - 3 : j, torso], 0), np.median(lengths[j : j + 3, torso], 0)

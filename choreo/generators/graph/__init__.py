@@ -68,6 +68,7 @@ class GraphConfig:
     accent_weight: float = 1.0  # score per unit of the share of a move's beats that are its dancer's slow-downs
     default_bpm: float = 110.0  # beat grid for music without beats
     states: int = 900  # moves considered per dance (the best for the style; plain and mirrored)
+    min_own_moves: int = 30  # a named style with fewer moves than this borrows the nearest other styles' moves
     halflife: float = 0.2  # s: how fast a join's offset decays (inertialisation)
     stage: float = 1.2  # torso lengths each side of centre the dancer's hips may travel
     quiet_db: float = 18.0  # a step this many dB under the song's loud steps is danced smallest
@@ -438,10 +439,19 @@ class GraphGenerator(UsesStyleEncoder, BankFamily):
 
     # ------------------------------------------------------------------------------------ planning
     def _candidates(self, style_score: np.ndarray, strength: float, rng: np.random.Generator) -> np.ndarray:
+        """The moves a dance may use: the ``states`` best for the style; for a named style (:meth:`with_style`)
+        only its own moves (the best ``states`` of them), unless it has fewer than ``min_own_moves``: then
+        the nearest other moves fill in. So a sampled style embedding that lands nearer another style's
+        moves still dances this style. ``style_strength`` 0: any moves, drawn with the seed."""
         n = min(self.config.states, self.n_moves)
         if strength == 0:
             return np.sort(rng.choice(self.n_moves, n, replace=False))
-        return np.sort(np.argsort(-style_score, kind="stable")[:n])
+        order = np.argsort(-style_score, kind="stable")
+        if self.own_style is not None:
+            own = order[self.move_style[order] == self.own_style]
+            if len(own) >= self.config.min_own_moves:
+                return np.sort(own[:n])
+        return np.sort(order[:n])
 
     def _edges(self, moves: np.ndarray):
         """Transitions among candidate moves, as edges between states (2 per move: plain, mirrored): (src, dst,
@@ -550,6 +560,7 @@ class GraphGenerator(UsesStyleEncoder, BankFamily):
         # ---- the dance: pieces, joins, dynamics, travel, feet
         move_of, flip_of = moves[path % n], path >= n
         exit_offset = np.zeros(len(path), np.int64)
+        join_cost = np.full(len(path), np.nan)  # the transition's cost at each step's start
         kinds = []
         for t in range(1, len(path)):
             lo_, hi_ = np.searchsorted(dst, path[t], "left"), np.searchsorted(dst, path[t], "right")
@@ -559,6 +570,7 @@ class GraphGenerator(UsesStyleEncoder, BankFamily):
                 continue
             e = lo_ + match[0]
             exit_offset[t - 1] = offset[e]
+            join_cost[t] = cost[e]
             kinds.append("on" if on[e] else "join")
         rel = np.empty((total, NUM_JOINTS, 2), np.float32)
         travel_step = np.zeros((total, 2), np.float32)
@@ -618,7 +630,8 @@ class GraphGenerator(UsesStyleEncoder, BankFamily):
             "sources": [{"clip": c, "seconds": round(v, 1), "terms": terms.get(c, "")} for c, v in sorted(used.items(), key=lambda x: -x[1])],
         }
         self.last_detail = {"moves": move_of, "mirrored": flip_of, "starts": np.array([a for a, _ in spans]), "kinds": kinds,
-                            "contacts": contacts, "amplitude": amplitude, "hold": hold, "repeats": repeats, "body_style": body_style}
+                            "contacts": contacts, "amplitude": amplitude, "hold": hold, "repeats": repeats, "body_style": body_style,
+                            "join_cost": join_cost}
         if progress is not None:
             progress(total, total)
         return out

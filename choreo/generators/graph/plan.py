@@ -52,14 +52,17 @@ def mirrored_descriptors(d: np.ndarray) -> np.ndarray:
 
 
 def find_transitions(clips: list[np.ndarray], beats: list[np.ndarray], velocity_weight: float, k: int, threshold: float,
-                     cut_frames: int, groups: np.ndarray | None = None, chunk: int = 192) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+                     cut_frames: int, groups: np.ndarray | None = None, floor: int = 3,
+                     chunk: int = 192) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Every beat's best entries: (entry (E, k) int32 = 2 * beat + mirrored, -1 for none; cost (E, k) float32,
     the RMS pose/velocity difference; offset (E, k) int8, frames the exit moves from its beat).
 
     Beats are numbered clip after clip. An entry in the same clip within one beat of the exit (other than
     the exit itself: simply playing on) is left out, so the graph does not stutter. ``groups`` (a style
     per clip): two thirds of the ``k`` entries are the best of the exit's own style, the rest the best of
-    the others, so every style keeps a graph of its own and styles still meet."""
+    the others, so every style keeps a graph of its own and styles still meet; and each beat keeps its
+    ``floor`` nearest entries of its own style even above the threshold, so that a style of a few seconds
+    (idol: 17 s) is never a dead end that only other styles' moves lead out of."""
     offsets = np.arange(-cut_frames, cut_frames + 1)
     clip_of = np.concatenate([np.full(len(b), i) for i, b in enumerate(beats)])
     index_in_clip = np.concatenate([np.arange(len(b)) for b in beats])
@@ -90,13 +93,17 @@ def find_transitions(clips: list[np.ndarray], beats: list[np.ndarray], velocity_
         cost[near] = np.inf
         cost[np.arange(hi - lo), rows] = 0.0  # playing on: the exit beat itself, plain
         best[np.arange(hi - lo), rows] = cut_frames
-        cost[cost > threshold] = np.inf
         if groups is None:
+            cost[cost > threshold] = np.inf
             top = _smallest(cost, k)
         else:
             group = np.asarray(groups)[np.concatenate([clip_of, clip_of])]
             same = group[None] == np.asarray(groups)[clip_of[rows]][:, None]
             k_same = max(1, (2 * k) // 3)
+            own = np.where(same, cost, np.inf)
+            nearest = np.sort(own, axis=1)[:, min(floor, own.shape[1]) - 1 : min(floor, own.shape[1])]  # the floor-th nearest of the style
+            keep = (cost <= threshold) | (same & (cost <= nearest))  # a small style never runs out of its own moves
+            cost[~keep] = np.inf
             top = np.concatenate([_smallest(np.where(same, cost, np.inf), k_same), _smallest(np.where(same, np.inf, cost), k - k_same)], 1)
         top_cost = np.take_along_axis(cost, top, 1)
         order = np.argsort(top_cost, 1)
