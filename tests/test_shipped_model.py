@@ -118,7 +118,7 @@ def test_corrupted_model_file_is_refused(tmp_path, monkeypatch):
 def test_dances_are_recognised_by_the_independent_classifier(model, song, music, shared_data):
     """The default's popping, locking and anime dances, 2 seeds each, are classified as their style by
     choreo.metrics.StyleClassifier (hand-made features, trained here on the pack's real train-split
-    windows only: not the model's own style learner)."""
+    windows only: not the model's own style learner), each dance in model space as those windows are."""
     from choreo import metrics as M
     from choreo.data import list_sources, split_point
     from choreo.motion_io import read_motion
@@ -132,7 +132,8 @@ def test_dances_are_recognised_by_the_independent_classifier(model, song, music,
             labels.append(source.style)
     classifier = M.StyleClassifier().fit(windows, labels, seed=0)
     for name in ("popping", "locking", "anime"):
-        dances = [choreo.generate(song, name, model=model, seed=seed, music=music).poses for seed in range(2)]
+        # in model space, as the classifier's real windows (the motion graph's dances travel; model space does not)
+        dances = [normalize(choreo.generate(song, name, model=model, seed=seed, music=music).poses)[0] for seed in range(2)]
         assert classifier.predict(dances) == [name, name], name
 
 

@@ -389,9 +389,14 @@ def _choreo(*args, **kw):
     import subprocess
     import sys
 
+    import signal
+
     env = dict(os.environ, PYTHONPATH=str(Path(__file__).resolve().parents[1]))
+    # as a user's terminal starts it: SIGHUP not ignored, even when this test run was started under nohup
+    # (choreo keeps an ignored SIGHUP ignored, on purpose)
+    reset = kw.pop("preexec_fn", None) or (lambda: signal.signal(signal.SIGHUP, signal.SIG_DFL))
     return subprocess.Popen([sys.executable, "-m", "choreo.cli", *args], env=env, stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True, **kw)  # fmt: skip
+                            stderr=subprocess.PIPE, text=True, preexec_fn=reset, **kw)  # fmt: skip
 
 
 def _processes_mentioning(text: str) -> list[int]:
