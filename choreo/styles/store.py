@@ -224,13 +224,13 @@ def _decode_moves(entries: list, source: str) -> list[dict]:
         if frames < 1 or total > MAX_MOVE_FRAMES:
             raise _fail(source, f"malformed style file: its moves hold {total} frames (at most {MAX_MOVE_FRAMES})")
         try:
-            poses = np.frombuffer(base64.b64decode(entry["poses"], validate=True), "<f2")
-            travel = np.frombuffer(base64.b64decode(entry["travel"], validate=True), "<f2")
+            poses, travel = base64.b64decode(entry["poses"], validate=True), base64.b64decode(entry["travel"], validate=True)
         except (binascii.Error, ValueError):
             raise _fail(source, f"malformed style file: the moves of {entry['name']!r} are not base64") from None
-        if poses.size != frames * 42 or travel.size != frames * 2:
+        if len(poses) != frames * 42 * 2 or len(travel) != frames * 2 * 2:
             raise _fail(source, f"malformed style file: the moves of {entry['name']!r} do not hold {frames} frames")
-        poses, travel = poses.astype(np.float32).reshape(frames, 21, 2), travel.astype(np.float32).reshape(frames, 2)
+        poses = np.frombuffer(poses, "<f2").astype(np.float32).reshape(frames, 21, 2)
+        travel = np.frombuffer(travel, "<f2").astype(np.float32).reshape(frames, 2)
         if not (np.isfinite(poses).all() and np.isfinite(travel).all()):
             raise _fail(source, f"malformed style file: the moves of {entry['name']!r} hold NaN or infinite values")
         beats = entry.get("beats")
