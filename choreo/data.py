@@ -300,10 +300,25 @@ class TrainingData:
                 f"{self.data_dir}: style(s) {', '.join(missing)} have no readable clip long enough for a "
                 f"{window}-frame window (fix or remove those folders)"
             )
+        self._index_styles()
+
+    def _index_styles(self) -> None:
+        """Clips by style and the style-balanced sampling weights (from ``clips`` and ``styles``)."""
         self.by_style = {s: [c for c in self.clips if c.style == s] for s in self.styles}
         frames = np.array([sum(c.train_end for c in self.by_style[s]) for s in self.styles], float)
-        weights = frames ** config.style_balance
+        weights = frames ** self.config.style_balance
         self.style_probs = weights / weights.sum()
+
+    def keep_clips(self, names) -> None:
+        """Keep only the clips named (``names``: a collection of clip names), and the styles they have."""
+        names = set(names)
+        self.clips = [c for c in self.clips if c.name in names]
+        if not self.clips:
+            raise DataError(f"{self.data_dir}: no clip left to use")
+        self.styles = sorted({c.style for c in self.clips})
+        for clip in self.clips:
+            clip.style_id = self.styles.index(clip.style)
+        self._index_styles()
 
     # ------------------------------------------------------------------------------------ one clip
     def _load_clip(self, source: ClipSource) -> Clip:

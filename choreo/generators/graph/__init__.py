@@ -25,6 +25,7 @@ Nothing is learnt beyond the style encoder: the model is the bank and its transi
 
 from __future__ import annotations
 
+import copy
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -294,16 +295,9 @@ class GraphGenerator(UsesStyleEncoder, BankFamily):
             out[members] = self._poses_at(int(clip), seconds[members])
         return out
 
-    def _interpolate(self, array: np.ndarray, seconds: np.ndarray) -> np.ndarray:
-        position = np.clip(np.asarray(seconds) * FPS, 0, len(array) - 1)
-        low = np.floor(position).astype(np.int64)
-        high = np.minimum(low + 1, len(array) - 1)
-        weight = (position - low).reshape(-1, *([1] * (array.ndim - 1))).astype(np.float32)
-        return array[low] * (1 - weight) + array[high] * weight
-
     def _poses_at(self, clip: int, seconds: np.ndarray) -> np.ndarray:
         """Linearly interpolated poses (N, 21, 2) of a bank clip at times (s)."""
-        return self._interpolate(self.bank.clip(clip), seconds)
+        return body.frames_at(self.bank.clip(clip), seconds, np.float32)
 
     def warp(self, knots: np.ndarray, song_beats: np.ndarray, song_times: np.ndarray) -> np.ndarray:
         """Song times (s) inside one step -> source times of a move whose beats are ``knots``: a monotone cubic
@@ -343,11 +337,10 @@ class GraphGenerator(UsesStyleEncoder, BankFamily):
         cache = self.__dict__.setdefault("_extended", {})
         if key in cache:
             return cache[key]
-        if key[0] == "bank":
-            view = object.__new__(GraphGenerator)
-            view.__dict__.update({k: v for k, v in self.__dict__.items() if k != "_extended"})
-            view.own_style = key[1]
-            view.last_plan = {}
+        if key[0] == "bank":  # the same graph (shared arrays), its own moves leading
+            view = copy.copy(self)
+            del view.__dict__["_extended"]
+            view.own_style, view.last_plan = key[1], {}
             cache[key] = view
             return view
         extended = self.with_clips(style.name, [(m["name"], m["poses"], m.get("travel"), m.get("beats")) for m in moves])
@@ -483,7 +476,7 @@ class GraphGenerator(UsesStyleEncoder, BankFamily):
         order = np.argsort(dst, kind="stable")
         return src[order], dst[order], cost[order], offset[order], on[order]
 
-    def _music(self, music, total: int, spans, step_knots):
+    def _music(self, music, spans):
         """Per step: energy rank, loudness under the song's loud steps (dB), and the timbre for repeats, each
         rounded so that the last bits of the features (one BLAS thread or two) never change a dance."""
         features = np.round(np.asarray(music.features, np.float64), 4)
@@ -521,7 +514,7 @@ class GraphGenerator(UsesStyleEncoder, BankFamily):
         spans, step_knots = [spans[i] for i in keep], [step_knots[i] for i in keep]
         step_starts, step_ends = step_starts[keep], step_ends[keep]
         has_audio = bool(np.abs(np.asarray(music.features)).sum() > 0)
-        energy_rank, level, timbre = self._music(music, total, spans, step_knots)
+        energy_rank, level, timbre = self._music(music, spans)
 
         style_score = self.style_scores(embedding, strength)
         moves = self._candidates(style_score, strength, rng)
@@ -594,7 +587,8 @@ class GraphGenerator(UsesStyleEncoder, BankFamily):
             piece = self._poses_at(clip, source)
             if self.bank.style_of[clip] != body_style:  # another style's move, danced by this dance's body
                 piece = body.retarget(piece, lengths, reference=self.bank.skeleton[self.bank.style_of[clip]])
-            moved = self._interpolate(self.bank.travel[clip], source) - self._interpolate(self.bank.travel[clip], source_prev)
+            travel = self.bank.travel[clip]
+            moved = body.frames_at(travel, source, np.float32) - body.frames_at(travel, source_prev, np.float32)
             feet = self.bank.contacts[clip][np.clip(np.round(source * FPS).astype(int), 0, len(self.bank.contacts[clip]) - 1)]
             if flip:
                 piece, moved, feet = self._mirror(piece), moved * np.array([-1.0, 1.0], np.float32), feet[:, ::-1]

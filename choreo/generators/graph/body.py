@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ...constants import FPS
 from ...skeleton.layout import BONES, JOINT_INDEX, MIRROR
 
 _J = JOINT_INDEX
@@ -52,6 +53,15 @@ N_BONES = len(PARENT)
 MIRROR_BONE = np.array([int(np.flatnonzero((PARENT == MIRROR[p]) & (CHILD == MIRROR[c]))[0]) for p, c in zip(PARENT, CHILD)])
 MAX_RATIO = 1.05
 LEGS = {"R": (_J["RHip"], _J["RKnee"], _J["RAnkle"], _J["RToe"]), "L": (_J["LHip"], _J["LKnee"], _J["LAnkle"], _J["LToe"])}
+
+
+def frames_at(frames: np.ndarray, seconds, weight_dtype=np.float64) -> np.ndarray:
+    """Frames (T, ...) of a clip (at FPS) at times (s), linearly interpolated (clamped to the clip): (N, ...)."""
+    position = np.clip(np.asarray(seconds, np.float64) * FPS, 0, len(frames) - 1)
+    low = np.floor(position).astype(np.int64)
+    high = np.minimum(low + 1, len(frames) - 1)
+    weight = (position - low).reshape(-1, *([1] * (frames.ndim - 1))).astype(weight_dtype)
+    return frames[low] * (1 - weight) + frames[high] * weight
 
 
 def bone_vectors(poses: np.ndarray) -> np.ndarray:

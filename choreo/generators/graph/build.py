@@ -73,17 +73,11 @@ def keep_redistributable(data) -> list[str]:
     """Drop from a TrainingData every clip whose terms do not allow redistribution, and every style left
     without a clip. Returns the names of the clips left out."""
     terms = manifest_terms(data.data_dir)
-    left_out = [c.name for c in data.clips if not redistributable(terms.get(c.name, ""))]
-    data.clips = [c for c in data.clips if c.name not in set(left_out)]
-    if not data.clips:
+    kept = [c.name for c in data.clips if redistributable(terms.get(c.name, ""))]
+    if not kept:
         raise ModelError("no clip of the pack allows redistribution")
-    data.styles = sorted({c.style for c in data.clips})
-    for clip in data.clips:
-        clip.style_id = data.styles.index(clip.style)
-    data.by_style = {s: [c for c in data.clips if c.style == s] for s in data.styles}
-    frames = np.array([sum(c.train_end for c in data.by_style[s]) for s in data.styles], float)
-    weights = frames ** data.config.style_balance
-    data.style_probs = weights / weights.sum()
+    left_out = [c.name for c in data.clips if c.name not in set(kept)]
+    data.keep_clips(kept)
     return left_out
 
 

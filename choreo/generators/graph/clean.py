@@ -18,6 +18,7 @@ import numpy as np
 
 from ...constants import FPS
 from ...skeleton.layout import JOINT_INDEX, MIRROR
+from .body import frames_at
 
 _J = JOINT_INDEX
 _ARMS = [_J[n] for n in ("RShoulder", "RElbow", "RWrist", "RHand", "LShoulder", "LElbow", "LWrist", "LHand")]
@@ -111,12 +112,7 @@ def usable_frames(poses: np.ndarray, fps: float = FPS, still: float = 0.35) -> n
 
 def beat_descriptor(poses: np.ndarray, start: float, stop: float, samples: int = 8) -> np.ndarray:
     """The motion between two times (s) as ``samples`` poses, x centred on the hips: a flat vector."""
-    times = np.linspace(start, stop, samples) * FPS
-    position = np.clip(times, 0, len(poses) - 1)
-    low = np.floor(position).astype(int)
-    high = np.minimum(low + 1, len(poses) - 1)
-    w = (position - low)[:, None, None]
-    frames = poses[low] * (1 - w) + poses[high] * w
+    frames = frames_at(poses, np.linspace(start, stop, samples))
     frames = frames - np.stack([frames[:, _J["MidHip"], 0], np.zeros(samples)], -1)[:, None]
     return frames.reshape(-1)
 

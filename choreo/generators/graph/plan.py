@@ -23,6 +23,7 @@ import numpy as np
 from ...constants import FPS
 from ...skeleton import mirror
 from ...skeleton.layout import JOINT_INDEX
+from .body import frames_at
 
 _HIP = JOINT_INDEX["MidHip"]
 
@@ -30,15 +31,8 @@ _HIP = JOINT_INDEX["MidHip"]
 def descriptors(poses: np.ndarray, times: np.ndarray, velocity_weight: float) -> np.ndarray:
     """(N, 84) pose (x centred on the hips) and velocity (torso/s times ``velocity_weight`` / 10) at times (s)
     of one clip's poses (T, 21, 2)."""
-    def at(t):
-        position = np.clip(t * FPS, 0, len(poses) - 1)
-        low = np.floor(position).astype(np.int64)
-        high = np.minimum(low + 1, len(poses) - 1)
-        w = (position - low)[:, None, None]
-        return poses[low] * (1 - w) + poses[high] * w
-
-    pose = at(times)
-    velocity = (at(times + 1 / FPS) - at(times - 1 / FPS)) * (FPS / 2)
+    pose = frames_at(poses, times)
+    velocity = (frames_at(poses, times + 1 / FPS) - frames_at(poses, times - 1 / FPS)) * (FPS / 2)
     pose = pose.copy()
     pose[..., 0] -= pose[:, _HIP : _HIP + 1, 0]
     return np.concatenate([pose.reshape(len(times), -1), velocity_weight / 10 * velocity.reshape(len(times), -1)], 1).astype(np.float32)
