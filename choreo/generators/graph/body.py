@@ -173,33 +173,43 @@ def _two_bone_ik(hip: np.ndarray, target: np.ndarray, side, l1: np.ndarray, l2: 
     return knee, ankle
 
 
-def lock_feet(world: np.ndarray, contacts: np.ndarray, fade: int = 5, max_drift: float = 0.6) -> np.ndarray:
+def lock_feet(world: np.ndarray, contacts: np.ndarray, fade: int = 5, max_drift: float = 0.6, smooth: float = 4.0) -> np.ndarray:
     """Hold every planted foot where it landed: (T, 21, 2) with travel, (T, 2) bool -> corrected poses.
 
     For each run of contact frames the ankle and toe are pinned at their positions in the run's first frame, the
     knee and ankle placed by two-bone IK (the leg's own bone lengths in that frame), the toe moved with
     the ankle; the correction fades in and out over ``fade`` frames. A run whose foot would have to
-    stretch the leg beyond reach or drift more than ``max_drift`` torso is released where it does."""
-    out = np.asarray(world, np.float64).copy()
+    stretch the leg beyond reach or drift more than ``max_drift`` torso is released where it does.
+
+    The knee's correction is then smoothed over time (a Gaussian of ``smooth`` frames; the pinned ankle
+    and toe stay exact): solved frame by frame, IK on a nearly straight 2D leg flicks the knee. That
+    doubled the knee's acceleration in waltz and rumba (9.3 and 24.5 torso/s^2, against 5.7 and 10.1
+    unlocked, 3.6 and 5.2 real) and made the two-sample test tell them apart more easily; smoothed, the
+    knee is as calm as unlocked (5.7 and 10.5), and the planted foot still holds (rumba 5.9 cm/s against
+    17.0 unlocked; its real 3D clips 10.7)."""
+    from scipy.ndimage import gaussian_filter1d
+
+    source = np.asarray(world, np.float64)
+    out = source.copy()
     n = len(out)
     for side, (hip, knee, ankle, toe) in enumerate(LEGS.values()):
         c = contacts[:, side]
         edges = np.flatnonzero(np.diff(np.concatenate([[0], c.astype(np.int8), [0]])))
+        correction = np.zeros((n, 3, 2))  # knee, ankle, toe
         for start, stop in zip(edges[::2], edges[1::2]):
             if stop - start < 2:
                 continue
-            pin, toe_pin = out[start, ankle].copy(), out[start, toe].copy()
+            pin, toe_pin = source[start, ankle].copy(), source[start, toe].copy()
             frames = np.arange(start, stop)
-            drift = np.linalg.norm(out[frames, ankle] - pin, axis=-1)
-            l1 = np.linalg.norm(out[frames, knee] - out[frames, hip], axis=-1)
-            l2 = np.linalg.norm(out[frames, ankle] - out[frames, knee], axis=-1)
+            drift = np.linalg.norm(source[frames, ankle] - pin, axis=-1)
             reachable = drift < max_drift  # beyond the leg's reach the leg points at the pin, straight
             if not reachable.all():
                 stop = start + int(np.argmin(reachable))
                 if stop - start < 2:
                     continue
                 frames = frames[: stop - start]
-                l1, l2 = l1[: len(frames)], l2[: len(frames)]
+            l1 = np.linalg.norm(source[frames, knee] - source[frames, hip], axis=-1)
+            l2 = np.linalg.norm(source[frames, ankle] - source[frames, knee], axis=-1)
             # weight 1 inside the run, fading over `fade` frames at both ends (into the free motion)
             weight = np.ones(len(frames))
             ramp = min(fade, len(frames) // 2)
@@ -209,20 +219,34 @@ def lock_feet(world: np.ndarray, contacts: np.ndarray, fade: int = 5, max_drift:
                     weight[:ramp] = np.minimum(weight[:ramp], edge)
                 if stop < n:
                     weight[-ramp:] = np.minimum(weight[-ramp:], edge[::-1])
-            target = out[frames, ankle] + weight[:, None] * (pin - out[frames, ankle])
+            target = source[frames, ankle] + weight[:, None] * (pin - source[frames, ankle])
             # the knee bends the way it bends in the move, frame by frame; where the leg is nearly straight
             # (no clear side) it keeps the side it had
-            thigh, leg = out[frames, knee] - out[frames, hip], out[frames, ankle] - out[frames, hip]
+            thigh, leg = source[frames, knee] - source[frames, hip], source[frames, ankle] - source[frames, hip]
             bend = leg[:, 0] * thigh[:, 1] - leg[:, 1] * thigh[:, 0]
-            side = np.sign(bend)
-            side[np.abs(bend) < 0.02 * (l1 * l2)] = 0
-            known = np.flatnonzero(side)
-            side = side[known[np.clip(np.searchsorted(known, np.arange(len(side)), "right") - 1, 0, None)]] if len(known) else np.ones(len(side))
-            side[side == 0] = 1.0
-            new_knee, new_ankle = _two_bone_ik(out[frames, hip], target, side, l1, l2)
-            shift = new_ankle - out[frames, ankle]
-            out[frames, knee] = new_knee
-            out[frames, ankle] = new_ankle
-            out[frames, toe] += shift  # the foot comes along, then its toe holds where it was planted too
-            out[frames, toe] += weight[:, None] * (toe_pin + (new_ankle - pin) - out[frames, toe])
+            bent = np.sign(bend)
+            bent[np.abs(bend) < 0.02 * (l1 * l2)] = 0
+            known = np.flatnonzero(bent)
+            bent = bent[known[np.clip(np.searchsorted(known, np.arange(len(bent)), "right") - 1, 0, None)]] if len(known) else np.ones(len(bent))
+            bent[bent == 0] = 1.0
+            new_knee, new_ankle = _two_bone_ik(source[frames, hip], target, bent, l1, l2)
+            shift = new_ankle - source[frames, ankle]
+            new_toe = source[frames, toe] + shift  # the foot comes along, then its toe holds where it was planted too
+            new_toe += weight[:, None] * (toe_pin + (new_ankle - pin) - new_toe)
+            correction[frames, 0] = new_knee - source[frames, knee]
+            correction[frames, 1] = shift
+            correction[frames, 2] = new_toe - source[frames, toe]
+        if smooth > 0 and n > 1:
+            correction[:, 0] = gaussian_filter1d(correction[:, 0], smooth, axis=0, mode="nearest")
+        out[:, [knee, ankle, toe]] += correction
+        if smooth > 0:  # a smoothed knee is a little off its circles: never longer bones than the move's
+            l1 = np.linalg.norm(source[:, knee] - source[:, hip], axis=-1)[:, None]
+            l2 = np.linalg.norm(source[:, ankle] - source[:, knee], axis=-1)[:, None]
+            thigh, shin = out[:, knee] - out[:, hip], out[:, knee] - out[:, ankle]
+            over = (np.linalg.norm(thigh, axis=-1) > l1[:, 0] * 1.002) | (np.linalg.norm(shin, axis=-1) > l2[:, 0] * 1.002)
+            if over.any():  # there: the knee on its circles, on the side the smoothed knee is
+                leg = out[over, ankle] - out[over, hip]
+                bent = np.sign(leg[:, 0] * thigh[over, 1] - leg[:, 1] * thigh[over, 0])
+                bent[bent == 0] = 1.0
+                out[over, knee] = _two_bone_ik(out[over, hip], out[over, ankle], bent, l1[over, 0], l2[over, 0])[0]
     return out.astype(np.float32)
