@@ -613,7 +613,7 @@ class GraphGenerator(UsesStyleEncoder, BankFamily):
         amplitude, hold = self._amplitude(level, spans, total) if has_audio else (np.ones(total), np.zeros(total))
         rel = self._scaled(rel, amplitude, hold, lengths)
         world = rel + self._travel(travel_step, amplitude)[:, None, :]
-        world = body.lock_feet(world, contacts & (amplitude[:, None] > 0.2) & (hold[:, None] < 0.5))
+        world = body.lock_feet(world, contacts & (amplitude[:, None] > 0.2) & (hold[:, None] < 0.5), lengths=lengths)
         out[:] = world
         joins = [int(spans[t][0]) for t in range(1, len(spans)) if kinds[t - 1] != "on"]
         terms = {s["clip"]: s.get("terms", "") for s in self.bank.sources}

@@ -173,7 +173,8 @@ def _two_bone_ik(hip: np.ndarray, target: np.ndarray, side, l1: np.ndarray, l2: 
     return knee, ankle
 
 
-def lock_feet(world: np.ndarray, contacts: np.ndarray, fade: int = 5, max_drift: float = 0.6, smooth: float = 4.0) -> np.ndarray:
+def lock_feet(world: np.ndarray, contacts: np.ndarray, fade: int = 8, max_drift: float = 0.6, smooth: float = 4.0, ease: bool = True,
+              lengths: np.ndarray | None = None) -> np.ndarray:
     """Hold every planted foot where it landed: (T, 21, 2) with travel, (T, 2) bool -> corrected poses.
 
     For each run of contact frames the ankle and toe are pinned at their positions in the run's first frame, the
@@ -182,11 +183,14 @@ def lock_feet(world: np.ndarray, contacts: np.ndarray, fade: int = 5, max_drift:
     stretch the leg beyond reach or drift more than ``max_drift`` torso is released where it does.
 
     The knee's correction is then smoothed over time (a Gaussian of ``smooth`` frames; the pinned ankle
-    and toe stay exact): solved frame by frame, IK on a nearly straight 2D leg flicks the knee. That
-    doubled the knee's acceleration in waltz and rumba (9.3 and 24.5 torso/s^2, against 5.7 and 10.1
-    unlocked, 3.6 and 5.2 real) and made the two-sample test tell them apart more easily; smoothed, the
-    knee is as calm as unlocked (5.7 and 10.5), and the planted foot still holds (rumba 5.9 cm/s against
-    17.0 unlocked; its real 3D clips 10.7)."""
+    and toe stay exact), and the pin eases in and out (``ease``: a cosine, not a straight ramp). Solved
+    frame by frame, IK on a nearly straight 2D leg flicks the knee: that doubled the knee's acceleration
+    in waltz and rumba (9.3 and 24.5 torso/s^2, against 5.7 and 10.1 unlocked, 3.6 and 5.2 real) and
+    made the two-sample test tell them apart more easily. Smoothed, the knee is as calm as unlocked (5.8
+    and 10.6) and the planted foot still holds (rumba 9.0 cm/s against 17.0 unlocked; its real 3D clips
+    10.7). Where the smoothed knee would stretch a bone beyond ``MAX_RATIO`` x ``lengths`` (the body's
+    bone lengths (B,); default: the move's own in that frame) it is put back on its circles.
+    """
     from scipy.ndimage import gaussian_filter1d
 
     source = np.asarray(world, np.float64)
@@ -219,6 +223,8 @@ def lock_feet(world: np.ndarray, contacts: np.ndarray, fade: int = 5, max_drift:
                     weight[:ramp] = np.minimum(weight[:ramp], edge)
                 if stop < n:
                     weight[-ramp:] = np.minimum(weight[-ramp:], edge[::-1])
+            if ease:
+                weight = 0.5 - 0.5 * np.cos(np.pi * weight)
             target = source[frames, ankle] + weight[:, None] * (pin - source[frames, ankle])
             # the knee bends the way it bends in the move, frame by frame; where the leg is nearly straight
             # (no clear side) it keeps the side it had
@@ -239,14 +245,20 @@ def lock_feet(world: np.ndarray, contacts: np.ndarray, fade: int = 5, max_drift:
         if smooth > 0 and n > 1:
             correction[:, 0] = gaussian_filter1d(correction[:, 0], smooth, axis=0, mode="nearest")
         out[:, [knee, ankle, toe]] += correction
-        if smooth > 0:  # a smoothed knee is a little off its circles: never longer bones than the move's
-            l1 = np.linalg.norm(source[:, knee] - source[:, hip], axis=-1)[:, None]
-            l2 = np.linalg.norm(source[:, ankle] - source[:, knee], axis=-1)[:, None]
+        if smooth > 0:  # a smoothed knee is a little off its circles: never longer bones than the body's
+            bones = [int(np.flatnonzero((PARENT == a) & (CHILD == b))[0]) for a, b in ((hip, knee), (knee, ankle))]
+            if lengths is not None:
+                l1, l2 = (np.full(n, MAX_RATIO * lengths[b]) for b in bones)
+            else:
+                l1 = np.linalg.norm(source[:, knee] - source[:, hip], axis=-1)
+                l2 = np.linalg.norm(source[:, ankle] - source[:, knee], axis=-1)
             thigh, shin = out[:, knee] - out[:, hip], out[:, knee] - out[:, ankle]
-            over = (np.linalg.norm(thigh, axis=-1) > l1[:, 0] * 1.002) | (np.linalg.norm(shin, axis=-1) > l2[:, 0] * 1.002)
+            over = (np.linalg.norm(thigh, axis=-1) > l1 * 1.002) | (np.linalg.norm(shin, axis=-1) > l2 * 1.002)
             if over.any():  # there: the knee on its circles, on the side the smoothed knee is
+                l1 = np.minimum(l1[over], np.linalg.norm(thigh[over], axis=-1))
+                l2 = np.minimum(l2[over], np.linalg.norm(shin[over], axis=-1))
                 leg = out[over, ankle] - out[over, hip]
                 bent = np.sign(leg[:, 0] * thigh[over, 1] - leg[:, 1] * thigh[over, 0])
                 bent[bent == 0] = 1.0
-                out[over, knee] = _two_bone_ik(out[over, hip], out[over, ankle], bent, l1[over, 0], l2[over, 0])[0]
+                out[over, knee] = _two_bone_ik(out[over, hip], out[over, ankle], bent, l1, l2)[0]
     return out.astype(np.float32)
