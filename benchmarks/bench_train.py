@@ -17,10 +17,10 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from choreo.config import ModelConfig, TrainConfig
+from choreo.generators.gendance.config import ModelConfig, TrainConfig
 from choreo.constants import MUSIC_INPUT_DIM
 from choreo.generators.gendance import GenDance
-from choreo.train import pretrain_vae, teacher_forcing
+from choreo.generators.gendance.train import pretrain_vae, teacher_forcing
 
 
 def main() -> None:

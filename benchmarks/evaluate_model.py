@@ -54,7 +54,7 @@ from choreo_eval.common import (  # noqa: E402
 )  # fmt: skip
 from choreo_eval.tables import loso_reference, print_tables, targets  # noqa: E402
 
-from choreo.config import TrainConfig  # noqa: E402
+from choreo.generators.gendance.config import TrainConfig  # noqa: E402
 from choreo.constants import FPS  # noqa: E402
 from choreo.data import TrainingData  # noqa: E402
 from choreo.errors import ChoreoError  # noqa: E402

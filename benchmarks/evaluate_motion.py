@@ -55,7 +55,7 @@ from choreo_eval.common import (  # noqa: E402
 from choreo import skeleton  # noqa: E402
 from choreo.api import generate  # noqa: E402
 from choreo.audio import RMS, MusicFeatures  # noqa: E402
-from choreo.config import TrainConfig  # noqa: E402
+from choreo.generators.gendance.config import TrainConfig  # noqa: E402
 from choreo.constants import FPS  # noqa: E402
 from choreo.data import TrainingData, list_sources  # noqa: E402
 from choreo.errors import ChoreoError  # noqa: E402

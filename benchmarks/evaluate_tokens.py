@@ -33,7 +33,7 @@ from choreo_eval.common import held_out_song  # noqa: E402
 
 from choreo import metrics as M  # noqa: E402
 from choreo.api import motion_windows  # noqa: E402
-from choreo.config import TrainConfig  # noqa: E402
+from choreo.data import DataConfig  # noqa: E402
 from choreo.data import TrainingData  # noqa: E402
 from choreo.generators.base import load_generator  # noqa: E402
 from choreo.generators.tokens.train import tokenizer_eval  # noqa: E402
@@ -70,7 +70,7 @@ def main(argv=None) -> None:
         generator.config = dataclasses.replace(generator.config, **changes)
     out_dir = Path(args.out_dir or Path(args.model).parent / "eval")
     out_dir.mkdir(parents=True, exist_ok=True)
-    data = TrainingData(args.data, TrainConfig(), cache_dir=args.cache)
+    data = TrainingData(args.data, DataConfig(), cache_dir=args.cache)
     results: dict = {"model": str(args.model), "config": dataclasses.asdict(generator.config), "strength": args.strength}
 
     results["tokenizer"] = tokenizer_eval(generator.tokenizer, data, window=64, max_windows=10_000)

@@ -21,17 +21,17 @@ the parts agree and the beat-locked modulation is clear (see ``check_alignment``
 
 from __future__ import annotations
 
+import dataclasses
 import hashlib
 import json
-from dataclasses import dataclass
+from dataclasses import asdict, dataclass
 from pathlib import Path
-from typing import Callable, Optional
+from typing import Any, Callable, Optional
 
 import numpy as np
 
 from . import skeleton
 from .conditioning import raw_music_input, regular_beats
-from .config import TrainConfig
 from .constants import FPS, HAS_AUDIO, MUSIC_INPUT_DIM, NUM_AUDIO_FEATURES, POSE_DIM
 from .errors import ChoreoError, DataError
 from .metrics import beat_phase, motion_beats
@@ -41,6 +41,40 @@ AUDIO_EXTENSIONS = (".wav", ".flac", ".mp3", ".ogg", ".m4a", ".aac", ".opus")
 ALIGN_SEGMENTS = 6  # parts of a clip whose slow phases must agree before an offset is corrected
 ALIGN_MIN_CONSISTENCY = 0.75  # resultant length of the parts' slow phases needed
 ALIGN_MIN_DEPTH = 0.05  # first-harmonic depth of the beat-folded speed needed
+
+
+@dataclass(frozen=True)
+class DataConfig:
+    """How the training windows are cut and augmented: read by every family's training (GenDance's
+    ``TrainConfig`` extends it with its loop's settings)."""
+
+    window: int = 120  # frames per training window (4 s); also the style reference length
+    style_balance: float = 0.3  # style sampling weight = frames**style_balance (0 uniform over styles, 1 by length)
+    mirror_prob: float = 0.5  # augmentation: mirror left/right
+    yaw_degrees: tuple[float, ...] = (-30.0, -15.0, 0.0, 15.0, 30.0)  # augmentation: camera yaws of 3D clips
+    scale_jitter: float = 0.05  # augmentation: uniform scale factor 1 +- this
+    shift_jitter: float = 0.05  # augmentation: uniform x/y offset +- this (model units, torso ~ 1)
+    use_music_less_clips: bool = True  # False = drop clips with neither audio nor beats (ablation)
+    test_fraction: float = 0.2  # the last 20 % of every clip is the held-out test split
+    align_dwm: bool = True  # check and correct the Dance-with-Melody music offsets (check_alignment)
+
+    @classmethod
+    def from_dict(cls, values: dict[str, Any], source: str = "data config") -> "DataConfig":
+        return dataclass_from_dict(cls, values, source)
+
+
+def dataclass_from_dict(cls, values: dict[str, Any], source: str):
+    """A frozen config dataclass from JSON values: unknown fields refused by name, lists read as tuples."""
+    names = {f.name for f in dataclasses.fields(cls)}
+    unknown = sorted(set(values) - names)
+    if unknown:
+        raise ChoreoError(f"{source}: unknown {cls.__name__} field(s) {', '.join(unknown)} (known: {', '.join(sorted(names))})")
+    base = asdict(cls())
+    base.update(values)
+    for key, value in list(base.items()):  # JSON has lists where the dataclass has tuples
+        if isinstance(value, list):
+            base[key] = tuple(value)
+    return cls(**base)
 
 
 def split_point(n_frames: int, test_fraction: float = 0.2) -> int:
@@ -251,13 +285,13 @@ class TrainingData:
     def __init__(
         self,
         data_dir: str | Path,
-        config: TrainConfig | None = None,
+        config: DataConfig | None = None,
         cache_dir: str | Path | None = None,
         min_frames: int | None = None,
         progress: Optional[Callable[[int, int, str], None]] = None,
         exclude_styles: tuple[str, ...] = (),
     ):
-        self.config = config = config or TrainConfig()
+        self.config = config = config or DataConfig()
         self.data_dir = Path(data_dir)
         self.cache_dir = Path(cache_dir) if cache_dir else None
         self.skipped: list[tuple[str, str]] = []
@@ -472,10 +506,6 @@ class TrainingData:
                 ref_start = self._start(clip, reference_window, split, rng, avoid=(start, start + window + 1))
             out["reference"][b] = self._cut(ref_clip, ref_start, reference_window, rng, augment)
         return out
-
-    def all_train_poses(self) -> np.ndarray:
-        """Every train-split pose of every view (N, 42): the initial-pose VAE's training set."""
-        return np.concatenate([v[: c.train_end] for c in self.clips for v in c.poses.values()])
 
     def windows(self, split: str, length: int, stride: int | None = None) -> list[tuple[Clip, int]]:
         """Every (clip, start) of non-overlapping (or ``stride``) windows of ``length`` frames in a split."""

@@ -15,7 +15,7 @@ import time
 
 import torch
 
-from choreo.config import TrainConfig
+from choreo.data import DataConfig
 from choreo.data import TrainingData
 from choreo.errors import ChoreoError
 from choreo.generators import save_generator
@@ -40,7 +40,7 @@ def main(argv=None) -> None:
     started = time.time()
     try:
         encoder = load_encoder(args.encoder)
-        data = TrainingData(args.data, TrainConfig(yaw_degrees=(0.0,)), cache_dir=args.cache, exclude_styles=tuple(args.exclude_style))
+        data = TrainingData(args.data, DataConfig(yaw_degrees=(0.0,)), cache_dir=args.cache, exclude_styles=tuple(args.exclude_style))
         if args.redistributable:
             from choreo.generators.graph.build import keep_redistributable
 

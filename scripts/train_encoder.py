@@ -15,7 +15,7 @@ import time
 
 import torch
 
-from choreo.config import TrainConfig
+from choreo.data import DataConfig
 from choreo.data import TrainingData
 from choreo.errors import ChoreoError
 from choreo.io_utils import atomic_path
@@ -37,7 +37,7 @@ def main(argv=None) -> None:
     args = parser.parse_args(argv)
     torch.set_num_threads(1)
     try:
-        data = TrainingData(args.data, TrainConfig(), cache_dir=args.cache, exclude_styles=tuple(args.exclude_style))
+        data = TrainingData(args.data, DataConfig(), cache_dir=args.cache, exclude_styles=tuple(args.exclude_style))
         if args.redistributable:
             from choreo.generators.graph.build import keep_redistributable
 

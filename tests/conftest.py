@@ -61,7 +61,7 @@ TWO_STYLES = {
 @pytest.fixture(scope="session")
 def two_style_data(shared_data, tmp_path_factory):
     """Real pack clips of two styles (symlinked: nothing of the pack is copied), as TrainingData."""
-    from choreo.config import TrainConfig
+    from choreo.data import DataConfig
     from choreo.data import TrainingData
 
     root = tmp_path_factory.mktemp("families")
@@ -69,7 +69,7 @@ def two_style_data(shared_data, tmp_path_factory):
         (root / style).mkdir()
         for rel in files:
             os.symlink(shared_data / "coach-v1" / rel, root / style / Path(rel).name)
-    return TrainingData(root, TrainConfig(yaw_degrees=(0.0,)), cache_dir=tmp_path_factory.mktemp("cache"))
+    return TrainingData(root, DataConfig(yaw_degrees=(0.0,)), cache_dir=tmp_path_factory.mktemp("cache"))
 
 
 @pytest.fixture(scope="session")

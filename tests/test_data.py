@@ -8,14 +8,14 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from choreo.config import TrainConfig
+from choreo.data import DataConfig
 from choreo.constants import MUSIC_INPUT_DIM
 from choreo.data import TrainingData, check_alignment, split_point
 from choreo.metrics import beat_phase, motion_beats
 from choreo.errors import DataError
 from choreo.constants import HAS_AUDIO, HAS_BEATS
 
-CONFIG = TrainConfig(window=48, yaw_degrees=(-30.0, 0.0, 30.0))
+CONFIG = DataConfig(window=48, yaw_degrees=(-30.0, 0.0, 30.0))
 
 
 def _small_pack(shared_data, tmp_path, clips):

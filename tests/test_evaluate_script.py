@@ -17,7 +17,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from choreo.config import ModelConfig, tiny_train_config
+from choreo.generators.gendance.config import ModelConfig, tiny_train_config
 from choreo.synth import drum_loop, write_wav
 
 SCRIPT = Path(__file__).resolve().parents[1] / "benchmarks" / "evaluate_model.py"
@@ -34,7 +34,7 @@ def load_script():
 
 @pytest.fixture(scope="module")
 def tiny_setup(tmp_path_factory, shared_data):
-    from choreo.train import train
+    from choreo.generators.gendance.train import train
 
     root = tmp_path_factory.mktemp("evaluate")
     data = root / "data"

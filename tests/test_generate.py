@@ -40,8 +40,8 @@ def two_style_data(shared_data, tmp_path_factory) -> Path:
 
 @pytest.fixture(scope="session")
 def tiny_model(two_style_data, tmp_path_factory) -> Path:
-    from choreo.config import ModelConfig, tiny_train_config
-    from choreo.train import train
+    from choreo.generators.gendance.config import ModelConfig, tiny_train_config
+    from choreo.generators.gendance.train import train
 
     run = tmp_path_factory.mktemp("run")
     train(two_style_data, run, ModelConfig.tiny(), tiny_train_config(), seed=0, steps=STEPS)
@@ -199,7 +199,7 @@ def untrained(tmp_path_factory):
     import torch
 
     import choreo
-    from choreo.config import ModelConfig
+    from choreo.generators.gendance.config import ModelConfig
     from choreo.generators import save_generator as save_model
     from choreo.generators.gendance import GenDance
     from choreo.styles import fit_style

@@ -11,15 +11,15 @@ import numpy as np
 import pytest
 import torch
 
-from choreo.config import ModelConfig
+from choreo.generators.gendance.config import ModelConfig
 from choreo.constants import MUSIC_INPUT_DIM
 from choreo.errors import ModelError
 from choreo.conditioning import MusicInput, raw_music_input, rhythm_channels
 from choreo.generators import load_generator as load_model, save_generator as save_model
 from choreo.generators.gendance import GenDance
-from choreo.nn.music import MusicEncoder
-from choreo.nn.pose_vae import PoseVAE, kl_to_standard_normal
-from choreo.nn.style import contrastive_loss
+from choreo.generators.gendance.nets.music import MusicEncoder
+from choreo.generators.gendance.nets.pose_vae import PoseVAE, kl_to_standard_normal
+from choreo.style_encoder.network import contrastive_loss
 
 
 @pytest.fixture(scope="module")
@@ -175,7 +175,7 @@ def test_load_model_refuses_bad_files(tmp_path):
 
 
 def test_motion_energy_loss_is_phase_free_and_punishes_freezing():
-    from choreo.losses import motion_energy_loss
+    from choreo.generators.gendance.losses import motion_energy_loss
 
     t = torch.arange(61, dtype=torch.float32)[None, :, None] / 30
     target = torch.sin(2 * np.pi * 2 * t).expand(2, 61, 42).contiguous()
@@ -188,7 +188,7 @@ def test_motion_energy_loss_is_phase_free_and_punishes_freezing():
 
 
 def test_beat_accent_loss_is_zero_for_stops_on_the_beat_and_one_for_steady_motion():
-    from choreo.losses import beat_accent_loss
+    from choreo.generators.gendance.losses import beat_accent_loss
 
     frames = 120
     beats = torch.zeros(3, frames)
@@ -209,7 +209,7 @@ def test_beat_accent_loss_is_zero_for_stops_on_the_beat_and_one_for_steady_motio
 
 
 def test_contrastive_loss_between_two_sets_by_hand():
-    from choreo.nn.style import contrastive_loss_between
+    from choreo.style_encoder.network import contrastive_loss_between
 
     a = torch.tensor([[0.0, 0.0], [3.0, 0.0]])
     b = torch.tensor([[0.0, 1.0], [1.0, 0.0], [10.0, 0.0]])
@@ -224,7 +224,7 @@ def test_contrastive_loss_between_two_sets_by_hand():
 
 @pytest.mark.parametrize("film", [False, True], ids=["paper", "film"])
 def test_numpy_rollout_equals_the_torch_forward_pass(film):
-    from choreo.nn.generator import DanceGenerator, rollout_numpy
+    from choreo.generators.gendance.nets.generator import DanceGenerator, rollout_numpy
 
     torch.manual_seed(3)
     generator = DanceGenerator(16, 8, 42, 24, 2, film=film).eval()
@@ -241,7 +241,7 @@ def test_numpy_rollout_equals_the_torch_forward_pass(film):
 
 
 def test_film_makes_the_generator_depend_on_style_and_starts_neutral():
-    from choreo.nn.generator import DanceGenerator
+    from choreo.generators.gendance.nets.generator import DanceGenerator
 
     torch.manual_seed(4)
     generator = DanceGenerator(16, 8, 42, 24, 2, film=True).eval()
@@ -257,7 +257,7 @@ def test_film_makes_the_generator_depend_on_style_and_starts_neutral():
 
 
 def test_beat_accent_loss_target_counts_only_the_excess():
-    from choreo.losses import beat_accent_loss
+    from choreo.generators.gendance.losses import beat_accent_loss
 
     beats = torch.zeros(1, 60)
     beats[:, 5::15] = 1
@@ -267,7 +267,7 @@ def test_beat_accent_loss_target_counts_only_the_excess():
 
 
 def test_pose_spread_loss_is_phase_free_and_punishes_small_movement():
-    from choreo.losses import pose_spread_loss
+    from choreo.generators.gendance.losses import pose_spread_loss
 
     t = torch.arange(61, dtype=torch.float32)[None, :, None] / 30
     target = torch.sin(2 * np.pi * t).expand(2, 61, 42).contiguous()

@@ -372,7 +372,7 @@ def test_render_over_draws_the_clip_on_its_video_with_its_sound(both_dancers, tm
 def test_a_video_in_a_training_folder_is_a_music_paired_clip(both_dancers, cache, tmp_path, monkeypatch):
     import os
 
-    from choreo.config import tiny_train_config
+    from choreo.generators.gendance.config import tiny_train_config
     from choreo.data import TrainingData
 
     monkeypatch.setenv("CHOREO_CACHE_DIR", str(cache))

@@ -208,9 +208,9 @@ def test_start_pose_of_the_nearest_style(trained, pack):
 
 
 def test_extra_records_the_shared_train_config(trained):
-    """extra["train_config"] is a choreo TrainConfig (what benchmarks/evaluate_model.py rebuilds its data with)."""
-    from choreo.config import TrainConfig
+    """extra["train_config"] is the shared DataConfig (what benchmarks/evaluate_model.py rebuilds its data with)."""
+    from choreo.data import DataConfig
 
     generator, _, cfg = trained
-    assert TrainConfig.from_dict(dict(generator.extra["train_config"])) == DATA_CONFIG
+    assert DataConfig.from_dict(dict(generator.extra["train_config"])) == DATA_CONFIG
     assert generator.extra["tokens_train_config"]["prior_steps"] == cfg.prior_steps

@@ -14,12 +14,12 @@ import torch
 from typer.testing import CliRunner
 
 from choreo.cli import app
-from choreo.config import ModelConfig, tiny_train_config
+from choreo.generators.gendance.config import ModelConfig, tiny_train_config
 from choreo.data import TrainingData
 from choreo.errors import ModelError, OutputError
 from choreo.generators import load_generator as load_model
 from choreo.generators.gendance import GenDance
-from choreo.train import train
+from choreo.generators.gendance.train import train
 
 TINY = ModelConfig.tiny()
 TRAIN = replace(tiny_train_config(), vae_steps=20, eval_every=0, log_every=5, yaw_degrees=(0.0,))
@@ -133,7 +133,7 @@ def test_bad_train_options_and_unusable_data_leave_no_run_folder(tmp_path):
 
 
 def test_named_configs_and_the_json_base_default(tmp_path):
-    from choreo.config import ModelConfig, from_file, named_config
+    from choreo.generators.gendance.config import ModelConfig, from_file, named_config
 
     assert named_config("choreo").model == ModelConfig.choreo() and named_config("paper").model == ModelConfig()
     assert ModelConfig.choreo().style_film and not ModelConfig().style_film

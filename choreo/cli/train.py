@@ -43,9 +43,9 @@ def train_command(
     """
     import dataclasses
 
-    from ..config import named_config
+    from ..generators.gendance.config import named_config
     from ..errors import ChoreoError
-    from ..train import train
+    from ..generators.gendance.train import train
 
     if epochs is not None and steps is not None:
         raise ChoreoError("give --epochs or --steps, not both")

@@ -3,7 +3,7 @@
 =============  ========================================================================================
 family         what it is
 =============  ========================================================================================
-``gendance``   the paper's autoregressive LSTM (``gendance.GenDance``): shipped as gendance-v1 / -v2
+``gendance``   the paper's autoregressive LSTM (``gendance.GenDance``, its own package): gendance-v1 / -v2
 ``baseline``   a random real window of the style (``baseline.BaselineGenerator``): the yardstick
 ``graph``      real coach moves chosen by the style embedding, re-timed to the beats (``graph.GraphGenerator``)
 ``tokens``     VQ-VAE motion tokens + a transformer prior with style guidance (``tokens.TokensGenerator``)

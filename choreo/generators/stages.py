@@ -7,7 +7,7 @@ loss is computed); :func:`run_stage` runs it. The loop knows no family. A stage 
 at its step and a finished one is skipped (its final evaluation is returned from the file).
 
 Used by the tokens family (tokenizer, then prior). The paper's GenDance keeps its own loop in
-``choreo.train`` (distributed training, scheduled sampling, exact resume of its random streams); the
+``choreo.generators.gendance.train`` (distributed training, scheduled sampling, exact resume of its random streams); the
 motion graph has no gradient stage (its style encoder: ``choreo.style_encoder.train_style_encoder``).
 """
 

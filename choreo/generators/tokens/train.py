@@ -25,7 +25,7 @@ import numpy as np
 import torch
 import torch.nn.functional as F
 
-from ...config import TrainConfig
+from ...data import DataConfig
 from ...constants import HAS_AUDIO, NUM_AUDIO_FEATURES
 from ...errors import ChoreoError
 from ...style_encoder import StyleEncoder, load_encoder
@@ -36,7 +36,7 @@ from .family import POSE_BANK, TokensConfig, TokensGenerator
 
 # augmentation of the shared sampler, without its x/y shift: a token should not spend its bits on where
 # the (root-centred) figure stands; mirror, camera yaw and a little scale remain
-DATA_CONFIG = TrainConfig(shift_jitter=0.0, scale_jitter=0.03)
+DATA_CONFIG = DataConfig(shift_jitter=0.0, scale_jitter=0.03)
 
 
 @dataclass(frozen=True)

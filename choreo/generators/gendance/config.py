@@ -2,32 +2,20 @@
 
 ``ModelConfig()`` is the paper's model (section 5.1); ``ModelConfig.tiny()`` is the same code with tiny
 sizes, for tests and smoke runs. ``TrainConfig`` holds everything the paper leaves open (window length,
-batch, optimiser, scheduled sampling, augmentation). Both load from JSON with ``from_file`` so that
+batch, optimiser, scheduled sampling, augmentation); its window and augmentation fields are the shared
+``choreo.data.DataConfig``'s. Both load from JSON with ``from_file`` so that
 ``choreo train --config FILE`` can override any field.
 """
 
 from __future__ import annotations
 
-import dataclasses
 import json
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
 
-from .errors import ChoreoError
-
-
-def _from_dict(cls, values: dict[str, Any], source: str):
-    names = {f.name for f in dataclasses.fields(cls)}
-    unknown = sorted(set(values) - names)
-    if unknown:
-        raise ChoreoError(f"{source}: unknown {cls.__name__} field(s) {', '.join(unknown)} (known: {', '.join(sorted(names))})")
-    base = asdict(cls())
-    base.update(values)
-    for key, value in list(base.items()):  # JSON has lists where the dataclass has tuples
-        if isinstance(value, list):
-            base[key] = tuple(value)
-    return cls(**base)
+from ...data import DataConfig, dataclass_from_dict as _from_dict
+from ...errors import ChoreoError
 
 
 @dataclass(frozen=True)
@@ -116,10 +104,10 @@ class ModelConfig:
 
 
 @dataclass(frozen=True)
-class TrainConfig:
-    """How the model is trained. The paper is silent on all of this; see the README for why these values."""
+class TrainConfig(DataConfig):
+    """How GenDance is trained: the training windows (``DataConfig``'s fields) plus the loop's settings. The
+    paper is silent on all of this; see the README for why these values."""
 
-    window: int = 120  # frames per training window (4 s); also the style reference length
     batch_size: int = 32  # windows per optimiser step (per process under torchrun)
     lr: float = 1e-3  # AdamW learning rate (cosine decay to lr_min over the run after warmup)
     lr_min: float = 1e-5
@@ -130,18 +118,10 @@ class TrainConfig:
     teacher_forcing_start: float = 0.5  # probability to feed the true previous pose at step 0 of training...
     teacher_forcing_end_frac: float = 0.3  # ...decaying linearly to 0 at this fraction of the run (free-running after)
     detach_feedback: bool = False  # detach the fed-back prediction (the authors' demo does); False = BPTT through it
-    style_balance: float = 0.3  # style sampling weight = frames**style_balance (0 uniform over styles, 1 by length)
-    mirror_prob: float = 0.5  # augmentation: mirror left/right
-    yaw_degrees: tuple[float, ...] = (-30.0, -15.0, 0.0, 15.0, 30.0)  # augmentation: camera yaws of 3D clips
-    scale_jitter: float = 0.05  # augmentation: uniform scale factor 1 +- this
-    shift_jitter: float = 0.05  # augmentation: uniform x/y offset +- this (model units, torso ~ 1)
     use_contrastive: bool = True  # False = the "no contrastive loss" ablation (paper Table 2)
-    use_music_less_clips: bool = True  # False = drop clips with neither audio nor beats (ablation)
     vae_steps: int = 1000  # pre-training steps of the initial-pose VAE
     vae_batch: int = 256
     vae_lr: float = 2e-3
-    test_fraction: float = 0.2  # the last 20 % of every clip is the held-out test split
-    align_dwm: bool = True  # check and correct the Dance-with-Melody music offsets (choreo.data.check_alignment)
     checkpoint_minutes: float = 3.0  # write a checkpoint at least this often
     log_every: int = 25  # steps between log lines
     eval_every: int = 250  # steps between held-out losses (free-running, on fixed test-split windows)

@@ -25,12 +25,12 @@ from typing import Callable, Optional
 import numpy as np
 import torch
 
+from ...data import TrainingData
+from ...errors import ChoreoError, DataError, ModelError, OutputError
+from ...io_utils import atomic_path
+from ..base import save_generator
 from .config import ModelConfig, TrainConfig
-from .data import TrainingData
-from .errors import ChoreoError, DataError, ModelError, OutputError
-from .io_utils import atomic_path
-from .generators.base import save_generator
-from .generators.gendance import GenDance
+from .model import GenDance
 
 CHECKPOINT_VERSION = 2  # 2: the model inside is a format-2 generator payload (choreo.generators.base)
 CHECKPOINT = "checkpoint.pt"
@@ -143,6 +143,11 @@ class RunLog:
 
 
 # ------------------------------------------------------------------------------------------- train
+def all_train_poses(data: TrainingData) -> np.ndarray:
+    """Every train-split pose of every view (N, 42): the initial-pose VAE's training set."""
+    return np.concatenate([v[: c.train_end] for c in data.clips for v in c.poses.values()])
+
+
 def pretrain_vae(model: GenDance, poses: np.ndarray, config: TrainConfig, seed: int, on_step=None) -> dict:
     """Fit the initial-pose VAE on single poses (N, 42) model space (Eq. 3). Returns the last losses."""
     vae = model.pose_vae
@@ -289,7 +294,7 @@ def train(
         model.set_statistics(*data.statistics())
         t0 = time.time()
         vae_losses = pretrain_vae(
-            model, data.all_train_poses(), train_config, seed,
+            model, all_train_poses(data), train_config, seed,
             on_step=lambda s, l: emit("vae", {"step": s + 1, "total": train_config.vae_steps, "losses": l}),
         )
         log.line(f"initial-pose VAE: {train_config.vae_steps} steps in {time.time() - t0:.1f}s, {json.dumps(vae_losses)}")

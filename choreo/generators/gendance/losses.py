@@ -1,14 +1,14 @@
-"""Losses that any generator family may use: phase-free motion energy and pose spread, the beat accent.
+"""GenDance's losses beyond the paper's: phase-free motion energy and pose spread, the beat accent.
 
 All take model-space pose sequences flattened to (B, T, 42) (``choreo.constants.POSE_DIM``).
-The contrastive loss of the style learner (Eq. 2) lives with it, in ``choreo.nn.style``.
+The contrastive loss of the style learner (Eq. 2) lives with it, in ``choreo.style_encoder.network``.
 """
 
 from __future__ import annotations
 
 import torch
 
-from .constants import NUM_JOINTS
+from ...constants import NUM_JOINTS
 
 
 def motion_energy_loss(predicted: torch.Tensor, target: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:

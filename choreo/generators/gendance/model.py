@@ -1,6 +1,6 @@
 """The paper's family: GenDance (style learner, music encoder, autoregressive LSTM, initial-pose VAE).
 
-Training calls ``forward(batch)`` for the loss terms (``choreo.train`` runs it); inference is the
+Training calls ``forward(batch)`` for the loss terms (``choreo.generators.gendance.train`` runs it); inference is the
 family's :meth:`GenDance.generate` (the ``choreo.generators.base.Generator`` interface), one continuous
 numpy LSTM roll-out over the whole song. The style encoder is the model's own style learner, trained
 jointly (:attr:`GenDance.style_encoder`).
@@ -21,17 +21,17 @@ import numpy as np
 import torch
 from torch import nn
 
-from ..conditioning import raw_music_input
-from ..config import ModelConfig
-from ..constants import BEAT_CHANNEL, HAS_AUDIO, MUSIC_INPUT_DIM, NUM_AUDIO_FEATURES, NUM_JOINTS, POSE_DIM
-from ..errors import ModelError
-from ..losses import beat_accent_loss, motion_energy_loss, pose_spread_loss
-from ..nn.generator import DanceGenerator, rollout_numpy
-from ..nn.music import MusicEncoder
-from ..nn.pose_vae import PoseVAE
-from ..nn.style import StyleLearner, contrastive_loss, contrastive_loss_between
-from ..style_encoder import EncoderConfig, StyleEncoder
-from .base import CHECKPOINT_FORMAT_VERSION, UsesStyleEncoder, check_length, check_strength, checked_embedding, register_family
+from ...conditioning import raw_music_input
+from ...constants import BEAT_CHANNEL, HAS_AUDIO, MUSIC_INPUT_DIM, NUM_AUDIO_FEATURES, NUM_JOINTS, POSE_DIM
+from ...errors import ModelError
+from ...style_encoder import EncoderConfig, StyleEncoder
+from ...style_encoder.network import StyleLearner, contrastive_loss, contrastive_loss_between
+from ..base import CHECKPOINT_FORMAT_VERSION, UsesStyleEncoder, check_length, check_strength, checked_embedding, register_family
+from .config import ModelConfig
+from .losses import beat_accent_loss, motion_energy_loss, pose_spread_loss
+from .nets.generator import DanceGenerator, rollout_numpy
+from .nets.music import MusicEncoder
+from .nets.pose_vae import PoseVAE
 
 # ModelConfig fields newer than the first shipped model, with the value at which each changes nothing: at
 # that value a field stays out of the fingerprint, so adding an option never orphans existing style files.
@@ -58,7 +58,7 @@ class GenDance(UsesStyleEncoder, nn.Module):
             config.d_model, config.style_gru_units, POSE_DIM, config.lstm_units, config.lstm_layers, film=config.style_film
         )
         self.pose_vae = PoseVAE(POSE_DIM, config.vae_hidden, config.vae_latent)
-        # Data statistics, set once from the training set (choreo.train) and saved with the weights.
+        # Data statistics, set once from the training set (gendance.train) and saved with the weights.
         self.register_buffer("music_mean", torch.zeros(NUM_AUDIO_FEATURES))
         self.register_buffer("music_std", torch.ones(NUM_AUDIO_FEATURES))
         self.register_buffer("pose_mean", torch.zeros(POSE_DIM))
@@ -222,7 +222,7 @@ class GenDance(UsesStyleEncoder, nn.Module):
     ) -> np.ndarray:
         """A dance for the whole song: ``music`` (``.features`` (T, 36), ``.beat_times`` s), style
         embedding (D,), init pose (21, 2) model space or None (sampled from the VAE with ``seed``) ->
-        poses (T, 21, 2) model space. One continuous LSTM roll-out (``choreo.nn.generator.rollout_numpy``,
+        poses (T, 21, 2) model space. One continuous LSTM roll-out (``nets.generator.rollout_numpy``,
         the same maths as the training forward pass): no window boundaries for any T.
         ``style_strength`` scales the embedding (0: no style embedding, as in the paper's ablation).
         ``progress(done_frames, total_frames)`` is called now and then if given."""

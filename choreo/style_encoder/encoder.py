@@ -24,9 +24,9 @@ import numpy as np
 import torch
 from torch import nn
 
-from .constants import NUM_JOINTS, POSE_DIM
-from .errors import ModelError
-from .nn.style import StyleLearner, contrastive_loss
+from ..constants import NUM_JOINTS, POSE_DIM
+from ..errors import ModelError
+from .network import StyleLearner, contrastive_loss
 
 ENCODER_FORMAT_VERSION = 1
 
