@@ -67,6 +67,7 @@ def main() -> None:
     import cv2
 
     import choreo.video as render
+    from choreo.video import draw
 
     poses, song, what = dance_and_song()
     size = (640, 480)
@@ -83,7 +84,7 @@ def main() -> None:
             cv2.cvtColor(canvas, cv2.COLOR_BGR2YUV_I420)
 
     def draw_incremental():  # what render_video does: only the box around the figure is redrawn
-        for _ in render._video_frames(pixels, size, render._colors(None), render.DEFAULT_BACKGROUND, 3, fit.head_radius_px):
+        for _ in draw._video_frames(pixels, size, draw._colors(None), render.DEFAULT_BACKGROUND, 3, fit.head_radius_px):
             pass
 
     configs = [("draw + I420 of whole frames (no encoding)", draw_only, None),

@@ -14,6 +14,7 @@ from typer.testing import CliRunner
 from choreo import export as E
 from choreo import skeleton
 from choreo.cli import app
+from choreo.export import openpose_json
 from choreo.motion_io import read_motion
 
 runner = CliRunner()
@@ -308,7 +309,7 @@ def test_a_folder_is_complete_or_absent_and_needs_force(tmp_path, monkeypatch):
         E.export_dance(npy, "openpose-json", out)
 
     calls = {"n": 0}
-    real = E._triples
+    real = openpose_json._triples
 
     def failing(*a):
         calls["n"] += 1
@@ -316,7 +317,7 @@ def test_a_folder_is_complete_or_absent_and_needs_force(tmp_path, monkeypatch):
             raise KeyboardInterrupt
         return real(*a)
 
-    monkeypatch.setattr(E, "_triples", failing)
+    monkeypatch.setattr(openpose_json, "_triples", failing)
     with pytest.raises(KeyboardInterrupt):
         E.export_dance(npy, "openpose-json", out, force=True)
     monkeypatch.undo()

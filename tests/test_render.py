@@ -14,6 +14,7 @@ import pytest
 from typer.testing import CliRunner
 
 import choreo.video as render
+from choreo.video import draw, encode, soundtrack
 from choreo import skeleton as sk
 from choreo.cli import app
 from choreo.errors import AudioError, MotionError, OutputError
@@ -209,7 +210,7 @@ def test_follow_keeps_a_travelling_dancer_large(shared_data, tmp_path):
     """A ballroom clip travels across the floor: fitted whole it is small, followed it fills the frame."""
     poses = read_motion(shared_data / "coach-v1/rumba/dwm-rumba-05.npz").poses
     whole = render.fit_frame(poses, (640, 480))
-    followed = render.fit_frame(render._following(poses, 30.0, True), (640, 480))
+    followed = render.fit_frame(draw._following(poses, 30.0, True), (640, 480))
     assert followed.head_radius_px > 2 * whole.head_radius_px  # pixels per torso length
     sheet = render.render_sheet(poses, tmp_path / "followed.png", n=6, follow=True)
     assert cv2.imread(str(sheet)).shape == (240, 1200, 3)
@@ -300,7 +301,7 @@ def test_incremental_frames_are_the_bytes_of_a_full_redraw(dance):
     pixels[20:30] += np.linspace(0, 260, 10)[:, None, None]  # walks out of the frame to the right
     pixels[30:33] -= 400  # entirely outside (up-left)
     expected = _full_redraw_i420(pixels, size, fit.head_radius_px)
-    got = [f.copy() for f in render._video_frames(pixels, size, render._colors(None), render.DEFAULT_BACKGROUND, 3, fit.head_radius_px)]
+    got = [f.copy() for f in draw._video_frames(pixels, size, draw._colors(None), render.DEFAULT_BACKGROUND, 3, fit.head_radius_px)]
     assert len(got) == len(expected) == FRAMES
     bad = [t for t in range(FRAMES) if not np.array_equal(got[t], expected[t])]
     assert bad == []
@@ -310,8 +311,8 @@ def test_x264_presets_are_checked_and_the_default_is_the_stick_tuning(dance, tmp
     with pytest.raises(OutputError, match="unknown x264 preset"):
         render.render_video(dance, tmp_path / "a.mp4", preset="warp")
     assert not (tmp_path / "a.mp4").exists()
-    assert render._x264_args("stick") == ["-preset", "ultrafast", "-x264-params", render.STICK_X264]
-    assert render._x264_args("veryfast") == ["-preset", "veryfast"]
+    assert encode._x264_args("stick") == ["-preset", "ultrafast", "-x264-params", render.STICK_X264]
+    assert encode._x264_args("veryfast") == ["-preset", "veryfast"]
     out = render.render_video(dance, tmp_path / "b.mp4", preset="veryfast")
     assert imageio_ffmpeg.count_frames_and_secs(str(out))[0] == FRAMES
 
@@ -409,7 +410,7 @@ def test_soundtrack_errors_are_one_line_and_leave_nothing(tmp_path, monkeypatch)
     good = tmp_path / "good.wav"
     _click_song(good, 3.0)
     # ffmpeg failing on a song it could open (here: settings it refuses): one line when the video needs it
-    monkeypatch.setattr(render, "_aac", lambda stream: ["-c:a", "aac", "-b:a", "not-a-bitrate"])
+    monkeypatch.setattr(soundtrack, "_aac", lambda stream: ["-c:a", "aac", "-b:a", "not-a-bitrate"])
     with pytest.raises(AudioError, match=r"good\.wav: cannot encode the soundtrack \(.+\)$"), render.Soundtrack(good) as track:
         render.render_video(_moving_dance(60), tmp_path / "x.mp4", music=track, parts=1)
     monkeypatch.undo()
@@ -422,8 +423,8 @@ def test_soundtrack_errors_are_one_line_and_leave_nothing(tmp_path, monkeypatch)
 
 def test_a_mono_song_gets_a_mono_bitrate(tmp_path):
     """96 kb/s for mono (the encoder makes no more of it), 160 kb/s otherwise."""
-    assert render._aac("pcm_s16le ([1][0][0][0] / 0x0001), 22050 Hz, mono, s16, 352 kb/s")[-1] == "96k"
-    assert render._aac("vorbis, 44100 Hz, stereo, fltp, 112 kb/s")[-1] == "160k"
+    assert soundtrack._aac("pcm_s16le ([1][0][0][0] / 0x0001), 22050 Hz, mono, s16, 352 kb/s")[-1] == "96k"
+    assert soundtrack._aac("vorbis, 44100 Hz, stereo, fltp, 112 kb/s")[-1] == "160k"
     _click_song(tmp_path / "mono.wav", 3.0)
     assert "mono" in render.probe_audio(tmp_path / "mono.wav")
 
