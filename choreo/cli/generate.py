@@ -173,7 +173,7 @@ def _checked_styles(api, style, mix, model, quiet) -> list:
     dirs = api.style_dirs(model)  # an unknown --model fails here too
     specs = []
     for text in _style_specs(style, mix):
-        spec = parse_mix(text) if api._is_mix(text) else text
+        spec = parse_mix(text) if api.is_mix(text) else text
         for name in [n for n, _ in spec] if isinstance(spec, list) else [spec]:
             Style.load(resolve_style(name, dirs))  # "unknown style 'lockng' (did you mean 'locking'? ...)"
         spec = api.canonical_style(spec, model)  # "Hip-Hop" -> "hiphop": file names say the style's name
