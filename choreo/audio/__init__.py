@@ -24,8 +24,8 @@ so it lines up one-to-one with dance frame t. A song of ``n`` samples at rate ``
 
 Modules (each says why its choices were made): ``frames`` (the sample rate, hop and frame count every
 song is put on), ``decode`` (:func:`load_audio`: soundfile and ffmpeg, streamed and resampled) and
-``features`` (:func:`music_features`, :class:`MusicFeatures`, :func:`extract_music`, :func:`add_harmony`, the channel
-constants). Everything is importable from ``choreo.audio`` itself; the tuning constants
+``features`` (:func:`music_features`, :func:`extract_music`, :func:`add_harmony`, the analysis constants),
+``music_file`` (the channel layout and :class:`MusicFeatures`, the ``.music.npz`` file). Everything is importable from ``choreo.audio`` itself; the tuning constants
 (``CHUNK_SECONDS``, ...) are read from ``choreo.audio.features``, so set them there.
 """
 
@@ -41,8 +41,6 @@ from .features import (
     CHROMA_OCTAVES,
     CHUNK_SECONDS,
     CONTEXT_SECONDS,
-    FEATURE_NAMES,
-    FORMAT_VERSION,
     MFCC,
     N_FFT,
     N_MELS,
@@ -67,6 +65,7 @@ from .features import (
     music_features,
 )
 from .frames import FPS, HOP_LENGTH, SAMPLE_RATE, frames_for_duration
+from .music_file import FEATURE_NAMES, FORMAT_VERSION
 
 __all__ = [
     "FPS",
