@@ -196,6 +196,23 @@ def _clip_entry(clip: dict) -> dict:
     return entry
 
 
+def is_clip_entry(clip: Any) -> bool:
+    """Whether ``clip`` is a coach clip as a style records it: a dict with a str name and sha256."""
+    return isinstance(clip, dict) and isinstance(clip.get("name"), str) and isinstance(clip.get("sha256"), str)
+
+
+def style_from_parts(name: str, mean: np.ndarray, cov: np.ndarray, mean_attention: np.ndarray, mean_embedding: np.ndarray | None,
+                     n_windows: int, clips: Sequence[dict], model_fingerprint: str, description: str, fit_info: dict,
+                     **rest: Any) -> Style:
+    """The one way a :class:`Style` is built from its parts (by fitting, mixing and reading a file): its shape
+    (heads, prototypes) is that of ``mean_attention (H, P)``, each clip is kept as its file entry
+    (:func:`_clip_entry`); ``rest``: ``format_version``, ``moves``."""
+    heads, prototypes = np.shape(mean_attention)
+    return Style(name=name, mean=mean, cov=cov, heads=heads, prototypes=prototypes, mean_attention=mean_attention,
+                 mean_embedding=mean_embedding, n_windows=n_windows, clips=[_clip_entry(c) for c in clips],
+                 model_fingerprint=model_fingerprint, description=description, fit_info=fit_info, **rest)  # fmt: skip
+
+
 # ----------------------------------------------------------------------------------------------------
 # Fitting and mixing
 # ----------------------------------------------------------------------------------------------------
@@ -318,27 +335,13 @@ def fit_style(
         if not np.isfinite(embeddings).all():
             raise StyleError(f"{what}: embeddings hold NaN or infinite values")
         mean_embedding = embeddings.mean(axis=0)
-    clip_list = []
     for clip in clips:
-        if not (isinstance(clip, dict) and isinstance(clip.get("name"), str) and isinstance(clip.get("sha256"), str)):
+        if not is_clip_entry(clip):
             raise StyleError(f"{what}: each clip must be {{'name': str, 'sha256': str}}, got {clip!r}")
-        clip_list.append(_clip_entry(clip))
     coords = to_log_ratio(attention)  # (N, K)
     cov, info = regularised_covariance(coords, shrinkage, min_variance)
-    return Style(
-        name=name,
-        mean=coords.mean(axis=0),
-        cov=cov,
-        heads=heads,
-        prototypes=prototypes,
-        mean_attention=attention.mean(axis=0),
-        mean_embedding=mean_embedding,
-        n_windows=n,
-        clips=clip_list,
-        model_fingerprint=model_fingerprint,
-        description=description,
-        fit_info=info,
-    )
+    return style_from_parts(name, coords.mean(axis=0), cov, attention.mean(axis=0), mean_embedding, n, list(clips), model_fingerprint,
+                            description, info)  # fmt: skip
 
 
 def mix(
@@ -398,21 +401,10 @@ def mix(
             if key not in seen:
                 seen.add(key)
                 clips.append(dict(clip))
-    return Style(
-        name=name or label,
-        mean=mean,
-        cov=cov,
-        heads=first.heads,
-        prototypes=first.prototypes,
-        mean_attention=mean_attention,
-        mean_embedding=mean_embedding,
-        n_windows=sum(s.n_windows for s, _ in parts),
-        clips=clips,
-        model_fingerprint=first.model_fingerprint,
-        description=description if description is not None else f"mix of {label}",
-        fit_info={"rule": "blend: weighted mean and weighted covariance in ILR space",
-                  "parts": [{"name": s.name, "weight": wi} for s, wi in parts]},
-    )
+    fit_info = {"rule": "blend: weighted mean and weighted covariance in ILR space",
+                "parts": [{"name": s.name, "weight": wi} for s, wi in parts]}  # fmt: skip
+    return style_from_parts(name or label, mean, cov, mean_attention, mean_embedding, sum(s.n_windows for s, _ in parts), clips,
+                            first.model_fingerprint, description if description is not None else f"mix of {label}", fit_info)  # fmt: skip
 
 
 def parse_mix(text: str) -> list[tuple[str, float]]:

@@ -17,7 +17,7 @@ from typing import Any, Iterable
 import numpy as np
 
 from ..errors import StyleError
-from .gaussian import LOG_RATIO, SIMPLEX_TOLERANCE, STYLE_FORMAT_VERSION, WEIGHT_FLOOR, Style, _clip_entry
+from .gaussian import LOG_RATIO, SIMPLEX_TOLERANCE, STYLE_FORMAT_VERSION, WEIGHT_FLOOR, Style, is_clip_entry, style_from_parts
 
 STYLE_FORMAT = "choreo-style"  # the "format" field of every style file
 
@@ -161,9 +161,7 @@ def _style_from_dict(data: Any, source: str) -> Style:
         if mean_embedding.ndim != 1 or not np.isfinite(mean_embedding).all():
             raise _fail(source, "malformed style file: 'mean_embedding' must be a list of finite numbers or null")
     clips = data.get("clips", [])
-    if not isinstance(clips, list) or not all(
-        isinstance(c, dict) and isinstance(c.get("name"), str) and isinstance(c.get("sha256"), str) for c in clips
-    ):
+    if not isinstance(clips, list) or not all(is_clip_entry(c) for c in clips):
         raise _fail(source, "malformed style file: 'clips' must be a list of {\"name\", \"sha256\"} objects")
     fit_info = data.get("fit_info", {})
     if not isinstance(fit_info, dict):
@@ -172,22 +170,8 @@ def _style_from_dict(data: Any, source: str) -> Style:
     if not isinstance(moves, list):
         raise _fail(source, "malformed style file: 'moves' must be a list")
     moves = _decode_moves(moves, source)
-    return Style(
-        name=data["name"],
-        mean=mean,
-        cov=cov,
-        heads=heads,
-        prototypes=prototypes,
-        mean_attention=mean_attention,
-        mean_embedding=mean_embedding,
-        n_windows=n_windows,
-        clips=[_clip_entry(c) for c in clips],
-        model_fingerprint=data["model_fingerprint"],
-        description=description,
-        fit_info=fit_info,
-        format_version=version,
-        moves=moves,
-    )
+    return style_from_parts(data["name"], mean, cov, mean_attention, mean_embedding, n_windows, clips, data["model_fingerprint"],
+                            description, fit_info, format_version=version, moves=moves)  # fmt: skip
 
 
 MAX_MOVE_FRAMES = 30 * 60 * 30  # 30 minutes at 30 fps: what a style file's moves may expand to, in all
