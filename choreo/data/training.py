@@ -1,103 +1,28 @@
 """Training data: aligned (music input, poses) windows of coach clips, style labels and reference windows.
 
-A training directory is either the coach pack (``manifest.json`` naming each clip's style, audio and
-``audio_offset_s``) or a plain layout made by hand: ``DATA/<style>/<clip>.<motion>`` with an optional
-``<clip>.<audio>`` of the same stem (offset 0).
-
 Every clip is read once, turned into model space (3D clips once per augmentation yaw, before projection),
 and its music input (T, 41) is built frame-aligned with its poses (choreo.conditioning.raw_music_input):
 audio features where the clip has audio, rhythm channels from beat times where it has beats, zeros
-otherwise. Extracted music features are cached by file hash.
-
-Hold-out split used by everyone: the LAST ``test_fraction`` (20 %) of every clip's frames is the test
-split, never trained on (``split_point``). Windows come from one split only.
-
-Alignment (``check_alignment``): for clips with audio, the motion beats (local minima of the smoothed
-mean joint speed) are placed on the song's beat grid; the circular mean of their phases is the offset
-error and its resultant length says how consistent it is; the joint speed folded on the beat grid gives
-the phase where the dance is slowest, measured on 6 parts of the clip. Offsets are corrected only where
-the parts agree and the beat-locked modulation is clear (see ``check_alignment``).
+otherwise (the clips: ``sources``; their music offsets checked: ``align``). Windows come from one split
+only (``config.split_point``).
 """
 
 from __future__ import annotations
 
-import dataclasses
-import hashlib
-import json
-from dataclasses import asdict, dataclass
+from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Callable, Optional
+from typing import Callable, Optional
 
 import numpy as np
 
-from . import skeleton
-from .conditioning import raw_music_input, regular_beats
-from .constants import FPS, HAS_AUDIO, MUSIC_INPUT_DIM, NUM_AUDIO_FEATURES, POSE_DIM
-from .errors import ChoreoError, DataError
-from .metrics import beat_phase, motion_beats
-from .motion_io import find_motion_inputs, read_motion
-
-AUDIO_EXTENSIONS = (".wav", ".flac", ".mp3", ".ogg", ".m4a", ".aac", ".opus")
-ALIGN_SEGMENTS = 6  # parts of a clip whose slow phases must agree before an offset is corrected
-ALIGN_MIN_CONSISTENCY = 0.75  # resultant length of the parts' slow phases needed
-ALIGN_MIN_DEPTH = 0.05  # first-harmonic depth of the beat-folded speed needed
-
-
-@dataclass(frozen=True)
-class DataConfig:
-    """How the training windows are cut and augmented: read by every family's training (GenDance's
-    ``TrainConfig`` extends it with its loop's settings)."""
-
-    window: int = 120  # frames per training window (4 s); also the style reference length
-    style_balance: float = 0.3  # style sampling weight = frames**style_balance (0 uniform over styles, 1 by length)
-    mirror_prob: float = 0.5  # augmentation: mirror left/right
-    yaw_degrees: tuple[float, ...] = (-30.0, -15.0, 0.0, 15.0, 30.0)  # augmentation: camera yaws of 3D clips
-    scale_jitter: float = 0.05  # augmentation: uniform scale factor 1 +- this
-    shift_jitter: float = 0.05  # augmentation: uniform x/y offset +- this (model units, torso ~ 1)
-    use_music_less_clips: bool = True  # False = drop clips with neither audio nor beats (ablation)
-    test_fraction: float = 0.2  # the last 20 % of every clip is the held-out test split
-    align_dwm: bool = True  # check and correct the Dance-with-Melody music offsets (check_alignment)
-
-    @classmethod
-    def from_dict(cls, values: dict[str, Any], source: str = "data config") -> "DataConfig":
-        return dataclass_from_dict(cls, values, source)
-
-
-def dataclass_from_dict(cls, values: dict[str, Any], source: str):
-    """A frozen config dataclass from JSON values: unknown fields refused by name, lists read as tuples."""
-    names = {f.name for f in dataclasses.fields(cls)}
-    unknown = sorted(set(values) - names)
-    if unknown:
-        raise ChoreoError(f"{source}: unknown {cls.__name__} field(s) {', '.join(unknown)} (known: {', '.join(sorted(names))})")
-    base = asdict(cls())
-    base.update(values)
-    for key, value in list(base.items()):  # JSON has lists where the dataclass has tuples
-        if isinstance(value, list):
-            base[key] = tuple(value)
-    return cls(**base)
-
-
-def split_point(n_frames: int, test_fraction: float = 0.2) -> int:
-    """Frames [0, split_point) are the train split, [split_point, n_frames) the held-out test split."""
-    return int(round(n_frames * (1.0 - test_fraction)))
-
-
-@dataclass
-class Alignment:
-    """Result of checking one clip's music offset against its dance."""
-
-    clip: str
-    period_s: float  # median beat period of the song
-    motion_beats: int  # number of motion beats (speed minima) found
-    beat_phase: float  # circular mean phase of the motion beats on the beat grid, in beats, (-0.5, 0.5]
-    beat_resultant: float  # their circular resultant length in [0, 1]
-    slow_phase: float  # phase where the beat-folded joint speed is lowest, in beats, (-0.5, 0.5]
-    depth: float  # first-harmonic depth of the beat-folded speed (0 = no beat-locked speed change)
-    consistency: float  # agreement of slow_phase across ALIGN_SEGMENTS parts of the clip, in [0, 1]
-    correction_s: float  # added to audio_offset_s (0 when the evidence is not consistent enough)
-
-    def to_dict(self) -> dict:
-        return {k: (round(v, 4) if isinstance(v, float) else v) for k, v in self.__dict__.items()}
+from .. import skeleton
+from ..conditioning import raw_music_input
+from ..constants import FPS, HAS_AUDIO, MUSIC_INPUT_DIM, NUM_AUDIO_FEATURES, POSE_DIM
+from ..errors import ChoreoError, DataError
+from ..motion_io import read_motion
+from .align import Alignment, align_features, check_alignment
+from .config import DataConfig, split_point
+from .sources import ClipSource, list_sources, load_music_features
 
 
 @dataclass
@@ -142,135 +67,6 @@ class Clip:
     def model_poses(self, yaw: float = 0.0) -> np.ndarray:
         """(T, 21, 2) model space, front view unless another augmentation yaw is asked for."""
         return self.poses[yaw].reshape(-1, 21, 2)
-
-
-# --------------------------------------------------------------------------------------------- reading
-def _file_hash(path: Path) -> str:
-    from .io_utils import sha256_file
-
-    return sha256_file(path)[:20]
-
-
-def load_music_features(path: Path, cache_dir: Optional[Path]):
-    """choreo.audio.extract_music(path), cached in ``cache_dir`` by file hash (and feature layout)."""
-    from . import audio
-
-    if cache_dir is None:
-        return audio.extract_music(path)
-    layout = hashlib.sha256(json.dumps([audio.FORMAT_VERSION, *audio.FEATURE_NAMES]).encode()).hexdigest()[:8]
-    cached = Path(cache_dir) / f"{_file_hash(path)}-{layout}.npz"
-    if cached.exists():
-        try:
-            return audio.MusicFeatures.load(cached)
-        except Exception:  # noqa: BLE001 - a broken cache entry is recomputed
-            pass
-    features = audio.extract_music(path)
-    try:
-        cached.parent.mkdir(parents=True, exist_ok=True)
-        if cached.exists():
-            cached.unlink()
-        features.save(cached)
-    except (OSError, ChoreoError):
-        pass
-    return features
-
-
-def align_features(features: np.ndarray, offset_s: float, n_frames: int) -> tuple[np.ndarray, np.ndarray]:
-    """Song features (Ta, 36) at 30 fps + offset (song time of motion frame 0) -> (n_frames, 36) and the
-    (n_frames,) mask of motion frames that have music."""
-    shift = int(round(offset_s * FPS))
-    index = np.arange(n_frames) + shift
-    valid = (index >= 0) & (index < len(features))
-    out = np.zeros((n_frames, features.shape[1]), np.float32)
-    out[valid] = features[index[valid]]
-    return out, valid
-
-
-def _folded_speed(speed: np.ndarray, phase: np.ndarray) -> complex:
-    """First harmonic of the speed as a function of beat phase, normalised by the mean |deviation|."""
-    deviation = speed - speed.mean()
-    return complex((deviation * np.exp(2j * np.pi * phase)).sum() / max(1e-12, np.abs(deviation).sum()))
-
-
-def check_alignment(name: str, poses: np.ndarray, beat_times: np.ndarray, correct: bool = True) -> Alignment:
-    """How the dance's slow-downs sit on the music's beat grid (beat times in s from motion frame 0).
-
-    Two measures: the phases of the motion beats (speed minima), and the joint speed folded on the beat
-    grid (its first harmonic gives the phase where the dance is slowest and how deep the beat-locked
-    modulation is), the latter measured on ALIGN_SEGMENTS parts of the clip separately. The offset is
-    corrected (the slow phase moved onto the beat) only when the parts agree (consistency >=
-    ALIGN_MIN_CONSISTENCY) and the modulation is clear (depth >= ALIGN_MIN_DEPTH); otherwise 0.
-    """
-    from scipy.ndimage import gaussian_filter1d
-
-    beats, period = regular_beats(beat_times)
-    if len(beats) < 2 or period <= 0:
-        return Alignment(name, float(period), 0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
-    # the dance's slow-downs (Bailando's motion beats, choreo.metrics), without an absolute floor
-    events = motion_beats(poses, FPS, min_prominence=0.05, flat_speed=0.0)
-    phases = beat_phase(events, beats)
-    phases = phases[np.isfinite(phases)]
-    vector = np.exp(2j * np.pi * phases).mean() if len(phases) else 0j
-    speed = gaussian_filter1d(np.linalg.norm(np.diff(poses, axis=0), axis=-1).mean(-1), 1.0)
-    frame_phase = beat_phase((np.arange(len(speed)) + 0.5) / FPS, beats)
-    inside = np.flatnonzero(np.isfinite(frame_phase))
-    if len(inside) < ALIGN_SEGMENTS * 2 * FPS:
-        return Alignment(name, period, len(phases), float(np.angle(vector) / (2 * np.pi)), float(abs(vector)), 0.0, 0.0, 0.0, 0.0)
-    whole = _folded_speed(speed[inside], frame_phase[inside])
-    parts = np.array([_folded_speed(speed[i], frame_phase[i]) for i in np.array_split(inside, ALIGN_SEGMENTS)])
-    consistency = float(abs(np.mean(parts / np.maximum(np.abs(parts), 1e-12))))
-    slow = float(np.angle(-whole) / (2 * np.pi))  # the speed's minimum is opposite its first-harmonic peak
-    depth = float(abs(whole))
-    trusted = consistency >= ALIGN_MIN_CONSISTENCY and depth >= ALIGN_MIN_DEPTH
-    # slow-down at music time b + slow*P: offset' = offset + slow*P puts it on the beat
-    correction = slow * period if (correct and trusted) else 0.0
-    return Alignment(name, period, len(phases), float(np.angle(vector) / (2 * np.pi)), float(abs(vector)), slow, depth, consistency, float(correction))
-
-
-# --------------------------------------------------------------------------------------------- listing
-@dataclass
-class ClipSource:
-    name: str
-    style: str
-    motion_path: Path
-    audio_path: Optional[Path]
-    audio_offset_s: Optional[float]
-
-
-def list_sources(data_dir: str | Path) -> list[ClipSource]:
-    """The clips of a training directory: the pack's manifest, or ``<style>/<clip>.<motion>`` folders."""
-    data_dir = Path(data_dir)
-    if not data_dir.is_dir():
-        raise DataError(f"{data_dir}: training data folder not found")
-    manifest = data_dir / "manifest.json"
-    if manifest.is_file():
-        try:
-            clips = json.loads(manifest.read_text())["clips"]
-            return [
-                ClipSource(
-                    c["id"], c["style"], data_dir / c["file"],
-                    (data_dir / c["audio"]) if c.get("audio") else None,
-                    float(c["audio_offset_s"]) if c.get("audio_offset_s") is not None else None,
-                )
-                for c in clips
-            ]
-        except (OSError, ValueError, KeyError, TypeError) as exc:
-            raise DataError(f"{manifest}: not a readable clip manifest ({type(exc).__name__}: {exc})") from None
-    sources = []
-    for style_dir in sorted(p for p in data_dir.iterdir() if p.is_dir() and not p.name.startswith(".")):
-        found = find_motion_inputs(style_dir)
-        if not found:
-            raise DataError(f"{style_dir}: style folder with no motion file (expected <clip>.npz, .bvh, .json, ...)")
-        for motion_path in found:
-            motion_path = Path(motion_path)
-            stem = motion_path.with_suffix("") if motion_path.is_file() else motion_path
-            if stem.name.endswith(".motion"):  # <clip>.motion.npz pairs with <clip>.<audio>
-                stem = stem.with_name(stem.name[: -len(".motion")])
-            audio = next((stem.with_suffix(ext) for ext in AUDIO_EXTENSIONS if stem.with_suffix(ext).is_file()), None)
-            sources.append(ClipSource(f"{style_dir.name}/{stem.name}", style_dir.name, motion_path, audio, 0.0 if audio else None))
-    if not sources:
-        raise DataError(f"{data_dir}: no clips found (expected a manifest.json or <style>/<clip>.<motion> folders)")
-    return sources
 
 
 # --------------------------------------------------------------------------------------------- dataset
