@@ -23,8 +23,9 @@ class Transform:
     y0: float
 
     def to_pixels(self, poses: np.ndarray) -> np.ndarray:
-        p = np.asarray(poses, dtype=np.float64)
-        return np.stack([p[..., 0] * self.scale + self.x0, self.y0 - p[..., 1] * self.scale], axis=-1)
+        from ..video.draw import pixels_from_model
+
+        return pixels_from_model(poses, self.scale, self.x0, self.y0)
 
     def to_model(self, pixels: np.ndarray) -> np.ndarray:
         """The inverse of :meth:`to_pixels`."""

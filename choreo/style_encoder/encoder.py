@@ -31,6 +31,16 @@ from .network import StyleLearner, contrastive_loss
 ENCODER_FORMAT_VERSION = 1
 
 
+def state_fingerprint(config: dict, module: nn.Module) -> str:
+    """Short stable hash (16 hex digits) of ``config`` (as sorted JSON) and every tensor of ``module``'s state
+    dict, by name: how a style encoder (and, before encoders had their own, a GenDance model) is named."""
+    digest = hashlib.sha256(json.dumps(config, sort_keys=True).encode())
+    for name, tensor in sorted(module.state_dict().items()):
+        digest.update(name.encode())
+        digest.update(tensor.detach().cpu().contiguous().numpy().tobytes())
+    return digest.hexdigest()[:16]
+
+
 @dataclass(frozen=True)
 class EncoderConfig:
     """Sizes of the style learner (paper section 4.1)."""
@@ -95,11 +105,7 @@ class StyleEncoder(nn.Module):
 
         Computed once (the weights of a loaded encoder do not change); call :meth:`refresh` after training."""
         if self._fingerprint is None:
-            digest = hashlib.sha256(json.dumps({"style-encoder": asdict(self.config)}, sort_keys=True).encode())
-            for name, tensor in sorted(self.state_dict().items()):
-                digest.update(name.encode())
-                digest.update(tensor.detach().cpu().contiguous().numpy().tobytes())
-            self._fingerprint = digest.hexdigest()[:16]
+            self._fingerprint = state_fingerprint({"style-encoder": asdict(self.config)}, self)
         return self._fingerprint
 
     def refresh(self) -> None:

@@ -102,6 +102,12 @@ def _following(poses: np.ndarray, fps: float, follow: bool) -> np.ndarray:
     return skeleton.normalize(poses, fps=fps)[0].astype(np.float64)
 
 
+def pixels_from_model(poses: np.ndarray, scale: float, x0: float, y0: float) -> np.ndarray:
+    """Points ``(..., 2)`` y up -> pixels, y down: ``px = x * scale + x0``, ``py = y0 - y * scale`` (float64)."""
+    p = np.asarray(poses, dtype=np.float64)
+    return np.stack([p[..., 0] * scale + x0, y0 - p[..., 1] * scale], axis=-1)
+
+
 @dataclass
 class Frame:
     """How dance coordinates map to pixels of one canvas: ``px = x * scale + x0``, ``py = y0 - y * scale``."""
@@ -113,8 +119,7 @@ class Frame:
 
     def to_pixels(self, poses: np.ndarray) -> np.ndarray:
         """``(..., 21, 2)`` y-up -> pixel coordinates ``(..., 21, 2)`` float, y down."""
-        p = np.asarray(poses, dtype=np.float64)
-        return np.stack([p[..., 0] * self.scale + self.x0, self.y0 - p[..., 1] * self.scale], axis=-1)
+        return pixels_from_model(poses, self.scale, self.x0, self.y0)
 
 
 def fit_frame(poses: np.ndarray, size: tuple[int, int], margin: float = MARGIN) -> Frame:

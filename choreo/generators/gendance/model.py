@@ -13,8 +13,6 @@ rhythm; clips with neither teach style and poses with an all-zero music input.
 
 from __future__ import annotations
 
-import hashlib
-import json
 from dataclasses import asdict
 
 import numpy as np
@@ -25,6 +23,7 @@ from ...conditioning import raw_music_input
 from ...constants import BEAT_CHANNEL, HAS_AUDIO, MUSIC_INPUT_DIM, NUM_AUDIO_FEATURES, NUM_JOINTS, POSE_DIM
 from ...errors import ModelError
 from ...style_encoder import EncoderConfig, StyleEncoder
+from ...style_encoder.encoder import state_fingerprint
 from ...style_encoder.network import StyleLearner, contrastive_loss, contrastive_loss_between
 from ..base import CHECKPOINT_FORMAT_VERSION, UsesStyleEncoder, check_length, check_strength, checked_embedding, register_family
 from .config import ModelConfig
@@ -179,11 +178,7 @@ class GenDance(UsesStyleEncoder, nn.Module):
                     del config[name]
             if config.get("lambda_beat", 0.0) == 0.0:
                 del config["beat_accent_target"]  # no beat loss, no effect
-            digest = hashlib.sha256(json.dumps(config, sort_keys=True).encode())
-            for name, tensor in sorted(self.state_dict().items()):
-                digest.update(name.encode())
-                digest.update(tensor.detach().cpu().contiguous().numpy().tobytes())
-            self._legacy_fingerprint = digest.hexdigest()[:16]
+            self._legacy_fingerprint = state_fingerprint(config, self)
         return self._legacy_fingerprint
 
     def refresh(self) -> None:
