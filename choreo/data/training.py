@@ -1,69 +1,28 @@
 """Training data: aligned (music input, poses) windows of coach clips, style labels and reference windows.
 
-A training directory is either the coach pack (``manifest.json`` naming each clip's style, audio and
-``audio_offset_s``) or a plain layout made by hand: ``DATA/<style>/<clip>.<motion>`` with an optional
-``<clip>.<audio>`` of the same stem (offset 0).
-
 Every clip is read once, turned into model space (3D clips once per augmentation yaw, before projection),
 and its music input (T, 41) is built frame-aligned with its poses (choreo.conditioning.raw_music_input):
 audio features where the clip has audio, rhythm channels from beat times where it has beats, zeros
-otherwise. Extracted music features are cached by file hash.
-
-Hold-out split used by everyone: the LAST ``test_fraction`` (20 %) of every clip's frames is the test
-split, never trained on (``split_point``). Windows come from one split only.
-
-Alignment (``check_alignment``): for clips with audio, the motion beats (local minima of the smoothed
-mean joint speed) are placed on the song's beat grid; the circular mean of their phases is the offset
-error and its resultant length says how consistent it is; the joint speed folded on the beat grid gives
-the phase where the dance is slowest, measured on 6 parts of the clip. Offsets are corrected only where
-the parts agree and the beat-locked modulation is clear (see ``check_alignment``).
+otherwise (the clips: ``sources``; their music offsets checked: ``align``). Windows come from one split
+only (``config.split_point``).
 """
 
 from __future__ import annotations
 
-import hashlib
-import json
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable, Optional
 
 import numpy as np
 
-from . import skeleton
-from .conditioning import raw_music_input, regular_beats
-from .config import TrainConfig
-from .constants import FPS, HAS_AUDIO, MUSIC_INPUT_DIM, NUM_AUDIO_FEATURES, POSE_DIM
-from .errors import ChoreoError, DataError
-from .metrics import beat_phase, motion_beats
-from .motion_io import find_motion_inputs, read_motion
-
-AUDIO_EXTENSIONS = (".wav", ".flac", ".mp3", ".ogg", ".m4a", ".aac", ".opus")
-ALIGN_SEGMENTS = 6  # parts of a clip whose slow phases must agree before an offset is corrected
-ALIGN_MIN_CONSISTENCY = 0.75  # resultant length of the parts' slow phases needed
-ALIGN_MIN_DEPTH = 0.05  # first-harmonic depth of the beat-folded speed needed
-
-
-def split_point(n_frames: int, test_fraction: float = 0.2) -> int:
-    """Frames [0, split_point) are the train split, [split_point, n_frames) the held-out test split."""
-    return int(round(n_frames * (1.0 - test_fraction)))
-
-
-@dataclass
-class Alignment:
-    """Result of checking one clip's music offset against its dance."""
-
-    clip: str
-    period_s: float  # median beat period of the song
-    motion_beats: int  # number of motion beats (speed minima) found
-    beat_phase: float  # circular mean phase of the motion beats on the beat grid, in beats, (-0.5, 0.5]
-    beat_resultant: float  # their circular resultant length in [0, 1]
-    slow_phase: float  # phase where the beat-folded joint speed is lowest, in beats, (-0.5, 0.5]
-    depth: float  # first-harmonic depth of the beat-folded speed (0 = no beat-locked speed change)
-    consistency: float  # agreement of slow_phase across ALIGN_SEGMENTS parts of the clip, in [0, 1]
-    correction_s: float  # added to audio_offset_s (0 when the evidence is not consistent enough)
-
-    def to_dict(self) -> dict:
-        return {k: (round(v, 4) if isinstance(v, float) else v) for k, v in self.__dict__.items()}
+from .. import skeleton
+from ..conditioning import raw_music_input
+from ..constants import FPS, HAS_AUDIO, MUSIC_INPUT_DIM, NUM_AUDIO_FEATURES, POSE_DIM
+from ..errors import ChoreoError, DataError
+from ..motion_io import read_motion
+from .align import Alignment, align_features, check_alignment
+from .config import DataConfig, split_point
+from .sources import ClipSource, list_sources, load_music_features
 
 
 @dataclass
@@ -110,135 +69,6 @@ class Clip:
         return self.poses[yaw].reshape(-1, 21, 2)
 
 
-# --------------------------------------------------------------------------------------------- reading
-def _file_hash(path: Path) -> str:
-    from .io_utils import sha256_file
-
-    return sha256_file(path)[:20]
-
-
-def load_music_features(path: Path, cache_dir: Optional[Path]):
-    """choreo.audio.extract_music(path), cached in ``cache_dir`` by file hash (and feature layout)."""
-    from . import audio
-
-    if cache_dir is None:
-        return audio.extract_music(path)
-    layout = hashlib.sha256(json.dumps([audio.FORMAT_VERSION, *audio.FEATURE_NAMES]).encode()).hexdigest()[:8]
-    cached = Path(cache_dir) / f"{_file_hash(path)}-{layout}.npz"
-    if cached.exists():
-        try:
-            return audio.MusicFeatures.load(cached)
-        except Exception:  # noqa: BLE001 - a broken cache entry is recomputed
-            pass
-    features = audio.extract_music(path)
-    try:
-        cached.parent.mkdir(parents=True, exist_ok=True)
-        if cached.exists():
-            cached.unlink()
-        features.save(cached)
-    except (OSError, ChoreoError):
-        pass
-    return features
-
-
-def align_features(features: np.ndarray, offset_s: float, n_frames: int) -> tuple[np.ndarray, np.ndarray]:
-    """Song features (Ta, 36) at 30 fps + offset (song time of motion frame 0) -> (n_frames, 36) and the
-    (n_frames,) mask of motion frames that have music."""
-    shift = int(round(offset_s * FPS))
-    index = np.arange(n_frames) + shift
-    valid = (index >= 0) & (index < len(features))
-    out = np.zeros((n_frames, features.shape[1]), np.float32)
-    out[valid] = features[index[valid]]
-    return out, valid
-
-
-def _folded_speed(speed: np.ndarray, phase: np.ndarray) -> complex:
-    """First harmonic of the speed as a function of beat phase, normalised by the mean |deviation|."""
-    deviation = speed - speed.mean()
-    return complex((deviation * np.exp(2j * np.pi * phase)).sum() / max(1e-12, np.abs(deviation).sum()))
-
-
-def check_alignment(name: str, poses: np.ndarray, beat_times: np.ndarray, correct: bool = True) -> Alignment:
-    """How the dance's slow-downs sit on the music's beat grid (beat times in s from motion frame 0).
-
-    Two measures: the phases of the motion beats (speed minima), and the joint speed folded on the beat
-    grid (its first harmonic gives the phase where the dance is slowest and how deep the beat-locked
-    modulation is), the latter measured on ALIGN_SEGMENTS parts of the clip separately. The offset is
-    corrected (the slow phase moved onto the beat) only when the parts agree (consistency >=
-    ALIGN_MIN_CONSISTENCY) and the modulation is clear (depth >= ALIGN_MIN_DEPTH); otherwise 0.
-    """
-    from scipy.ndimage import gaussian_filter1d
-
-    beats, period = regular_beats(beat_times)
-    if len(beats) < 2 or period <= 0:
-        return Alignment(name, float(period), 0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
-    # the dance's slow-downs (Bailando's motion beats, choreo.metrics), without an absolute floor
-    events = motion_beats(poses, FPS, min_prominence=0.05, flat_speed=0.0)
-    phases = beat_phase(events, beats)
-    phases = phases[np.isfinite(phases)]
-    vector = np.exp(2j * np.pi * phases).mean() if len(phases) else 0j
-    speed = gaussian_filter1d(np.linalg.norm(np.diff(poses, axis=0), axis=-1).mean(-1), 1.0)
-    frame_phase = beat_phase((np.arange(len(speed)) + 0.5) / FPS, beats)
-    inside = np.flatnonzero(np.isfinite(frame_phase))
-    if len(inside) < ALIGN_SEGMENTS * 2 * FPS:
-        return Alignment(name, period, len(phases), float(np.angle(vector) / (2 * np.pi)), float(abs(vector)), 0.0, 0.0, 0.0, 0.0)
-    whole = _folded_speed(speed[inside], frame_phase[inside])
-    parts = np.array([_folded_speed(speed[i], frame_phase[i]) for i in np.array_split(inside, ALIGN_SEGMENTS)])
-    consistency = float(abs(np.mean(parts / np.maximum(np.abs(parts), 1e-12))))
-    slow = float(np.angle(-whole) / (2 * np.pi))  # the speed's minimum is opposite its first-harmonic peak
-    depth = float(abs(whole))
-    trusted = consistency >= ALIGN_MIN_CONSISTENCY and depth >= ALIGN_MIN_DEPTH
-    # slow-down at music time b + slow*P: offset' = offset + slow*P puts it on the beat
-    correction = slow * period if (correct and trusted) else 0.0
-    return Alignment(name, period, len(phases), float(np.angle(vector) / (2 * np.pi)), float(abs(vector)), slow, depth, consistency, float(correction))
-
-
-# --------------------------------------------------------------------------------------------- listing
-@dataclass
-class ClipSource:
-    name: str
-    style: str
-    motion_path: Path
-    audio_path: Optional[Path]
-    audio_offset_s: Optional[float]
-
-
-def list_sources(data_dir: str | Path) -> list[ClipSource]:
-    """The clips of a training directory: the pack's manifest, or ``<style>/<clip>.<motion>`` folders."""
-    data_dir = Path(data_dir)
-    if not data_dir.is_dir():
-        raise DataError(f"{data_dir}: training data folder not found")
-    manifest = data_dir / "manifest.json"
-    if manifest.is_file():
-        try:
-            clips = json.loads(manifest.read_text())["clips"]
-            return [
-                ClipSource(
-                    c["id"], c["style"], data_dir / c["file"],
-                    (data_dir / c["audio"]) if c.get("audio") else None,
-                    float(c["audio_offset_s"]) if c.get("audio_offset_s") is not None else None,
-                )
-                for c in clips
-            ]
-        except (OSError, ValueError, KeyError, TypeError) as exc:
-            raise DataError(f"{manifest}: not a readable clip manifest ({type(exc).__name__}: {exc})") from None
-    sources = []
-    for style_dir in sorted(p for p in data_dir.iterdir() if p.is_dir() and not p.name.startswith(".")):
-        found = find_motion_inputs(style_dir)
-        if not found:
-            raise DataError(f"{style_dir}: style folder with no motion file (expected <clip>.npz, .bvh, .json, ...)")
-        for motion_path in found:
-            motion_path = Path(motion_path)
-            stem = motion_path.with_suffix("") if motion_path.is_file() else motion_path
-            if stem.name.endswith(".motion"):  # <clip>.motion.npz pairs with <clip>.<audio>
-                stem = stem.with_name(stem.name[: -len(".motion")])
-            audio = next((stem.with_suffix(ext) for ext in AUDIO_EXTENSIONS if stem.with_suffix(ext).is_file()), None)
-            sources.append(ClipSource(f"{style_dir.name}/{stem.name}", style_dir.name, motion_path, audio, 0.0 if audio else None))
-    if not sources:
-        raise DataError(f"{data_dir}: no clips found (expected a manifest.json or <style>/<clip>.<motion> folders)")
-    return sources
-
-
 # --------------------------------------------------------------------------------------------- dataset
 class TrainingData:
     """All clips of a training directory in memory, and the window sampler of the training loop.
@@ -251,13 +81,13 @@ class TrainingData:
     def __init__(
         self,
         data_dir: str | Path,
-        config: TrainConfig | None = None,
+        config: DataConfig | None = None,
         cache_dir: str | Path | None = None,
         min_frames: int | None = None,
         progress: Optional[Callable[[int, int, str], None]] = None,
         exclude_styles: tuple[str, ...] = (),
     ):
-        self.config = config = config or TrainConfig()
+        self.config = config = config or DataConfig()
         self.data_dir = Path(data_dir)
         self.cache_dir = Path(cache_dir) if cache_dir else None
         self.skipped: list[tuple[str, str]] = []
@@ -472,10 +302,6 @@ class TrainingData:
                 ref_start = self._start(clip, reference_window, split, rng, avoid=(start, start + window + 1))
             out["reference"][b] = self._cut(ref_clip, ref_start, reference_window, rng, augment)
         return out
-
-    def all_train_poses(self) -> np.ndarray:
-        """Every train-split pose of every view (N, 42): the initial-pose VAE's training set."""
-        return np.concatenate([v[: c.train_end] for c in self.clips for v in c.poses.values()])
 
     def windows(self, split: str, length: int, stride: int | None = None) -> list[tuple[Clip, int]]:
         """Every (clip, start) of non-overlapping (or ``stride``) windows of ``length`` frames in a split."""
