@@ -7,8 +7,7 @@ from pathlib import Path
 
 REPO = Path(__file__).resolve().parents[1]
 MAX_LINES = 500
-# Being split by the rework of the motion graph; remove this entry once that lands.
-OVER_LIMIT_FOR_NOW = {"choreo/generators/graph/__init__.py"}
+OVER_LIMIT_FOR_NOW: set[str] = set()  # a module allowed over MAX_LINES for a while, with the reason beside it
 
 NAME = re.compile(r"(?<![\w./-])([A-Za-z_][\w]*(?:/[\w]+)*(?:\.py|\.sh|/))(?![\w])")
 
