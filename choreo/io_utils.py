@@ -2,16 +2,14 @@
 
 from __future__ import annotations
 
-import contextlib
 import json
 import os
-import tempfile
 from pathlib import Path
-from typing import Any, Iterator
+from typing import Any
 
 import numpy as np
 
-from .errors import OutputError
+from .errors import OutputError  # noqa: F401 - callers import it from here
 
 
 def update_sha256(digest, path: str | os.PathLike, chunk: int = 1 << 20):
@@ -43,71 +41,33 @@ def clip_hash(path: str | os.PathLike) -> str:
     return digest.hexdigest()
 
 
-def _umask() -> int:
-    mask = os.umask(0)
-    os.umask(mask)
-    return mask
-
-
 def check_writable(path: str | os.PathLike, force: bool = False) -> Path:
     """Refuse to overwrite an existing file unless ``force``; make sure its folder can be made and written.
 
     Nothing is created here (a refused or failed run leaves no empty folder behind): the folder is made
-    by :func:`atomic_path` when the file is written.
-    """
-    path = Path(path)
-    if path.is_dir():
-        raise OutputError(f"{path}: is a directory, expected a file name")
-    if path.exists() and not path.is_file():
-        raise OutputError(f"{path}: exists and is not a regular file; choose another output name")
-    if path.exists() and not force:
-        raise OutputError(f"{path}: already exists (use --force to overwrite, or choose another -o)")
-    parent = path.parent if str(path.parent) else Path(".")
-    existing = parent
-    while not existing.exists() and existing != existing.parent:  # the nearest folder that exists
-        existing = existing.parent
-    if not existing.is_dir():
-        raise OutputError(f"{existing}: is not a folder, so {path} cannot be written there")
-    if not os.access(existing, os.W_OK | os.X_OK):
-        where = "" if existing == parent else f" ({existing}, where it would be created)"
-        raise OutputError(f"{parent}: output folder is not writable{where}")
-    return path
+    when the file is written. See :func:`choreo.outputs.check_target`."""
+    from .outputs import check_target
+
+    return check_target(path, force)
 
 
-@contextlib.contextmanager
-def atomic_path(path: str | os.PathLike, force: bool = False) -> Iterator[Path]:
-    """Yield a temporary path beside ``path``; on success rename it onto ``path``.
+def atomic_path(path: str | os.PathLike, force: bool = False):
+    """A context manager yielding a temporary path beside ``path``; on success the file appears at
+    ``path`` exclusively (an existing one is replaced only with ``force``, also when another run made
+    it meanwhile). An interrupted or failed write leaves neither. The temp name keeps the suffix, so
+    writers that pick a format from the extension (numpy, OpenCV, ffmpeg) still work; it carries this
+    process's id, so a killed run's leftover is swept by the next (:mod:`choreo.outputs`)."""
+    from .outputs import atomic_file
 
-    An interrupted or failed write leaves no file at ``path`` (and no temp file behind), so a
-    half-written output can never look finished. The temp name keeps the suffix, so writers that
-    pick a format from the extension (numpy, OpenCV, ffmpeg) still work.
-    """
-    path = check_writable(path, force)
-    try:
-        path.parent.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise OutputError(f"{path.parent}: cannot create output folder ({exc.strerror or exc})") from None
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.stem}.", suffix=f".part{path.suffix}", dir=path.parent)
-    os.close(fd)
-    tmp_path = Path(tmp)
-    os.chmod(tmp_path, 0o666 & ~_umask())  # mkstemp makes 0600; outputs get the usual mode
-    try:
-        yield tmp_path
-        os.replace(tmp_path, path)
-    except BaseException:
-        with contextlib.suppress(OSError):
-            tmp_path.unlink()
-        raise
+    return atomic_file(path, force)
 
 
-@contextlib.contextmanager
-def atomic_paths(paths: list[str | os.PathLike], force: bool = False) -> Iterator[list[Path]]:
-    """:func:`atomic_path` for files that belong together: yields one temp path per path; on success
-    they are renamed in the given order (put the file that marks "finished" last); any failure leaves
-    none of them and no temp file behind."""
-    with contextlib.ExitStack() as stack:
-        temps = [stack.enter_context(atomic_path(p, force)) for p in reversed(paths)]  # exits run LIFO
-        yield temps[::-1]
+def atomic_paths(paths: list[str | os.PathLike], force: bool = False):
+    """:func:`atomic_path` for files that belong together: yields one temp path per path; on success all
+    of them appear, in the given order (put the file that marks "finished" last), or none of them."""
+    from .outputs import atomic_files
+
+    return atomic_files(paths, force)
 
 
 def write_npy(path: Path, array: np.ndarray) -> None:
@@ -150,6 +110,10 @@ def load_numpy(path: str | os.PathLike, archive: bool | None = None):
     instead. ``archive=True`` / ``False`` also insists on an .npz / a .npy. Callers turn OSError and
     ValueError into their own ChoreoError naming the file.
     """
+    from .errors import ChoreoError
+    from .inputs import check_arrays
+
+    check_arrays(path, ChoreoError)  # a regular file whose arrays fit the cap, or one line saying why not
     with open(path, "rb") as f:
         head = f.read(6)
     if not head:

@@ -136,11 +136,38 @@ def _read_soundfile(path: Path, sr: int) -> tuple[np.ndarray, int, int]:
     read = resampler.frames_in
     if read == 0:
         raise AudioError(f"{path}: no audio could be decoded (truncated or corrupt file)")
+    if path.suffix.lower() in (".ogg", ".oga", ".opus") and _ogg_truncated(path):
+        raise AudioError(f"{path}: truncated Ogg file ({read / sr_in:.1f} s decoded; the stream has no end: "
+                         "the file was cut short)")
     if is_mp3 and declared > 0 and read < 0.99 * declared:
         raise AudioError(
             f"{path}: truncated mp3 ({read / sr_in:.1f} s decoded of the {declared / sr_in:.1f} s its header promises)"
         )
     return resampler.finish(), read, sr_in
+
+
+def _ogg_truncated(path: Path) -> bool:
+    """Whether an Ogg file lacks its end-of-stream page: every complete Ogg stream ends with a page whose
+    header flags say "last" (0x04); a file cut short ends mid-stream, and libsndfile decodes what is there
+    without a word (its length is taken from the last page it finds)."""
+    try:
+        with open(path, "rb") as f:
+            f.seek(0, os.SEEK_END)
+            size = f.tell()
+            f.seek(max(0, size - 65536 * 2))
+            tail = f.read()
+    except OSError:
+        return False
+    at = tail.rfind(b"OggS")
+    if at < 0 or at + 27 > len(tail):
+        return True
+    flags = tail[at + 5]
+    n_segments = tail[at + 26]
+    body = at + 27 + n_segments
+    if body > len(tail):
+        return True
+    page_end = body + sum(tail[at + 27: body])
+    return not (flags & 0x04) or page_end > len(tail)
 
 
 def _libsndfile_reason(exc: Exception) -> str:
@@ -284,12 +311,17 @@ def load_audio(path: str | os.PathLike, sr: int = SAMPLE_RATE) -> np.ndarray:
         raise AudioError(f"{path}: no such file")
     if path.is_dir():
         raise AudioError(f"{path}: is a folder, not an audio file")
+    from ..inputs import check_file
+
+    check_file(path, AudioError, what="song")  # a FIFO or /dev/zero is refused before it is opened (it would hang)
     try:
         size = path.stat().st_size
         with open(path, "rb"):
             pass
     except OSError as exc:
-        raise AudioError(f"{path}: cannot be read ({exc.strerror or exc})") from None
+        from ..messages import os_error_sentence
+
+        raise AudioError(f"cannot be read: {os_error_sentence(exc, path)}") from None
     if size == 0:
         raise AudioError(f"{path}: empty file (0 bytes)")
     if int(sr) <= 0:

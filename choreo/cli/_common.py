@@ -18,10 +18,14 @@ from typing import Annotated, Callable, Iterator, Optional
 
 import typer
 from rich.console import Console
-from rich.markup import escape
 from typer.core import TyperCommand, TyperGroup
 
 from ..errors import ChoreoError
+from ..messages import clean, describe_failure, safe, strip_controls
+
+# Every command module prints file-derived text through this ``escape``: rich's markup escape plus the
+# removal of control characters, so a song named "\x1b]0;pwned\x07.wav" cannot retitle the terminal.
+escape = safe
 
 # click's UsageError (typer vendors click in some versions, so find it from an exported subclass).
 _UsageError = next(c for c in typer.BadParameter.__mro__ if c.__name__ == "UsageError")
@@ -106,13 +110,23 @@ app = typer.Typer(
     pretty_exceptions_enable=False,
 )
 
-console = Console(stderr=True, highlight=False)
-out = Console(highlight=False)  # stdout: tables and results that scripts may capture
+class _SafeConsole(Console):
+    """A rich console that never passes a control character of the text it is given to the terminal: every
+    string printed, and every string cell of a table, loses its escape sequences before rich renders it
+    (rich's own colours are added after). With :data:`escape` for markup, no file name or style
+    description can drive the terminal."""
+
+    def render_str(self, text: str, **kwargs):
+        return super().render_str(strip_controls(text), **kwargs)
+
+
+console = _SafeConsole(stderr=True, highlight=False)
+out = _SafeConsole(highlight=False)  # stdout: tables and results that scripts may capture
 
 
 def fail(message: str, code: int = 1) -> typer.Exit:
     """Print one red error line on stderr and return the Exit to raise."""
-    console.print(f"[bold red]error:[/] {escape(message)}", soft_wrap=True)
+    console.print(f"[bold red]error:[/] {escape(message)}", soft_wrap=True)  # escape: markup and control characters
     return typer.Exit(code)
 
 
@@ -202,6 +216,45 @@ def _die_by(signum: int) -> typer.Exit:
 _SIGNAL_WORDS = {getattr(signal, "SIGINT", -1): "interrupted", getattr(signal, "SIGHUP", -1): "the terminal closed"}
 
 
+@contextlib.contextmanager
+def _private_temporaries() -> Iterator[None]:
+    """This command's temporaries in its own TMPDIR folder (see :func:`choreo.outputs.private_tempdir`)."""
+    from ..outputs import private_tempdir
+
+    with private_tempdir():
+        yield
+
+
+@contextlib.contextmanager
+def _no_raw_warnings() -> Iterator[None]:
+    """No raw Python warning (numpy's RuntimeWarning, ComplexWarning, a library's DeprecationWarning)
+    reaches the user's terminal: what a user must know is said in choreo's own words. CHOREO_DEBUG=1
+    shows them."""
+    import warnings
+
+    if os.environ.get("CHOREO_DEBUG"):
+        yield
+        return
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        yield
+
+
+@contextlib.contextmanager
+def each_input(failures: list, name) -> Iterator[None]:
+    """The batch runner's guard around one input: whatever goes wrong with it (a ChoreoError, a full disk,
+    a file name too long, a RecursionError from a deep file, anything unforeseen) becomes that input's own
+    listed failure, ``(name, one line)``, and the batch goes on. Signals and exits still end the batch."""
+    try:
+        yield
+    except (KeyboardInterrupt, typer.Exit, typer.Abort, SystemExit):
+        raise
+    except Exception as exc:  # noqa: BLE001 - every per-input failure is listed, never a traceback
+        if os.environ.get("CHOREO_DEBUG") and not isinstance(exc, ChoreoError):
+            raise
+        failures.append((str(name), describe_failure(exc, name)))
+
+
 def command(*args, **kwargs) -> Callable:
     """``@app.command`` plus the error boundary (and help that wraps to the terminal)."""
 
@@ -212,7 +265,7 @@ def command(*args, **kwargs) -> Callable:
         @functools.wraps(func)
         def wrapper(*a, **kw):
             try:
-                with _signals_as_interrupt():
+                with _signals_as_interrupt(), _private_temporaries(), _no_raw_warnings():
                     return func(*a, **kw)
             except ChoreoError as exc:
                 raise fail(str(exc)) from None
@@ -227,7 +280,7 @@ def command(*args, **kwargs) -> Callable:
             except Exception as exc:  # noqa: BLE001 - the last line of defence against tracebacks
                 if os.environ.get("CHOREO_DEBUG"):
                     raise
-                raise fail(f"unexpected {type(exc).__name__}: {exc} (set CHOREO_DEBUG=1 for the traceback)") from None
+                raise fail(describe_failure(exc)) from None
 
         return app.command(*args, **kwargs)(wrapper)
 
@@ -256,8 +309,9 @@ def print_paths(paths) -> None:
         # A progress bar on the terminal (stderr) redirects stdout above itself, on stderr: a script's
         # `choreo export ... > paths.txt` would get nothing. Lines for a file or pipe go to it.
         stream = stream.rich_proxied_file
-    for path in paths:
-        stream.write(f"{path}\n")
+    tty = stream.isatty() if hasattr(stream, "isatty") else False
+    for path in paths:  # raw for a script (it needs the real name), without control characters on a terminal
+        stream.write(f"{clean(path) if tty else path}\n")
     stream.flush()
 
 

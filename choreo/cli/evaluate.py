@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import math
+import os
 from pathlib import Path
 from typing import TYPE_CHECKING, Annotated, Any, List, Optional
 
@@ -12,6 +13,7 @@ import typer
 
 from ..constants import FPS
 from ..errors import AudioError, ChoreoError, DataError, MotionError, OutputError
+from ..messages import describe_failure
 from ._common import Force, Quiet, command, console, out, progress, report_batch
 
 if TYPE_CHECKING:
@@ -268,10 +270,10 @@ def evaluate_command(
                     if key not in beat_cache:
                         beat_cache[key] = music_beats(Path(song))
                     beats = beat_cache[key] - offset  # dance time: frame 0 happens at `offset` in the song
-            except ChoreoError as exc:
-                failures.append((str(path), str(exc)))
-            except (OSError, ValueError) as exc:  # a reader's unexpected complaint: report it, go on
-                failures.append((str(path), f"{type(exc).__name__}: {exc}"))
+            except Exception as exc:  # noqa: BLE001 - the batch runner's rule: any failure is this dance's line
+                if os.environ.get("CHOREO_DEBUG") and not isinstance(exc, ChoreoError):
+                    raise
+                failures.append((str(path), describe_failure(exc, path)))
             else:
                 names.append(path.stem)
                 paths.append(path)

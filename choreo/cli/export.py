@@ -8,8 +8,8 @@ from typing import Annotated, List, Optional
 
 import typer
 
-from ..errors import ChoreoError, OutputError
-from ._common import Force, OutDir, Quiet, command, console, print_paths, progress, report_batch
+from ..errors import OutputError
+from ._common import Force, OutDir, Quiet, command, console, each_input, escape, print_paths, progress, report_batch
 
 FORMAT_HELP = "openpose-json, pose-images, pose-video, csv or json."
 
@@ -29,6 +29,14 @@ def check_export_options(
     if fps is not None and not (math.isfinite(fps) and 1 <= fps <= 240):
         raise OutputError(f"--fps must be between 1 and 240, got {fps}")
     return parse_size(size)
+
+
+def export_owned(stem: str):
+    """Which entries of an existing ``<stem>-<format>/`` folder an export wrote, so that --force replaces
+    them (and refuses a folder holding anything else: a NOTES.txt of the user's is never deleted)."""
+    from ..export import PROVENANCE_NAME
+
+    return lambda name: name == PROVENANCE_NAME or name.startswith(stem)
 
 
 @command("export")
@@ -63,6 +71,7 @@ def export_command(
       choreo export song.locking.npy --format pose-images --size 768x1024
     """
     from ..export import export_dance, export_folder
+    from ..outputs import OutputSet
 
     if not fmt:
         raise OutputError(f"--format is required: {FORMAT_HELP}")
@@ -74,18 +83,23 @@ def export_command(
         task = bar.add_task("exporting", total=len(dances))
         for dance in dances:
             bar.update(task, description=dance.name)
-            try:
+            with each_input(failures, dance):
                 name = dance.name[: -len(".motion.npz")] if dance.name.endswith(".motion.npz") else dance.stem
                 target = export_folder(folder, name, fmt).resolve()
                 if target in seen:
                     raise OutputError(f"{dance}: same name as {seen[target]} (both would write {target.name})")
-                result = export_dance(dance, fmt, folder, size=(w, h), margin=margin, layout=layout, fps=fps, travel=travel, force=force)
+                with OutputSet(force=force) as outputs:
+                    # The folder is made in a staging folder beside it and appears whole, exclusively (a
+                    # second export racing this one fails instead of replacing it); --force replaces only
+                    # a folder that holds nothing but what an export writes.
+                    staged = outputs.folder(export_folder(folder, name, fmt), owned=export_owned(name))
+                    result = export_dance(dance, fmt, staged.parent, size=(w, h), margin=margin, layout=layout, fps=fps,
+                                          travel=travel)
+                    outputs.commit()
                 seen[target] = dance
                 for note in result.notes:
                     if not quiet:
-                        console.print(f"[yellow]note:[/] {note}", soft_wrap=True)
-                print_paths([result.folder])
-            except ChoreoError as exc:
-                failures.append((str(dance), str(exc)))
+                        console.print(f"[yellow]note:[/] {escape(note)}", soft_wrap=True)
+                print_paths([export_folder(folder, name, fmt)])
             bar.advance(task)
     report_batch(failures, len(dances), "dance")

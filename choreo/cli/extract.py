@@ -3,12 +3,14 @@
 from __future__ import annotations
 
 import math
+import os
 from pathlib import Path
 from typing import Annotated, List, Optional
 
 import typer
 
 from ..errors import ChoreoError
+from ..messages import describe_failure
 from ._common import Force, OutDir, Quiet, command, console, fail, first_run_note, print_paths, progress, report_batch
 
 # Inputs that are dance clips, not songs: handed to choreo.motion_io.
@@ -125,9 +127,11 @@ def extract_command(
                 else:
                     _extract_song(source, out_dir, force, written_by, bar, quiet, reader, following.get(source))
                     total += 1
-            except ChoreoError as exc:
+            except Exception as exc:  # noqa: BLE001 - the batch runner's rule: any failure is this input's line
+                if isinstance(exc, (KeyboardInterrupt,)) or (os.environ.get("CHOREO_DEBUG") and not isinstance(exc, ChoreoError)):
+                    raise
                 total += 1
-                failures.append(_split_message(str(exc), str(source)))
+                failures.append(_split_message(describe_failure(exc, source), str(source)))
             bar.advance(files_task)
     if not quiet and total > len(failures):
         console.print(f"[green]done:[/] {total - len(failures)} of {total} written to {out_dir}")

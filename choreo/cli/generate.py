@@ -10,7 +10,7 @@ from typing import Annotated, List, Optional
 import typer
 
 from ..errors import ChoreoError, OutputError
-from ._common import Force, ModelOpt, Quiet, command, console, escape, first_run_note, print_paths, progress, report_batch
+from ._common import Force, ModelOpt, Quiet, command, console, each_input, escape, first_run_note, print_paths, progress, report_batch
 
 
 # -o names a file when it ends like one; anything else is a folder (which may have a dot in its name).
@@ -148,7 +148,7 @@ def generate_command(
 
                 precompile()
         _generate(api, reader, plan, skipped, specs, failures, total, seed, spread, style_strength, init_pose, fast,
-                  model, force or skip_existing, quiet, export, structure == "on")
+                  model, force, quiet, export, structure == "on", skip_existing)
 
 
 # The words a flag's value would be: `--render true` makes "true" a song, which then is not there.
@@ -213,9 +213,10 @@ def _plan(songs, specs, out, n_songs, render, sheet, skip_existing, force, expor
             for path in paths:  # with --skip-existing, a song's incomplete outputs are made again
                 check_writable(path, force or skip_existing)
             if export is not None:
-                from ..export import check_folder_writable, export_folder
+                from ..export import export_folder
+                from ..outputs import check_target
 
-                check_folder_writable(export_folder(npy.parent, npy.stem, export), force or skip_existing)
+                check_target(export_folder(npy.parent, npy.stem, export), force or skip_existing, folder=True)
     return plan, skipped
 
 
@@ -234,7 +235,7 @@ def _say_skipped(jobs_or_plan, skipped, quiet) -> None:
 
 
 def _generate(api, reader, plan, skipped, specs, failures, total, seed, spread, style_strength, init_pose, fast,
-              model, force, quiet, export, structure: bool = True) -> None:
+              model, force, quiet, export, structure: bool = True, resume: bool = False) -> None:
     import secrets
 
     from ..audio import numba_cache
@@ -279,8 +280,11 @@ def _generate(api, reader, plan, skipped, specs, failures, total, seed, spread, 
                             numba_cache.mark_warm()
                     finally:
                         bar.remove_task(stage)
-                except ChoreoError as exc:
-                    failures.extend((str(song), str(exc)) for _ in todo)
+                except Exception as exc:  # noqa: BLE001 - the song's failure, once per dance it was to give
+                    lost: list = []
+                    with each_input(lost, song):
+                        raise exc
+                    failures.extend((_dance_name(song, api.style_label(spec), len(specs)), lost[0][1]) for spec, *_ in todo)
                     bar.advance(task, len(todo))
                     continue
                 finally:  # the next song is read there while this one is danced and rendered
@@ -289,17 +293,15 @@ def _generate(api, reader, plan, skipped, specs, failures, total, seed, spread, 
                 if not quiet and len(getattr(music, "beat_times", ())) < 2:
                     console.print(f"[yellow]warning:[/] {escape(_no_beats(song, loaded))}", soft_wrap=True)
                 for spec, npy, mp4, png in todo:
-                    try:
+                    with each_input(failures, _dance_name(song, api.style_label(spec), len(specs))):
                         _one_dance(api, bar, task, where, song, music, spec, npy, mp4, png, loaded, seed, spread, init_pose,
-                                   style_strength, force, quiet, export, fast, soundtrack, structure)
-                    except ChoreoError as exc:
-                        failures.append((_dance_name(song, api.style_label(spec), len(specs)), str(exc)))
+                                   style_strength, force, quiet, export, fast, soundtrack, structure, resume)
                     bar.advance(task)
     report_batch(failures, total, "dance" if len(specs) > 1 else "song")
 
 
 def _one_dance(api, bar, task, where, song, music, spec, npy, mp4, png, loaded, seed, spread, init_pose, style_strength, force, quiet, export=None,
-               fast: bool = False, soundtrack=None, structure: bool = True) -> None:
+               fast: bool = False, soundtrack=None, structure: bool = True, resume: bool = False) -> None:
     label = api.style_label(spec)
     bar.update(task, description=f"{where}: {label}: dance")
     dance = api.generate(song, spec, model=loaded, seed=seed, spread=spread, init_pose=init_pose, music=music,
@@ -308,36 +310,55 @@ def _one_dance(api, bar, task, where, song, music, spec, npy, mp4, png, loaded, 
     if seconds is not None and seconds < api.SHORT_STYLE_SECONDS and not quiet:
         console.print(f"[yellow]warning:[/] style {escape(label)} has only {seconds:.0f} s of distinct moves: a long song "
                       f"repeats them (fit it from more coach clips, {api.SHORT_STYLE_SECONDS:.0f} s or more)", soft_wrap=True)
-    dance.save(npy, force=force)
-    written = [npy, npy.with_suffix(".json")]
-    still = dance.metadata.get("frozen_share", 0.0)
-    if still > api.FROZEN_WARNING and not quiet:
-        console.print(f"[yellow]warning:[/] {npy.name} stands still for {still:.0%} of the song "
-                      "(try another --seed, a higher --spread, or another model)")
-    if mp4 is not None:
-        soundtrack = soundtrack or song
-        if song.name.endswith(api.MUSIC_SUFFIX):
-            soundtrack, why = music.source_song() if hasattr(music, "source_song") else (None, "")
-            if soundtrack is None and not quiet:
-                console.print(f"[yellow]warning:[/] {escape(mp4.name)} has no sound: {escape(song.name)} is music features, "
-                              f"and {escape(why)}", soft_wrap=True)
-        bar.update(task, description=f"{where}: {label}: video")
-        frames = bar.add_task("  frames", total=len(dance.poses), transient=True)
-        try:
-            api.render(dance.poses, mp4, music=soundtrack, force=force, progress=lambda d, t: bar.update(frames, completed=d, total=t),
-                       preset="ultrafast" if fast else "stick")
-        finally:
-            bar.remove_task(frames)
-        written.append(mp4)
-    if png is not None:
-        from ..video import render_sheet
+    from ..outputs import OutputSet
 
-        render_sheet(dance.poses, png, fps=dance.fps, force=force)
-        written.append(png)
-    if export is not None:
-        from ..export import export_dance
+    # The dance's outputs are one set: all are written in a staging folder beside them, then appear
+    # together (exclusively: a run racing this one on the same names fails instead of replacing it);
+    # a failure or a signal on the way leaves the old set, if any, whole.
+    with OutputSet(force=force, resume=resume) as outputs:
+        staged_npy = outputs.file(npy)
+        outputs.file(npy.with_suffix(".json"))
+        dance.save(staged_npy)
+        written = [npy, npy.with_suffix(".json")]
+        still = dance.metadata.get("frozen_share", 0.0)
+        if still > api.FROZEN_WARNING and not quiet:
+            console.print(f"[yellow]warning:[/] {escape(npy.name)} stands still for {still:.0%} of the song "
+                          "(try another --seed, a higher --spread, or another model)")
+        if mp4 is not None:
+            soundtrack = soundtrack or song
+            if song.name.endswith(api.MUSIC_SUFFIX):
+                soundtrack, why = music.source_song() if hasattr(music, "source_song") else (None, "")
+                if soundtrack is None and not quiet:
+                    console.print(f"[yellow]warning:[/] {escape(mp4.name)} has no sound: {escape(song.name)} is music features, "
+                                  f"and {escape(why)}", soft_wrap=True)
+            bar.update(task, description=f"{where}: {label}: video")
+            frames = bar.add_task("  frames", total=len(dance.poses), transient=True)
+            try:
+                api.render(dance.poses, outputs.file(mp4), music=soundtrack,
+                           progress=lambda d, t: bar.update(frames, completed=d, total=t), preset="ultrafast" if fast else "stick")
+            finally:
+                bar.remove_task(frames)
+            written.append(mp4)
+        if png is not None:
+            from ..video import render_sheet
 
-        written.append(export_dance(npy, export, npy.parent, force=force).folder)
+            render_sheet(dance.poses, outputs.file(png), fps=dance.fps)
+            written.append(png)
+        if export is not None:
+            import dataclasses
+
+            from ..export import export_dance, export_folder, load_dance
+            from .export import export_owned
+
+            folder = export_folder(npy.parent, npy.stem, export)
+            staged = outputs.folder(folder, owned=export_owned(npy.stem))
+            source = dataclasses.replace(load_dance(staged_npy), path=npy.absolute())  # it records the final name
+            export_dance(source, export, staged.parent)
+            written.append(folder)
+        if outputs.commit() is None:
+            if not quiet:
+                console.print(f"[dim]skipped[/] {escape(str(npy))} (made meanwhile by another run)", soft_wrap=True)
+            return
     if quiet:
         print_paths(written)
     else:

@@ -186,26 +186,28 @@ def render(
             console.print(note, soft_wrap=True)
         music = song
 
+    from ..outputs import OutputSet
+
     style = dict(colors=colors, background=bg, line_width=line_width, follow=follow)
-    if video is not None:
-        with progress(quiet, transient=True) as bar:
-            task = bar.add_task(f"rendering {name}", total=len(poses))
-            render_video(
-                poses,
-                video,
-                music=music,
-                fps=fps,
-                size=(width, height),
-                force=force,
-                progress=lambda done, total: bar.update(task, completed=done),
-                music_offset=offset,
-                preset="ultrafast" if fast else "stick",
-                **style,
-            )
-        print_paths([video])
-    if sheet is not None:
-        render_sheet(poses, sheet, fps=fps, force=force, **style)
-        print_paths([sheet])
+    with OutputSet(force=force) as outputs:  # the video and the sheet appear together, exclusively, or not at all
+        if video is not None:
+            with progress(quiet, transient=True) as bar:
+                task = bar.add_task(f"rendering {name}", total=len(poses))
+                render_video(
+                    poses,
+                    outputs.file(video),
+                    music=music,
+                    fps=fps,
+                    size=(width, height),
+                    progress=lambda done, total: bar.update(task, completed=done),
+                    music_offset=offset,
+                    preset="ultrafast" if fast else "stick",
+                    **style,
+                )
+        if sheet is not None:
+            render_sheet(poses, outputs.file(sheet), fps=fps, **style)
+        outputs.commit()
+    print_paths([p for p in (video, sheet) if p is not None])
 
 
 def _render_over(dance: Path, over: Path, output: Optional[Path], name: str, layout, source_fps, fast: bool,
@@ -222,11 +224,14 @@ def _render_over(dance: Path, over: Path, output: Optional[Path], name: str, lay
         raise OutputError(f"{target}: is the source video; choose another -o")
     check_writable(target, force)
     motion = read_motion(dance, layout=layout.value if layout else None, fps=source_fps)
-    with progress(quiet, transient=True) as bar:
+    from ..outputs import OutputSet
+
+    with progress(quiet, transient=True) as bar, OutputSet(force=force) as outputs:
         task = bar.add_task(f"drawing {name} over {over.name}", total=None)
-        render_overlay(over, [(motion.poses, motion.music_offset_s)], target, image_size=motion.image_size, force=force,
+        render_overlay(over, [(motion.poses, motion.music_offset_s)], outputs.file(target), image_size=motion.image_size,
                        progress=lambda done, total: bar.update(task, completed=done, total=total),
                        preset="ultrafast" if fast else "veryfast", name=str(dance), source_sha256=_source_sha256(dance))
+        outputs.commit()
     if not quiet:
         note = _overlay_span_note(over, motion)
         if note:

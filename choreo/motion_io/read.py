@@ -33,13 +33,34 @@ def read_motion(path: PathLike, layout: Optional[str] = None, fps: Optional[floa
 
         motion = read_video_motion(path, person=person)
     else:
-        motion = _read_motion(path, layout, fps)
+        motion = _gated(_read_motion, path, layout, fps)
     detect = Path(path).suffix.lower() == ".bvh"
     if detect or trim_start is not None or trim_end is not None:
         from .calibration import trim_motion
 
         motion = trim_motion(motion, trim_start, trim_end, detect=detect)
     return motion
+
+
+def _gated(read, path, *args) -> Motion:
+    """``read(path, *args)`` behind the input gate: a FIFO, device or oversized text file is refused before it
+    is opened, and whatever the reader raises names the file in one line (a BVH nested 5000 levels deep, an
+    unreadable file, a clip that would expand beyond the frame cap)."""
+    from ..inputs import MAX_TEXT_BYTES, check_file
+    from ..messages import describe_failure
+
+    path = Path(path)
+    if os.path.lexists(path) and not path.is_dir():
+        text = path.suffix.lower() in (".bvh", ".json", ".csv", ".txt")
+        check_file(path, MotionError, MAX_TEXT_BYTES if text else None, what="clip")
+    try:
+        return read(path, *args)
+    except ChoreoError as exc:
+        if str(exc).startswith(str(path)):
+            raise
+        raise type(exc)(f"{path}: {exc}") from None
+    except (OSError, RecursionError, MemoryError, UnicodeError) as exc:
+        raise MotionError(describe_failure(exc, path)) from None
 
 
 def _read_motion(path: PathLike, layout: Optional[str] = None, fps: Optional[float] = None) -> Motion:
@@ -94,6 +115,8 @@ def _read_motion(path: PathLike, layout: Optional[str] = None, fps: Optional[flo
 def _looks_like_clip(path: Path) -> bool:
     """Cheap check that a file in a folder scan is a clip (broken files count, so they get reported)."""
     suffix = path.suffix.lower()
+    if not path.is_file():  # a FIFO or device named like a clip: listed (and refused when read), never opened here
+        return suffix in (".npz", ".npy", ".bvh", ".json")
     try:
         from ..pose.video import VIDEO_SUFFIXES
 
@@ -130,6 +153,10 @@ def find_motion_inputs(path: PathLike, once: bool = True) -> list[Path]:
         raise MotionError(f"{path}: no such file or folder")
     if path.is_file():
         return [path]
+    if not path.is_dir():
+        from ..inputs import check_file
+
+        check_file(path, MotionError, what="clip")  # a FIFO or device: one line, never opened
     if _openpose_files(path):
         return [path]
     found: list[Path] = []
@@ -221,10 +248,16 @@ def extract_motion(
                 motion = read_motion(clip, layout=layout, fps=fps, trim_start=trim_start, trim_end=trim_end)
                 written.append(write_motion_features(motion, out_path, force=force))
                 seen[out_path] = clip
-        except ChoreoError as exc:
-            if single:
+        except Exception as exc:  # noqa: BLE001 - a clip's failure, whatever it is, is that clip's line
+            if single and isinstance(exc, ChoreoError):
                 raise
-            failures.append((str(clip), str(exc)))
+            if single:
+                from ..messages import describe_failure
+
+                raise MotionError(describe_failure(exc, clip)) from None
+            from ..messages import describe_failure
+
+            failures.append((str(clip), describe_failure(exc, clip)))
         if progress:
             progress(i + 1, len(clips))
     return written, failures

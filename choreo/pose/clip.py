@@ -74,7 +74,7 @@ def _claim(targets: list[Path], video: Path, claimed: Optional[dict]) -> None:
                               "use separate -o folders")
 
 
-def _soundtrack(poses: VideoPoses, out_dir: Path, force: bool) -> Path:
+def _soundtrack(poses: VideoPoses, out_dir: Path, force: bool, outputs=None) -> Path:
     """``<out_dir>/<video>.soundtrack.m4a`` (or .flac): reused when an earlier run wrote it from this very
     video (its tag holds the video's sha256); another video's is refused without --force."""
     from .video import soundtrack_source, write_soundtrack
@@ -85,6 +85,9 @@ def _soundtrack(poses: VideoPoses, out_dir: Path, force: bool) -> Path:
         if soundtrack_source(target) == poses.sha256:
             return target
         raise OutputError(f"{target}: already exists, from another video (use --force to overwrite, or another -o)")
+    if outputs is not None:  # written with the clips, as one set
+        write_soundtrack(poses.info, outputs.file(target), poses.sha256)
+        return target
     return write_soundtrack(poses.info, target, poses.sha256, force=force)
 
 
@@ -106,12 +109,16 @@ def extract_video(path, out_dir, person: PersonSpec = None, start: Optional[floa
     for target in targets:
         check_writable(target, force)
     motions = [poses.motion(k, name=name) for k, name in enumerate(names)]  # all checked before any is written
-    soundtrack = _soundtrack(poses, out_dir, force) if poses.info.audio_codec else None
-    written = []
-    for k, (motion, target) in enumerate(zip(motions, targets)):
-        written.append(_write_clip(motion, target, poses, k, soundtrack, force))
-        if claimed is not None:
-            claimed[target] = video
+    from ..outputs import OutputSet
+
+    with OutputSet(force=force) as outputs:  # the clips and their soundtrack appear together, or none of them
+        soundtrack = _soundtrack(poses, out_dir, force, outputs) if poses.info.audio_codec else None
+        for k, (motion, target) in enumerate(zip(motions, targets)):
+            _write_clip(motion, outputs.file(target), poses, k, soundtrack, False)
+        outputs.commit()
+    written = list(targets)
+    if claimed is not None:
+        claimed.update({target: video for target in targets})
     return VideoExtraction(written, soundtrack, poses)
 
 

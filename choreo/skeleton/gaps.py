@@ -103,7 +103,13 @@ def resample(poses: np.ndarray, fps_in: float, fps_out: float = 30.0) -> np.ndar
     if abs(fps_in - fps_out) < 1e-9 or len(x) < 2:
         return x.copy()
     T = len(x)
-    n_out = int(np.floor((T - 1) * fps_out / fps_in + 1e-6)) + 1
+    n_out = (T - 1) * fps_out / fps_in + 1e-6
+    if not np.isfinite(n_out) or n_out > 1e12:
+        n_out = 1e12
+    n_out = int(np.floor(n_out)) + 1
+    from ..inputs import check_frames
+
+    check_frames(n_out, error=MotionError)  # a clip claiming fps=0.001 is refused before it is expanded
     pos = np.arange(n_out) * (fps_in / fps_out)
     i0 = np.clip(np.floor(pos + 1e-9).astype(int), 0, T - 1)
     i1 = np.minimum(i0 + 1, T - 1)
