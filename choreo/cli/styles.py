@@ -122,6 +122,8 @@ def fit_style_command(
     from ..io_utils import check_writable
     from ..styles import user_style_dir
 
+    if name is not None and not name.strip():
+        raise StyleError("--name is empty: give the style a name (letters, digits, '-', '_' and '.'), or leave --name out")
     name = name or (out_path.stem if out_path else Path(coach[0]).resolve().name.split(".")[0])
     if not _STYLE_NAME.fullmatch(name):
         raise StyleError(

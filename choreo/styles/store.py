@@ -57,6 +57,10 @@ def _read_style_file(path: str | os.PathLike) -> Style:
     path = Path(path)
     if path.is_dir():
         raise StyleError(f"{path}: is a folder, expected a style .json file")
+    if path.exists():
+        from ..inputs import check_file
+
+        check_file(path, StyleError, max_bytes=64 * 1024 * 1024, what="style file")  # no FIFO, no 10-GB "style"
     try:
         text = path.read_text(encoding="utf-8")
     except FileNotFoundError:
@@ -69,6 +73,8 @@ def _read_style_file(path: str | os.PathLike) -> Style:
         raise StyleError(f"{path}: empty style file (refit it with choreo fit-style)")
     try:
         data = json.loads(text)
+    except RecursionError:
+        raise StyleError(f"{path}: malformed style file (nested too deeply to be one); refit it with choreo fit-style") from None
     except json.JSONDecodeError as exc:
         raise StyleError(
             f"{path}: malformed or truncated style file (invalid JSON at line {exc.lineno} column {exc.colno}: "
@@ -301,11 +307,13 @@ def default_style_dirs() -> list[Path]:
 def _is_style_candidate(path: Path) -> bool:
     """A ``.json`` that is a style file, or that cannot be parsed at all (so a broken style still shows up
     and fails with its own message); valid JSON of another kind (a model config, a registry) is skipped."""
+    if not path.is_file():
+        return False
     try:
         data = json.loads(path.read_text(encoding="utf-8"))
     except (OSError, UnicodeDecodeError):
         return False
-    except json.JSONDecodeError:
+    except (json.JSONDecodeError, RecursionError):
         return True
     return isinstance(data, dict) and data.get("format") == STYLE_FORMAT
 

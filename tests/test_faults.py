@@ -1,0 +1,321 @@
+"""Fault injection (issue 21): races, signals, kills, full disks, hostile files and corrupt files.
+
+Every hostile input is generated here (never committed). The command-line trials are those of
+``benchmarks/fault_injection.py``, one trial per class; the rest test the machinery directly
+(choreo/outputs.py, choreo/inputs.py, choreo/messages.py). Nothing here needs the research data.
+"""
+
+from __future__ import annotations
+
+import importlib.util
+import json
+import os
+import signal
+import subprocess
+import sys
+import textwrap
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from choreo.errors import ChoreoError, OutputError, StyleError
+from choreo.outputs import OutputSet, atomic_file, private_tempdir, sweep_stale, temp_name
+
+REPO = Path(__file__).resolve().parents[1]
+
+
+def _bench():
+    spec = importlib.util.spec_from_file_location("fault_injection", REPO / "benchmarks" / "fault_injection.py")
+    module = importlib.util.module_from_spec(spec)
+    sys.modules["fault_injection"] = module  # its dataclasses look their module up
+    spec.loader.exec_module(module)
+    return module
+
+
+@pytest.fixture(scope="module")
+def bench():
+    return _bench()
+
+
+def _clean(outcome):
+    assert outcome.failures == [] and outcome.tracebacks == 0 and outcome.strays == [] and outcome.lost == [], outcome
+
+
+# ------------------------------------------------------------------ the command line, one trial per class
+
+
+@pytest.mark.parametrize("kind", ["render", "export"])
+def test_two_processes_racing_on_one_output_one_wins(bench, kind):
+    _clean(bench.trial_race(kind))
+
+
+def test_two_batches_racing_lose_no_output(bench):
+    _clean(bench.trial_skip_existing_race())
+
+
+@pytest.mark.parametrize("sig, delay", [(signal.SIGINT, 0.8), (signal.SIGTERM, 1.5), (signal.SIGHUP, 2.2)])
+def test_a_signal_mid_render_leaves_the_whole_set_or_nothing(bench, sig, delay):
+    _clean(bench.trial_signal(sig, delay))
+
+
+def test_sigkill_leftovers_are_swept_by_the_next_run(bench):
+    _clean(bench.trial_sigkill(1.0))
+
+
+def test_hostile_inputs_are_one_line_each_and_the_batch_goes_on(bench):
+    _clean(bench.trial_hostile())
+
+
+def test_escape_sequences_in_a_file_name_never_reach_the_terminal(bench):
+    _clean(bench.trial_escape())
+
+
+def test_a_full_disk_fails_in_one_line_and_keeps_the_old_output(bench):
+    if os.geteuid() != 0:
+        pytest.skip("a full disk is a 1-MB tmpfs, which only root can mount")
+    outcome = bench.trial_full_disk()
+    if outcome is None:
+        pytest.skip("tmpfs cannot be mounted here")
+    _clean(outcome)
+
+
+# -------------------------------------------------------------------------------- the output set
+
+
+def test_exclusive_create_refuses_a_file_made_meanwhile(tmp_path):
+    target = tmp_path / "x.json"
+    with pytest.raises(OutputError, match="already exists"):
+        with atomic_file(target) as tmp:
+            tmp.write_text("mine")
+            target.write_text("another run's")  # made between the check and the rename
+    assert target.read_text() == "another run's"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["x.json"]
+
+
+def test_a_failed_forced_set_puts_the_old_set_back(tmp_path):
+    for name, text in (("d.npy", "old npy"), ("d.json", "old json")):
+        (tmp_path / name).write_text(text)
+    (tmp_path / "d-csv").mkdir()
+    (tmp_path / "d-csv" / "NOTES.txt").write_text("the user's")
+    with pytest.raises(OutputError, match="NOTES.txt, which choreo did not write"):
+        with OutputSet(force=True) as out:
+            out.file(tmp_path / "d.npy").write_text("new npy")
+            out.file(tmp_path / "d.json").write_text("new json")
+            staged = out.folder(tmp_path / "d-csv", owned=lambda n: n.startswith("d"))
+            staged.mkdir()
+            (staged / "d.csv").write_text("new")
+            out.commit()
+    assert (tmp_path / "d.npy").read_text() == "old npy" and (tmp_path / "d.json").read_text() == "old json"
+    assert sorted(p.name for p in (tmp_path / "d-csv").iterdir()) == ["NOTES.txt"]
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["d-csv", "d.json", "d.npy"]
+
+
+def test_a_set_interrupted_before_its_commit_leaves_nothing(tmp_path):
+    with pytest.raises(KeyboardInterrupt):
+        with OutputSet() as out:
+            out.file(tmp_path / "d.npy").write_text("x")
+            raise KeyboardInterrupt
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_force_replaces_a_whole_set_and_a_linked_folder_keeps_its_link(tmp_path):
+    real = tmp_path / "real"
+    real.mkdir()
+    (real / "d.csv").write_text("old")
+    (tmp_path / "d-csv").symlink_to(real)
+    with OutputSet(force=True) as out:
+        staged = out.folder(tmp_path / "d-csv", owned=lambda n: n.startswith("d"))
+        staged.mkdir()
+        (staged / "d.csv").write_text("new")
+        out.commit()
+    assert (tmp_path / "d-csv").is_symlink() and (tmp_path / "d-csv" / "d.csv").read_text() == "new"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["d-csv", "real"]
+
+
+def test_resume_keeps_a_set_another_run_completed(tmp_path):
+    with OutputSet(resume=True) as out:
+        out.file(tmp_path / "d.npy").write_text("mine")
+        (tmp_path / "d.npy").write_text("theirs")  # the other run finished first
+        assert out.commit() is None
+    assert (tmp_path / "d.npy").read_text() == "theirs"
+
+
+def test_the_sweep_removes_only_dead_processes_temporaries(tmp_path):
+    dead = subprocess.Popen([sys.executable, "-c", "pass"])
+    dead.wait()
+    live = os.getpid()
+    names = [f".d.choreo-{dead.pid}-0a1b2c3d.part.mp4", f".choreo-{dead.pid}-0a1b2c3d.stage",
+             f".d.choreo-{live}-0a1b2c3d.part.mp4", ".d.abc.part.mp4", "choreo-notes.txt"]
+    for name in names:
+        (tmp_path / name).mkdir() if name.endswith(".stage") else (tmp_path / name).write_text("")
+    removed = sweep_stale(tmp_path, again=True)
+    assert sorted(p.name for p in removed) == sorted(names[:2])
+    assert sorted(p.name for p in tmp_path.iterdir()) == sorted(names[2:])
+
+
+def test_temp_names_fit_a_file_name_and_keep_the_suffix():
+    name = temp_name("x" * 250 + ".mp4")
+    assert len(name.encode()) <= 255 and name.endswith(".part.mp4") and f"choreo-{os.getpid()}-" in name
+
+
+def test_the_private_tmpdir_is_removed_and_restored(tmp_path, monkeypatch):
+    import tempfile
+
+    monkeypatch.setattr(tempfile, "tempdir", str(tmp_path))
+    with private_tempdir() as folder:
+        assert folder.parent == tmp_path and tempfile.gettempdir() == str(folder)
+        (folder / "part0.mp4").write_text("")
+    assert not folder.exists() and tempfile.gettempdir() == str(tmp_path)
+
+
+_SIGNAL_HELPER = textwrap.dedent("""
+    import sys, time
+    from pathlib import Path
+    from choreo.cli._common import _signals_as_interrupt, Terminated
+    from choreo.outputs import OutputSet
+    folder, point = Path(sys.argv[1]), int(sys.argv[2])
+    def at(k):
+        if k == point:
+            (folder.parent / "ready").write_text("")
+            time.sleep(30)
+    try:
+        with _signals_as_interrupt(), OutputSet() as out:
+            at(0)
+            out.file(folder / "d.npy").write_bytes(b"x" * 1000)
+            at(1)
+            out.file(folder / "d.mp4").write_bytes(b"y" * 1000)
+            at(2)
+            out.commit()
+            at(3)
+    except Terminated:
+        sys.exit(3)
+""")
+
+
+@pytest.mark.parametrize("point", [0, 1, 2])
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
+def test_a_signal_at_each_point_of_a_set_leaves_nothing(tmp_path, point, sig):
+    folder = tmp_path / "out"
+    folder.mkdir()
+    env = {**os.environ, "PYTHONPATH": str(REPO)}
+    proc = subprocess.Popen([sys.executable, "-c", _SIGNAL_HELPER, str(folder), str(point)], env=env)
+    deadline = time.time() + 20
+    while not (tmp_path / "ready").exists() and time.time() < deadline and proc.poll() is None:
+        time.sleep(0.02)
+    proc.send_signal(sig)
+    assert proc.wait(20) == 3
+    assert list(folder.iterdir()) == []
+
+
+# --------------------------------------------------------------------------- inputs and messages
+
+
+def test_the_frame_cap_refuses_a_clip_that_would_expand():
+    from choreo.skeleton import resample
+
+    with pytest.raises(ChoreoError, match="frames at 30 fps"):
+        resample(np.zeros((300, 21, 2), np.float32), 0.001, 30.0)
+
+
+def test_special_files_are_refused_before_they_are_opened(tmp_path):
+    from choreo.inputs import check_file
+
+    os.mkfifo(tmp_path / "pipe.wav")
+    with pytest.raises(ChoreoError, match="named pipe"):
+        check_file(tmp_path / "pipe.wav")
+    with pytest.raises(ChoreoError, match="a device"):
+        check_file("/dev/zero")
+    with pytest.raises(ChoreoError, match="a folder"):
+        check_file(tmp_path)
+
+
+def test_a_fifo_song_is_refused_not_waited_for(tmp_path):
+    from choreo.audio.decode import load_audio
+    from choreo.errors import AudioError
+
+    os.mkfifo(tmp_path / "song.wav")
+    with pytest.raises(AudioError, match="named pipe"):
+        load_audio(tmp_path / "song.wav")
+
+
+def test_a_truncated_ogg_is_reported(tmp_path):
+    import soundfile as sf
+
+    from choreo.audio.decode import load_audio
+    from choreo.errors import AudioError
+
+    t = np.arange(22050 * 6) / 22050
+    sf.write(tmp_path / "s.ogg", (0.3 * np.sin(2 * np.pi * 440 * t)).astype(np.float32), 22050, format="OGG", subtype="VORBIS")
+    assert len(load_audio(tmp_path / "s.ogg")) > 0
+    data = (tmp_path / "s.ogg").read_bytes()
+    (tmp_path / "cut.ogg").write_bytes(data[: len(data) // 2])
+    with pytest.raises(AudioError, match="truncated|no audio"):
+        load_audio(tmp_path / "cut.ogg")
+
+
+def test_every_oserror_is_a_plain_sentence_naming_the_file():
+    import errno
+
+    from choreo.messages import describe_failure
+
+    assert describe_failure(OSError(errno.ENOSPC, "No space left on device"), "out/a.npy") == "out/a.npy: no space left on the disk"
+    assert describe_failure(OSError(errno.ENAMETOOLONG, "x", "a" * 10), "in.npy") == "in.npy: " + "a" * 10 + ": file name too long"
+    assert "no space left" in describe_failure(OSError("756000 requested and 524256 written"), "a.npy")
+    assert describe_failure(RecursionError(), "deep.bvh").startswith("deep.bvh: nested too deeply")
+    assert describe_failure(ValueError("slice step cannot be zero"), "m.pt").startswith("m.pt: unexpected ValueError")
+
+
+def test_the_console_strips_control_characters():
+    from choreo.cli._common import _SafeConsole, escape
+
+    console = _SafeConsole(file=__import__("io").StringIO(), force_terminal=False, width=200)
+    console.print(f"style {escape(chr(27) + ']0;pwned' + chr(7) + '[bold]x')}")
+    from rich.table import Table
+
+    table = Table()
+    table.add_column("description")
+    table.add_row("\x1b[2Jclear")
+    console.print(table)
+    text = console.file.getvalue()
+    assert "\x1b" not in text and "\x07" not in text and "[bold]x" in text
+
+
+# ------------------------------------------------------------------------------------------ styles
+
+
+def _shipped_style() -> dict:
+    path = next((REPO / "models" / "styles").rglob("*.json"))
+    return json.loads(path.read_text())
+
+
+def test_a_style_file_names_no_path_and_a_path_in_it_is_never_read(tmp_path):
+    from choreo.styles import Style
+
+    data = _shipped_style()
+    assert all(set(c) <= {"name", "sha256"} for c in data.get("clips", []))  # no local paths in a shared file
+    data["clips"] = [{"name": "x", "sha256": "0" * 64, "path": "/dev/zero"}, {"name": "y", "sha256": "0" * 64, "path": "/usr"}]
+    (tmp_path / "s.json").write_text(json.dumps(data))
+    began = time.perf_counter()
+    style = Style.load(tmp_path / "s.json")
+    assert time.perf_counter() - began < 5
+    style.save(tmp_path / "t.json")
+    assert "/dev/zero" not in (tmp_path / "t.json").read_text()
+
+
+def test_a_deeply_nested_style_file_is_one_line(tmp_path):
+    from choreo.styles import Style
+
+    (tmp_path / "deep.json").write_text("[" * 100000 + "]" * 100000)
+    with pytest.raises(StyleError, match="deep.json: malformed style file"):
+        Style.load(tmp_path / "deep.json")
+
+
+def test_an_empty_style_name_is_refused():
+    from typer.testing import CliRunner
+
+    from choreo.cli import app
+
+    result = CliRunner().invoke(app, ["fit-style", "nothing.npz", "--name", ""])
+    assert result.exit_code == 1 and "--name is empty" in result.output
