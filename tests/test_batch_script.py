@@ -59,10 +59,11 @@ def batch(tmp_path):
     proc = subprocess.Popen(["bash", str(BATCH), str(songs), str(out), "locking", "popping"], env=env,
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True)
     deadline = time.monotonic() + 180
-    while not list(out.glob("*.npy")) and proc.poll() is None and time.monotonic() < deadline:
-        time.sleep(0.05)  # the first dance is written; its video is being made now
+    # A dance's outputs appear together: while its video is made, its .npy waits in a staging folder.
+    while not list(out.glob(".choreo-*.stage/*.npy")) and proc.poll() is None and time.monotonic() < deadline:
+        time.sleep(0.05)  # the first dance is made; its video is being made now
     assert proc.poll() is None, proc.communicate()
-    assert list(out.glob("*.npy")), "no dance was written in 180 s"
+    assert list(out.glob(".choreo-*.stage/*.npy")), "no dance was made in 180 s"
     time.sleep(0.5)
     yield proc, out
     if proc.poll() is None:
@@ -87,12 +88,13 @@ def _stopped(proc, sid: int, signum: int) -> tuple[float, list[str]]:
 
 def test_ctrl_c_stops_the_whole_batch(batch):
     """Ctrl-C (SIGINT to the process group): the script stops instead of starting anything else, choreo
-    cleans up (no video, no temp file; the dance already written stays), nothing is left running."""
+    cleans up (the dance whose video was cut off leaves none of its set: no .npy, .json or video, no temp
+    file), nothing is left running."""
     proc, out = batch
     os.killpg(proc.pid, signal.SIGINT)
     _, left = _stopped(proc, proc.pid, signal.SIGINT)
     assert left == []
-    assert not list(out.glob("*.mp4")) and not list(out.glob(".*")), sorted(p.name for p in out.iterdir())
+    assert not out.exists() or not list(out.iterdir()), sorted(p.name for p in out.iterdir())
 
 
 def test_kill_on_the_script_leaves_no_choreo_behind(batch):

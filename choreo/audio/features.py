@@ -525,7 +525,9 @@ def extract_music(path: str | os.PathLike, progress: Optional[ProgressCallback] 
     path = Path(path)
     audio = load_audio(path)
     try:
-        music = music_features(audio, SAMPLE_RATE, progress=progress, harmony=harmony)
+        from . import numba_cache
+
+        music = numba_cache.healing(music_features, audio, SAMPLE_RATE, progress=progress, harmony=harmony)
     except AudioError as exc:
         raise AudioError(f"{path}: {exc}") from None
     from ..io_utils import sha256_file

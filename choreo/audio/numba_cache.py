@@ -107,3 +107,40 @@ def first_run_note() -> Optional[str]:
     if is_warm():
         return None
     return FIRST_RUN_NOTE.format(folder=configure())
+
+
+def _from_numba_cache(exc: BaseException) -> bool:
+    """Whether ``exc`` was raised while numba loaded its on-disk cache (a cut or overwritten index/data file)."""
+    import pickle
+    import traceback
+
+    if not isinstance(exc, (pickle.UnpicklingError, EOFError, ValueError, TypeError, AttributeError, ImportError, OSError)):
+        return False
+    frames = traceback.extract_tb(exc.__traceback__)
+    return any("numba" in frame.filename and "caching" in frame.filename for frame in frames)
+
+
+def clear() -> bool:
+    """Remove choreo's numba cache (never a cache folder the user set with NUMBA_CACHE_DIR): True if done."""
+    import shutil
+
+    folder = configure()
+    if folder is None or folder != cache_dir():
+        return False
+    shutil.rmtree(folder, ignore_errors=True)
+    return _usable(folder)
+
+
+def healing(fn, *args, **kwargs):
+    """``fn(*args, **kwargs)``; when numba's cache turns out corrupt (it broke every later run: "unexpected
+    UnpicklingError"), the cache is removed, a note says so, and ``fn`` runs once more (numba compiles
+    again)."""
+    try:
+        return fn(*args, **kwargs)
+    except Exception as exc:  # noqa: BLE001 - only numba's cache errors are healed; the rest is raised
+        if not _from_numba_cache(exc) or not clear():
+            raise
+    from ..cache_entry import note
+
+    note(f"numba's cache in {cache_dir()} was corrupt: removed; its kernels are compiled again (30-50 s, once)")
+    return fn(*args, **kwargs)

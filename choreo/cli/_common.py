@@ -264,6 +264,11 @@ def command(*args, **kwargs) -> Callable:
 
         @functools.wraps(func)
         def wrapper(*a, **kw):
+            from .. import cache_entry
+
+            quiet = bool(kw.get("quiet"))
+            cache_entry.note_sink = None if quiet else (
+                lambda text: console.print(f"[dim]note:[/] {escape(text)}", soft_wrap=True))
             try:
                 with _signals_as_interrupt(), _private_temporaries(), _no_raw_warnings():
                     return func(*a, **kw)

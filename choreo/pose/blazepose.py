@@ -16,6 +16,7 @@ The 33 BlazePose landmarks become the 21 choreo joints by :func:`to_choreo_names
 
 from __future__ import annotations
 
+import contextlib
 import os
 import tempfile
 import zipfile
@@ -120,7 +121,13 @@ def task_bundle(cache_dir: Path) -> Path:
     stamp = f"{detector.stat().st_size}-{landmarks.stat().st_size}"
     bundle = Path(cache_dir) / f"pose_landmarker_full-{stamp}.task"
     if bundle.is_file():
-        return bundle
+        if _bundle_ok(bundle):
+            return bundle
+        from ..cache_entry import note
+
+        with contextlib.suppress(OSError):
+            bundle.unlink()
+        note(f"MediaPipe's model bundle {bundle.name} in the cache was corrupt: removed, and made again")
 
     def with_metadata(path: Path, mean: float, std: float, outputs: int) -> bytes:
         writer = metadata_writer.MetadataWriter.create(bytearray(path.read_bytes()))
@@ -137,6 +144,19 @@ def task_bundle(cache_dir: Path) -> Path:
             z.writestr("pose_detector.tflite", with_metadata(detector, 127.5, 127.5, 2))
             z.writestr("pose_landmarks_detector.tflite", with_metadata(landmarks, 0.0, 255.0, 5))
     return bundle
+
+
+_BUNDLE_MEMBERS = ("pose_detector.tflite", "pose_landmarks_detector.tflite")
+
+
+def _bundle_ok(bundle: Path) -> bool:
+    """Whether a cached ``.task`` bundle is a whole zip of the two models (a cut or overwritten one made
+    every video command fail for good: "Unable to open zip archive")."""
+    try:
+        with zipfile.ZipFile(bundle) as z:
+            return all(name in z.namelist() for name in _BUNDLE_MEMBERS) and z.testzip() is None
+    except (zipfile.BadZipFile, OSError, ValueError, EOFError, RuntimeError):
+        return False
 
 
 def _landmark_arrays(landmarks, width: float, height: float) -> tuple[np.ndarray, np.ndarray]:

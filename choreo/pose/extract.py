@@ -114,13 +114,22 @@ def _cache_file(sha: str, start: Optional[float], end: Optional[float], key: str
 
 
 def _load_cached(path: Path, info: VideoInfo, sha: str) -> Optional[VideoPoses]:
+    from ..cache_entry import note, read_entry
+
+    z = read_entry(path, sha, f"poses-v{CACHE_VERSION}", what="pose cache entry")  # checksum, source, schema
+    if z is None:
+        return None
     try:
-        with np.load(path, allow_pickle=False) as z:
-            meta = json.loads(str(z["meta"]))
-            n = len(meta["chosen"])
-            lms = [np.asarray(z[f"landmarks_{k}"], np.float32) for k in range(n)]
-            vis = [np.asarray(z[f"visibility_{k}"], np.float32) for k in range(n)]
-    except Exception:  # noqa: BLE001 - cut, empty or old: extract again (and overwrite it)
+        meta = json.loads(str(z["meta"]))
+        n = len(meta["chosen"])
+        lms = [np.asarray(z[f"landmarks_{k}"], np.float32) for k in range(n)]
+        vis = [np.asarray(z[f"visibility_{k}"], np.float32) for k in range(n)]
+        if any(a.ndim != 3 or a.shape[1:] != (33, 2) for a in lms) or any(v.shape != a.shape[:2] for v, a in zip(vis, lms)):
+            raise ValueError("shapes")
+    except Exception:  # noqa: BLE001 - well-formed but not a pose entry: extract again (and overwrite it)
+        with contextlib.suppress(OSError):
+            path.unlink()
+        note(f"the pose cache entry {path.name} did not hold poses: removed, and made again")
         return None
     return VideoPoses(info, meta["people"], meta["chosen"], meta["auto"], meta["first_frame"], lms, vis,
                       from_cache=True, sha256=sha, found=meta.get("found", []))
@@ -155,12 +164,9 @@ def _save_cached(path: Path, poses: VideoPoses) -> None:
     for k in range(len(poses.chosen)):
         arrays[f"landmarks_{k}"] = poses.landmarks[k].astype(np.float32)
         arrays[f"visibility_{k}"] = poses.visibility[k].astype(np.float32)
-    from ..errors import OutputError
-    from ..io_utils import atomic_path
+    from ..cache_entry import write_entry
 
-    with contextlib.suppress(OSError, OutputError):  # a cache that cannot be written is only slower next time
-        with atomic_path(path, force=True) as tmp:
-            np.savez(tmp, **arrays)
+    write_entry(path, arrays, poses.sha256, f"poses-v{CACHE_VERSION}")  # a cache that cannot be written is only slower
 
 
 def read_video(
