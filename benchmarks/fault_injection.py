@@ -372,6 +372,62 @@ def trial_full_disk() -> Optional[Outcome]:
     return o
 
 
+# ------------------------------------------------------------------------------------------- caches
+
+
+def trial_corrupt_cache() -> Outcome:
+    """Cache entries spoiled four ways (cut, a poisoned array, another source, an old schema) and a corrupt
+    MediaPipe bundle: each is detected, removed and reported in one note; a good entry is used."""
+    import numpy as np
+
+    from choreo import cache_entry
+    from choreo.pose.blazepose import _bundle_ok
+
+    o = Outcome()
+    notes: list = []
+    cache_entry.note_sink = notes.append
+    try:
+        with Sandbox() as box:
+            arrays = {"landmarks_0": np.random.default_rng(0).random((50, 33, 2)).astype(np.float32)}
+            good = box.work / "good.npz"
+            cache_entry.write_entry(good, arrays, "a" * 64, "poses-v9")
+            hit = cache_entry.read_entry(good, "a" * 64, "poses-v9")
+            if hit is None or not np.array_equal(hit["landmarks_0"], arrays["landmarks_0"]):
+                o.failures.append("a good cache entry was not used")
+
+            def spoil_cut(p):
+                p.write_bytes(p.read_bytes()[: p.stat().st_size // 2])
+
+            def spoil_poison(p):
+                with np.load(p) as z:
+                    data = {k: z[k] for k in z.files}
+                data["landmarks_0"] = data["landmarks_0"] + 1  # the header's checksum is the old one
+                np.savez(p, **data)
+
+            cases = {"cut": (spoil_cut, "a" * 64, "poses-v9"), "poisoned": (spoil_poison, "a" * 64, "poses-v9"),
+                     "another source": (None, "b" * 64, "poses-v9"), "old schema": (None, "a" * 64, "poses-v10")}
+            for label, (spoil, source, schema) in cases.items():
+                entry = box.work / f"{label.replace(' ', '-')}.npz"
+                cache_entry.write_entry(entry, arrays, "a" * 64, "poses-v9")
+                if spoil is not None:
+                    spoil(entry)
+                before = len(notes)
+                if cache_entry.read_entry(entry, source, schema) is not None:
+                    o.failures.append(f"a {label} cache entry was used")
+                if entry.exists():
+                    o.strays.append(f"the {label} entry was not removed")
+                if len(notes) != before + 1:
+                    o.failures.append(f"the {label} entry gave {len(notes) - before} notes, expected 1")
+            bundle = box.work / "pose_landmarker_full.task"
+            bundle.write_bytes(b"PK\x03\x04 not a zip")
+            if _bundle_ok(bundle):
+                o.failures.append("a corrupt .task bundle passed")
+            o.strays += strays(box.work, box.tmp)
+    finally:
+        cache_entry.note_sink = None
+    return o
+
+
 # ------------------------------------------------------------------------------------------ tables
 
 
@@ -387,6 +443,7 @@ def classes(n: int) -> dict[str, Callable[[], list]]:
         "hostile inputs (9 kinds + batch)": lambda: [trial_hostile() for _ in range(n)],
         "escapes in a file name": lambda: [trial_escape() for _ in range(n)],
         "full disk (1-MB tmpfs, root)": lambda: [trial_full_disk() for _ in range(n)],
+        "corrupt caches (4 kinds + .task)": lambda: [trial_corrupt_cache() for _ in range(n)],
     }
 
 

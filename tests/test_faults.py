@@ -81,6 +81,31 @@ def test_a_full_disk_fails_in_one_line_and_keeps_the_old_output(bench):
     _clean(outcome)
 
 
+def test_corrupt_cache_entries_are_removed_and_made_again(bench):
+    _clean(bench.trial_corrupt_cache())
+
+
+def test_a_corrupt_numba_cache_is_cleared_and_compiled_again(monkeypatch):
+    import pickle
+
+    from choreo import cache_entry
+    from choreo.audio import numba_cache
+
+    calls, notes = [], []
+
+    def kernel():
+        calls.append(1)
+        if len(calls) == 1:
+            raise pickle.UnpicklingError("pickle data was truncated")
+        return "compiled"
+
+    monkeypatch.setattr(numba_cache, "_from_numba_cache", lambda exc: isinstance(exc, pickle.UnpicklingError))
+    monkeypatch.setattr(numba_cache, "clear", lambda: True)
+    monkeypatch.setattr(cache_entry, "note_sink", notes.append)
+    assert numba_cache.healing(kernel) == "compiled" and len(calls) == 2
+    assert len(notes) == 1 and "numba's cache" in notes[0]
+
+
 # -------------------------------------------------------------------------------- the output set
 
 

@@ -243,9 +243,9 @@ def terminate_while_rendering(proc, out: Path, signum=None) -> None:
     signum = signum or signal.SIGTERM
 
     deadline = time.monotonic() + 120
-    while not list(out.glob(".*.part.mp4")) and time.monotonic() < deadline and proc.poll() is None:
+    while not list(out.rglob(".*.part.mp4")) and time.monotonic() < deadline and proc.poll() is None:
         time.sleep(0.02)
-    assert list(out.glob(".*.part.mp4")), "the video was never started"
+    assert list(out.rglob(".*.part.mp4")), "the video was never started"  # in the dance set's staging folder
     time.sleep(0.3)
     proc.send_signal(signum)
     _, err = proc.communicate(timeout=60)

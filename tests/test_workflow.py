@@ -440,9 +440,9 @@ def test_generate_render_of_two_songs_in_a_fresh_process_is_the_api_dance_with_i
 
 @pytest.mark.parametrize("signame", ["SIGTERM", "SIGHUP"])
 def test_sigterm_during_generate_render_ends_the_helpers_and_leaves_nothing(tmp_path, signame):
-    """Stopped while the video is being made: ended by the signal; the finished dance (.npy + .json) stays, no video
-    and no temp file beside it, no helper process (the music reader) and no soundtrack or parts folder
-    left in the temp dir."""
+    """Stopped while the video is being made: ended by the signal; the dance's outputs are one set, so none of
+    them is left (no .npy, .json or video, no temp file), no helper process (the music reader) and no
+    soundtrack or parts folder left in the temp dir."""
     import tempfile
     import time
 
@@ -458,7 +458,7 @@ def test_sigterm_during_generate_render_ends_the_helpers_and_leaves_nothing(tmp_
 
     proc = _choreo("generate", str(song), "--style", "locking", "--render", "-o", str(out), "-q")
     terminate_while_rendering(proc, out, getattr(signal, signame))  # SIGHUP: the terminal was closed
-    assert sorted(p.name for p in out.iterdir()) == ["long.locking.json", "long.locking.npy"]
+    assert sorted(p.name for p in out.iterdir()) == []
     time.sleep(0.2)
     assert not _processes_mentioning(str(tmp_path))
     assert {p.name for p in temp.glob("choreo-*")} <= before
