@@ -139,7 +139,6 @@ def check_target(path: "str | os.PathLike", force: bool = False, folder: bool = 
     """Refuse, before any work, an output that exists (unless ``force``), is the wrong kind of thing, or
     cannot be made where it goes. Nothing is created."""
     path = check_name(path)
-    kind = "folder" if folder else "file"
     if folder:
         if path.exists() and not path.is_dir():
             raise OutputError(f"{path}: exists and is not a folder; choose another -o")
@@ -158,7 +157,6 @@ def check_target(path: "str | os.PathLike", force: bool = False, folder: bool = 
     if not os.access(existing, os.W_OK | os.X_OK):
         where = "" if existing == parent else f" ({existing}, where it would be created)"
         raise OutputError(f"{parent}: output folder is not writable{where}")
-    del kind
     return path
 
 
