@@ -448,3 +448,35 @@ def test_pieces_are_joined_from_a_temp_folder_whose_name_has_a_quote(tmp_path, m
     _click_song(tmp_path / "clicks.wav", 12.0)
     out = render.render_video(_moving_dance(330), tmp_path / "q.mp4", music=tmp_path / "clicks.wav", parts=2)
     assert len(_frames(out)) == 330 and list(odd.iterdir()) == []
+
+
+def test_the_auto_camera_keeps_a_travelling_dancer_large_and_a_still_one_as_it_was(dance, tmp_path):
+    """A dancer crossing 8 torso lengths of floor: the fixed camera shrinks them to fit the whole path;
+    the auto camera pans (lazily: still while the hips stay in its dead zone) and keeps them large, and
+    the dancer stays inside the frame. A dancer who stays in place is framed exactly as before."""
+    still = np.asarray(dance, np.float64)
+    torso = sk.torso_length(still)
+    seconds = np.arange(300) / 30.0
+    base = np.concatenate([still, still[::-1]] * 4)[:300]
+    travel = np.zeros_like(base)
+    travel[..., 0] = (8 * torso * np.clip(seconds - 2, 0, 6) / 6)[:, None]  # 2 s still, then 6 s across
+    walking = base + travel
+    size = (640, 480)
+    fixed = draw.fit_frame(draw._following(walking, 30.0, "fixed"), size)
+    seen = draw._following(walking, 30.0, "auto")
+    auto = draw.fit_frame(seen, size)
+    assert auto.scale > 2.0 * fixed.scale
+    camera = draw.pan_camera(walking, 30.0)
+    assert np.ptp(camera[:30]) < 1e-3 * torso  # still while the hips are in the dead zone
+    assert abs(camera[-1] - camera[0]) > 6 * torso  # and it panned with the dancer
+    pixels = auto.to_pixels(seen)
+    assert pixels[..., 0].min() >= 0 and pixels[..., 0].max() <= size[0]
+    assert np.array_equal(draw._following(base, 30.0, "auto"), base)  # never left its dead zone: unchanged
+    with pytest.raises(OutputError, match="camera must be one of"):
+        draw._following(base, 30.0, "zoom")
+    # the CLI: --camera, and --follow still works
+    np.save(tmp_path / "walk.npy", walking.astype(np.float32))
+    for args in (["--camera", "fixed"], ["--follow"]):
+        out = tmp_path / f"walk{len(args)}.mp4"
+        result = runner.invoke(app, ["render", str(tmp_path / "walk.npy"), "-o", str(out), "-q"] + args)
+        assert result.exit_code == 0, result.output

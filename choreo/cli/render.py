@@ -22,6 +22,12 @@ class Layout(str, Enum):
     mpi15 = "mpi15"
 
 
+class Camera(str, Enum):
+    auto = "auto"
+    follow = "follow"
+    fixed = "fixed"
+
+
 def _parse_size(text: str) -> tuple[int, int]:
     m = re.fullmatch(r"\s*(\d+)\s*[xX*]\s*(\d+)\s*", text)
     if not m:
@@ -105,10 +111,12 @@ def render(
     center_color: Annotated[str, typer.Option("--center-color", help="Spine, neck and head.")] = "#ebebeb",
     background: Annotated[str, typer.Option("--background", help="Background colour.")] = "#101018",
     line_width: Annotated[Optional[int], typer.Option("--line-width", min=1, help="Line width in pixels (default: height / 160).")] = None,
-    follow: Annotated[
-        bool,
-        typer.Option("--follow", help="Follow the dancer across the floor (default: the whole clip fits in the frame)."),
-    ] = False,
+    camera: Annotated[
+        Camera,
+        typer.Option("--camera", help="auto: still, panning lazily when a travelling dancer nears the edge; follow: "
+                     "the hips stay centred; fixed: the whole clip fits in the frame."),
+    ] = Camera.auto,
+    follow: Annotated[bool, typer.Option("--follow", hidden=True, help="The same as --camera follow.")] = False,
     over: Annotated[
         Optional[Path],
         typer.Option("--over", help="Draw the clip over this video, its source, to check an extraction (writes <clip>.over.mp4, with the video's sound)."),
@@ -188,7 +196,7 @@ def render(
 
     from ..outputs import OutputSet
 
-    style = dict(colors=colors, background=bg, line_width=line_width, follow=follow)
+    style = dict(colors=colors, background=bg, line_width=line_width, follow="follow" if follow else camera.value)
     with OutputSet(force=force) as outputs:  # the video and the sheet appear together, exclusively, or not at all
         if video is not None:
             with progress(quiet, transient=True) as bar:

@@ -95,11 +95,63 @@ def check_size(size) -> tuple[int, int]:
     return w, h
 
 
-def _following(poses: np.ndarray, fps: float, follow: bool) -> np.ndarray:
-    """With ``follow``, the dance relative to its 1-second hip average (model space), else unchanged."""
-    if not follow:
+CAMERAS = ("auto", "follow", "fixed")
+DEAD_ZONE = 0.75  # torso lengths the hips may stray from the auto camera's centre before it pans
+
+
+def _camera_mode(follow) -> str:
+    """``follow``: True / "follow", False / "fixed", or "auto" -> one of :data:`CAMERAS`."""
+    if follow is True or follow == "follow":
+        return "follow"
+    if follow is False or follow is None or follow == "fixed":
+        return "fixed"
+    if follow == "auto":
+        return "auto"
+    raise OutputError(f"camera must be one of {', '.join(CAMERAS)}, got {follow!r}")
+
+
+def pan_camera(poses: np.ndarray, fps: float, dead_zone: float = DEAD_ZONE) -> np.ndarray:
+    """The camera's x (T,) that keeps a travelling dancer in view: it holds still while the 1-s average of
+    the hips stays within ``dead_zone`` torso lengths of its centre, pans when they leave it, and eases
+    every pan over a second (a camera operator's lazy follow, not a lock on the hips)."""
+    p = np.asarray(poses, np.float64)
+    hip = p[:, skeleton.JOINT_INDEX["MidHip"], 0]
+    known = np.isfinite(hip)
+    camera = np.zeros(len(p))
+    torso = skeleton.torso_length(p)
+    if known.sum() < 2 or not np.isfinite(torso) or torso <= 0:
+        return camera
+    hip = np.interp(np.arange(len(p)), np.flatnonzero(known), hip[known])
+    k = max(1, int(fps) | 1)
+    hip = np.convolve(np.pad(hip, k // 2, mode="edge"), np.ones(k) / k, mode="valid")
+    zone = dead_zone * torso
+    centre = hip[0]
+    for t, x in enumerate(hip):
+        centre = min(max(centre, x - zone), x + zone)
+        camera[t] = centre
+    if np.ptp(camera) == 0:
+        return camera
+    sigma = 0.5 * fps
+    radius = int(3 * sigma)
+    kernel = np.exp(-0.5 * (np.arange(-radius, radius + 1) / sigma) ** 2)
+    return np.convolve(np.pad(camera, radius, mode="edge"), kernel / kernel.sum(), mode="valid")
+
+
+def _following(poses: np.ndarray, fps: float, follow) -> np.ndarray:
+    """The dance as the camera sees it. ``follow``: "follow" (True) the dance relative to its 1-second hip
+    average (model space); "fixed" (False) unchanged; "auto" the lazy pan of :func:`pan_camera`, and
+    unchanged when the dancer never leaves its dead zone."""
+    mode = _camera_mode(follow)
+    if mode == "fixed":
         return poses
-    return skeleton.normalize(poses, fps=fps)[0].astype(np.float64)
+    if mode == "follow":
+        return skeleton.normalize(poses, fps=fps)[0].astype(np.float64)
+    camera = pan_camera(poses, fps)
+    if np.ptp(camera) == 0:
+        return poses
+    out = np.array(poses, np.float64)
+    out[..., 0] -= camera[:, None]
+    return out
 
 
 def pixels_from_model(poses: np.ndarray, scale: float, x0: float, y0: float) -> np.ndarray:

@@ -28,7 +28,7 @@ def render_video(
     force: bool = False,
     progress: Progress = None,
     music_offset: float = 0.0,
-    follow: bool = False,
+    follow: Union[bool, str] = "auto",
     preset: str = "stick",
     crf: int = 23,
     parts: Optional[int] = None,
@@ -39,8 +39,11 @@ def render_video(
     a negative offset delays the song), trimmed to the dance's length; or a :class:`Soundtrack` of it
     started earlier. ``colors``: left/right/centre
     RGB (mapping or 3-sequence, strings like '#ff8800' allowed); ``background`` RGB; ``line_width`` in
-    pixels (default 3 at 480 lines). ``follow``: the camera follows the dancer across the floor (the
-    1-second average of the hips stays centred; still one scale for the whole clip). ``preset``: "stick" (x264 tuned for stick figures,
+    pixels (default 3 at 480 lines). ``follow``: the camera. "auto" (default): it holds still, and pans
+    lazily when a travelling dancer's hips leave the middle 1.5 torso lengths (:func:`pan_camera`), so a
+    ballroom dancer crossing the floor stays large in the frame; "follow" (or True): the 1-second average
+    of the hips stays centred; "fixed" (or False): the whole clip fits in the frame. One scale for the
+    whole clip in every case. ``preset``: "stick" (x264 tuned for stick figures,
     :data:`STICK_X264`) or an x264 preset such as "ultrafast" for a quick preview. ``parts``: pieces
     encoded at once (:func:`encode_h264`; None: one per core, up to 2). Refuses to overwrite ``out_path`` unless ``force``. Calls
     ``progress(done, total)`` as frames are written. Returns ``out_path``.

@@ -23,7 +23,7 @@ def render_sheet(
     background: Union[str, RGB] = DEFAULT_BACKGROUND,
     line_width: Optional[int] = None,
     force: bool = False,
-    follow: bool = False,
+    follow: Union[bool, str] = "auto",
     frames: Optional[Sequence[int]] = None,
 ) -> Path:
     """A contact sheet PNG of ``n`` evenly spaced frames of ``poses (T, 21, 2)``, each labelled with its time
