@@ -49,8 +49,9 @@ def the_dance() -> tuple[np.ndarray, str]:
 
 
 def reference_draw(keypoints: np.ndarray, size: tuple[int, int]) -> np.ndarray:
-    """The published OpenPose COCO-18 scheme drawn the plain way (dots, then each limb ellipse blended
-    60 % over the whole frame), RGB: what choreo's faster drawing must equal pixel for pixel."""
+    """ControlNet's OpenPose annotator drawing (controlnet_aux ``draw_bodypose``) the plain way: the limbs
+    first, each ellipse filled with its colour dimmed to int(c * 0.6), then the dots in full colour on
+    top, RGB: what choreo's drawing must equal pixel for pixel."""
     import math
 
     import cv2
@@ -59,15 +60,14 @@ def reference_draw(keypoints: np.ndarray, size: tuple[int, int]) -> np.ndarray:
 
     w, h = size
     canvas = np.zeros((h, w, 3), np.uint8)
-    for i, (x, y) in enumerate(keypoints):
-        cv2.circle(canvas, (int(x), int(y)), 4, OPENPOSE_COLORS[i], thickness=-1)
     for i, (a, b) in enumerate(OPENPOSE_LIMBS):
-        layer = canvas.copy()
         (xa, ya), (xb, yb) = keypoints[a], keypoints[b]
         angle = math.degrees(math.atan2(ya - yb, xa - xb))
         axes = (int(math.hypot(xa - xb, ya - yb) / 2), 4)
-        cv2.fillConvexPoly(layer, cv2.ellipse2Poly((int((xa + xb) / 2), int((ya + yb) / 2)), axes, int(angle), 0, 360, 1), OPENPOSE_COLORS[i])
-        canvas = cv2.addWeighted(canvas, 0.4, layer, 0.6, 0)
+        dimmed = [int(float(c) * 0.6) for c in OPENPOSE_COLORS[i]]
+        cv2.fillConvexPoly(canvas, cv2.ellipse2Poly((int((xa + xb) / 2), int((ya + yb) / 2)), axes, int(angle), 0, 360, 1), dimmed)
+    for i, (x, y) in enumerate(keypoints):
+        cv2.circle(canvas, (int(x), int(y)), 4, OPENPOSE_COLORS[i], thickness=-1)
     return canvas
 
 

@@ -142,7 +142,26 @@ def test_motion_npz_flags_and_travel(tmp_path):
 
 
 def reference_draw(keypoints: np.ndarray, size) -> np.ndarray:
-    """The published OpenPose scheme, drawn the plain way (whole-frame blend per limb), RGB canvas."""
+    """ControlNet's OpenPose annotator drawing (controlnet_aux 0.0.10 ``draw_bodypose``, as its published
+    description has it), the plain way on the whole frame, RGB: the 17 limbs first, each an ellipse of
+    half-width 4 filled with its colour dimmed to ``int(c * 0.6)`` (opaque), then the 18 dots of radius 4
+    in full colour on top."""
+    w, h = size
+    canvas = np.zeros((h, w, 3), np.uint8)
+    for i, (a, b) in enumerate(E.OPENPOSE_LIMBS):
+        (xa, ya), (xb, yb) = keypoints[a], keypoints[b]
+        length = math.hypot(xa - xb, ya - yb)
+        angle = math.degrees(math.atan2(ya - yb, xa - xb))
+        poly = cv2.ellipse2Poly((int((xa + xb) / 2), int((ya + yb) / 2)), (int(length / 2), 4), int(angle), 0, 360, 1)
+        cv2.fillConvexPoly(canvas, poly, [int(float(c) * 0.6) for c in E.OPENPOSE_COLORS[i]])
+    for i, (x, y) in enumerate(keypoints):
+        cv2.circle(canvas, (int(x), int(y)), 4, E.OPENPOSE_COLORS[i], thickness=-1)
+    return canvas
+
+
+def controlnet_1_0_draw(keypoints: np.ndarray, size) -> np.ndarray:
+    """The old order (ControlNet 1.0, choreo before issue 20): dots first, each limb blended 60 % over
+    them. Kept only to show that the test below tells the two apart."""
     w, h = size
     canvas = np.zeros((h, w, 3), np.uint8)
     for i, (x, y) in enumerate(keypoints):
@@ -150,12 +169,23 @@ def reference_draw(keypoints: np.ndarray, size) -> np.ndarray:
     for i, (a, b) in enumerate(E.OPENPOSE_LIMBS):
         layer = canvas.copy()
         (xa, ya), (xb, yb) = keypoints[a], keypoints[b]
-        length = math.hypot(xa - xb, ya - yb)
         angle = math.degrees(math.atan2(ya - yb, xa - xb))
-        poly = cv2.ellipse2Poly((int((xa + xb) / 2), int((ya + yb) / 2)), (int(length / 2), 4), int(angle), 0, 360, 1)
+        poly = cv2.ellipse2Poly((int((xa + xb) / 2), int((ya + yb) / 2)), (int(math.hypot(xa - xb, ya - yb) / 2), 4), int(angle), 0, 360, 1)
         cv2.fillConvexPoly(layer, poly, E.OPENPOSE_COLORS[i])
         canvas = cv2.addWeighted(canvas, 0.4, layer, 0.6, 0)
     return canvas
+
+
+def joint_centre_share(draw, coco: np.ndarray, size) -> float:
+    """The share of drawn joints whose centre pixel ``(int(x), int(y))`` has the joint's own colour,
+    over ``coco (T, 18, 2)`` pixels (RGB drawings)."""
+    hits = total = 0
+    for kp in coco:
+        img = draw(kp)
+        for i, (x, y) in enumerate(kp):
+            total += 1
+            hits += tuple(int(v) for v in img[int(y), int(x)]) == E.OPENPOSE_COLORS[i]
+    return hits / total
 
 
 def coco_pose_pixels() -> np.ndarray:
@@ -190,6 +220,22 @@ def test_drawing_matches_the_reference_scheme_pixel_for_pixel():
     assert (ours != ref).any(-1).sum() == 0
     bgr = E.draw_openpose(np.zeros((768, 512, 3), np.uint8), kp, bgr=True)
     np.testing.assert_array_equal(bgr[..., ::-1], ref)
+    assert (controlnet_1_0_draw(kp, (512, 768)) != ref).any(-1).sum() > 100  # the old order is not it
+
+
+def test_joint_dots_are_on_top_of_the_limbs():
+    # the joint-centre pixels carry their joint's colour (issue 20: >= 99 %; the old order: about a third)
+    poses = make_dance(60, seed=4)
+    size = (512, 768)
+    coco, _, _ = E.openpose_keypoints(E.fit_transform(poses, size).to_pixels(poses), np.ones((60, 21)), "coco18")
+    ours = joint_centre_share(lambda kp: E.draw_openpose(np.zeros((768, 512, 3), np.uint8), kp, bgr=False), coco, size)
+    old = joint_centre_share(lambda kp: controlnet_1_0_draw(kp, size), coco, size)
+    assert ours >= 0.99 and old < 0.5, (ours, old)
+    # where two limbs cross, the later one is drawn over the earlier, unmixed: every lit pixel of the
+    # drawing has a dot colour or a dimmed limb colour
+    img = E.draw_openpose(np.zeros((768, 512, 3), np.uint8), coco[0], bgr=False)
+    palette = {(0, 0, 0)} | set(E.OPENPOSE_COLORS) | {tuple(int(float(c) * 0.6) for c in col) for col in E.OPENPOSE_COLORS}
+    assert {tuple(int(v) for v in p) for p in img.reshape(-1, 3)} <= palette
 
 
 def test_joint_dots_and_limb_colours_in_an_exported_png(tmp_path):
@@ -199,7 +245,7 @@ def test_joint_dots_and_limb_colours_in_an_exported_png(tmp_path):
         kp[i] = (100.3, 200.7)
         img = E.draw_openpose(np.zeros((300, 200, 3), np.uint8), kp, bgr=False)
         assert tuple(img[200, 100]) == E.OPENPOSE_COLORS[i] and img[200, 110].sum() == 0
-    # in a written PNG, each limb's middle has its colour at 60 % on black
+    # in a written PNG, each limb's middle has its colour dimmed to 60 %
     npy = save_dance(tmp_path, T=3)
     result = E.export_dance(npy, "pose-images", tmp_path / "out")
     pngs = sorted(result.folder.glob("*.png"))
@@ -209,8 +255,8 @@ def test_joint_dots_and_limb_colours_in_an_exported_png(tmp_path):
     kp, _, _ = E.openpose_keypoints(tr.to_pixels(np.load(npy)[:1]), np.ones((1, 21)), "coco18")
     for i, (a, b) in enumerate(E.OPENPOSE_LIMBS):
         mx, my = ((kp[0, a] + kp[0, b]) / 2).astype(int)
-        expected = np.round(np.array(E.OPENPOSE_COLORS[i]) * 0.6)
-        assert np.abs(img[my, mx].astype(int) - expected).max() <= 1, (i, img[my, mx], expected)
+        expected = [int(float(c) * 0.6) for c in E.OPENPOSE_COLORS[i]]
+        assert list(img[my, mx]) == expected, (i, img[my, mx], expected)
 
 
 def test_pose_video_has_the_resampled_frame_count(tmp_path):

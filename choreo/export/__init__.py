@@ -21,7 +21,7 @@ Formats (:data:`FORMATS`):
   knuckle, OpenPose hand point 9, set; the others 0), which is what choreo's OpenPose reader takes as
   the hand. Points the layout has and choreo does not are derived (rules in :func:`openpose_keypoints`).
 * ``pose-images`` / ``pose-video``: the OpenPose drawing of COCO-18 keypoints (:func:`draw_openpose`),
-  a PNG per frame or an H.264 MP4.
+  a PNG per frame or an H.264 MP4 (limbs dimmed to 60 % first, full-colour dots on top, as ControlNet draws).
 * ``csv`` / ``json``: frame, time and pixel x, y (y down) of the 21 joints, with a header naming them.
 
 Confidence written for a keypoint (openpose-json): a joint of the dance gets the dance's confidence
@@ -36,7 +36,7 @@ module             what it holds
 ``source``         :func:`load_dance`: a ``.npy`` (+ ``.json``) or ``.motion.npz`` -> :class:`DanceSource`
 ``pixels``         :class:`Transform`, :func:`fit_transform`, :func:`parse_size`
 ``keypoints``      :func:`openpose_keypoints` (BODY_25, COCO-18, derived points), :func:`joint_confidence`
-``openpose_draw``  :func:`draw_openpose`: the reference COCO-18 drawing
+``openpose_draw``  :func:`draw_openpose`: ControlNet's COCO-18 drawing
 ``openpose_json``  the ``openpose-json`` format; ``pose_images``, ``pose_video``, ``table`` (csv, json) the others
 ``folders``        one export folder, complete or absent (:func:`atomic_folder`)
 ``write``          :func:`export_dance`, :func:`read_provenance`, :func:`to_model_space`

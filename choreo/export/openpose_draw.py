@@ -8,14 +8,14 @@ from typing import Iterator
 import cv2
 import numpy as np
 
-# The COCO-18 drawing scheme of the reference OpenPose renderer (CMU OpenPose, as re-implemented in
-# Hzzone/pytorch-openpose and copied by ControlNet's annotator: lllyasviel/ControlNet-v1-1-nightly,
-# annotator/openpose/util.py, draw_bodypose; the ComfyUI / controlnet_aux preprocessors draw the same):
-# one colour per keypoint (RGB, keypoint i's dot has colour i), 17 limbs given as 1-based COCO-18 keypoint
-# pairs (limb i is drawn in colour i), joint dots of radius 4 drawn first, then each limb as a filled
-# ellipse of half-length |a - b| / 2 and half-width 4 px ("stickwidth"), blended 60 % over the canvas.
-# Only the published constants are taken; the drawing below is choreo's own (and restricted to each
-# limb's bounding box, which gives the same pixels as blending the whole frame).
+# The COCO-18 drawing of today's ControlNet OpenPose annotators (controlnet_aux >= 0.0.4 ``draw_bodypose``,
+# comfyui_controlnet_aux, sd-webui-controlnet and the ControlNet 1.1 annotator since 2023-03-27; the scheme
+# comes from CMU OpenPose via Hzzone/pytorch-openpose): one colour per keypoint (RGB, keypoint i's dot has
+# colour i), 17 limbs given as 1-based COCO-18 keypoint pairs (limb i in colour i). The limbs go first, each a
+# filled ellipse of half-length |a - b| / 2 and half-width 4 px ("stickwidth") in its colour dimmed to 60 %
+# (each channel ``int(c * 0.6)``, opaque: a later limb covers an earlier one), then the joint dots of radius
+# 4 in full colour on top. (ControlNet 1.0 drew the dots first and blended each limb 60 % over them.)
+# Only the published constants and the order are taken; the code below is choreo's own.
 OPENPOSE_COLORS: tuple[tuple[int, int, int], ...] = (
     (255, 0, 0), (255, 85, 0), (255, 170, 0), (255, 255, 0), (170, 255, 0), (85, 255, 0), (0, 255, 0),
     (0, 255, 85), (0, 255, 170), (0, 255, 255), (0, 170, 255), (0, 85, 255), (0, 0, 255), (85, 0, 255),
@@ -31,43 +31,34 @@ OPENPOSE_LIMBS: tuple[tuple[int, int], ...] = tuple(
 )  # fmt: skip
 OPENPOSE_STICK_WIDTH = 4  # half-width of a limb ellipse, pixels
 OPENPOSE_JOINT_RADIUS = 4  # joint dot radius, pixels
-OPENPOSE_LIMB_ALPHA = 0.6  # a limb is blended over the canvas at this weight
+OPENPOSE_LIMB_ALPHA = 0.6  # a limb is drawn in its colour times this (each channel truncated), opaque
 
 _COLORS_BGR = [tuple(int(v) for v in c[::-1]) for c in OPENPOSE_COLORS]
+_LIMB_COLORS = [tuple(int(float(v) * OPENPOSE_LIMB_ALPHA) for v in c) for c in OPENPOSE_COLORS]
+_LIMB_COLORS_BGR = [c[::-1] for c in _LIMB_COLORS]
 
 
 def draw_openpose(canvas: np.ndarray, keypoints: np.ndarray, bgr: bool = True) -> np.ndarray:
     """Draw COCO-18 ``keypoints (18, 2)`` (pixels, y down; NaN = missing) on ``canvas (H, W, 3)`` uint8 in
-    place, with the reference OpenPose scheme (see :data:`OPENPOSE_COLORS`); returns the canvas.
+    place, with the ControlNet annotator's scheme (see :data:`OPENPOSE_COLORS`); returns the canvas.
 
-    ``bgr``: the canvas is BGR (OpenCV's order; PNG and video writers); else RGB. As the reference,
-    coordinates are truncated to whole pixels, the dots go first and each limb is blended over them.
+    ``bgr``: the canvas is BGR (OpenCV's order; PNG and video writers); else RGB. As the annotator,
+    coordinates are truncated to whole pixels, the limbs go first (dimmed, opaque) and the dots on top.
     """
-    colors = _COLORS_BGR if bgr else OPENPOSE_COLORS
+    dots = _COLORS_BGR if bgr else OPENPOSE_COLORS
+    limbs = _LIMB_COLORS_BGR if bgr else _LIMB_COLORS
     kp = np.asarray(keypoints, dtype=np.float64)
     ok = np.isfinite(kp).all(-1)
-    H, W = canvas.shape[:2]
-    ipts = np.where(ok[:, None], kp, 0.0).astype(np.int64)
-    for i in range(18):
-        if ok[i]:
-            cv2.circle(canvas, (int(ipts[i, 0]), int(ipts[i, 1])), OPENPOSE_JOINT_RADIUS, colors[i], thickness=-1)
     for i, (a, b) in enumerate(OPENPOSE_LIMBS):
         if not (ok[a] and ok[b]):
             continue
         (xa, ya), (xb, yb) = kp[a], kp[b]
-        length = math.hypot(xa - xb, ya - yb)
-        angle = math.degrees(math.atan2(ya - yb, xa - xb))
+        half_length = int(math.hypot(xa - xb, ya - yb) / 2)
+        angle = int(math.degrees(math.atan2(ya - yb, xa - xb)))
         centre = (int((xa + xb) / 2), int((ya + yb) / 2))
-        poly = cv2.ellipse2Poly(centre, (int(length / 2), OPENPOSE_STICK_WIDTH), int(angle), 0, 360, 1)
-        bx, by, bw, bh = cv2.boundingRect(poly)
-        x_lo, y_lo, x_hi, y_hi = max(bx, 0), max(by, 0), min(bx + bw, W), min(by + bh, H)
-        if x_lo >= x_hi or y_lo >= y_hi:
-            continue
-        roi = canvas[y_lo:y_hi, x_lo:x_hi]
-        layer = roi.copy()
-        poly -= np.array([x_lo, y_lo], dtype=poly.dtype)
-        cv2.fillConvexPoly(layer, poly, colors[i])
-        cv2.addWeighted(roi, 1.0 - OPENPOSE_LIMB_ALPHA, layer, OPENPOSE_LIMB_ALPHA, 0, dst=roi)
+        cv2.fillConvexPoly(canvas, cv2.ellipse2Poly(centre, (half_length, OPENPOSE_STICK_WIDTH), angle, 0, 360, 1), limbs[i])
+    for i in np.flatnonzero(ok):
+        cv2.circle(canvas, (int(kp[i, 0]), int(kp[i, 1])), OPENPOSE_JOINT_RADIUS, dots[i], thickness=-1)
     return canvas
 
 

@@ -110,7 +110,7 @@ def export_dance(
                         "derived_point_factor": DERIVED_CONFIDENCE, "missing": 0.0},  # fmt: skip
         )
     if fmt in ("pose-images", "pose-video"):
-        provenance["drawing"] = "OpenPose COCO-18 scheme (limb colours, 4 px dots, 4 px sticks, 60 % blend)"
+        provenance["drawing"] = "ControlNet annotator OpenPose COCO-18 scheme (limbs first, 4 px sticks dimmed to 60 %; 4 px dots on top)"
     with atomic_folder(folder, force) as tmp:
         if fmt == "openpose-json":
             files = _write_openpose(tmp, stem, pixels, conf, layout, progress)
