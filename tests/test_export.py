@@ -122,6 +122,39 @@ def test_confidence_of_estimated_derived_and_missing_joints(tmp_path):
     assert doc["people"][0]["pose_keypoints_2d"][3 * i : 3 * i + 3] == [0, 0, 0]
 
 
+def controlnet_loader(doc: dict) -> list:
+    """What the ControlNet UIs' JSON loader (sd-webui-controlnet / controlnet_aux ``decode_json_as_poses``)
+    does with a file, after its published behaviour: it reads ``canvas_width`` / ``canvas_height``
+    (KeyError without them) and keeps a point only if its confidence is >= 1.0. -> each person's
+    keypoints, a dropped point as None."""
+    _ = doc["canvas_height"], doc["canvas_width"]
+    people = []
+    for person in doc.get("people", []):
+        flat = person["pose_keypoints_2d"]
+        people.append([(x, y) if c >= 1.0 else None for x, y, c in zip(flat[0::3], flat[1::3], flat[2::3])])
+    return people
+
+
+def test_the_controlnet_loader_keeps_every_limb_and_choreos_confidences_stay(tmp_path):
+    poses = make_dance(10)
+    poses[5, _J["LWrist"]] = np.nan
+    src = E.DanceSource(poses, estimated=np.array([n in ("RHand", "LHand") for n in skeleton.JOINTS]))
+    result = E.export_dance(src, "openpose-json", tmp_path, layout="coco18", size="640x480")
+    files = sorted(result.folder.glob("*_keypoints.json"))
+    doc = json.loads(files[0].read_text())
+    assert (doc["canvas_width"], doc["canvas_height"]) == (640, 480)
+    (kept,) = controlnet_loader(doc)
+    drawn = [(a, b) for a, b in E.OPENPOSE_LIMBS if kept[a] is not None and kept[b] is not None]
+    assert len(drawn) == 17  # the eyes (derived, 0.5 in choreo's own field) survive
+    person = doc["people"][0]
+    names = skeleton.COCO18_NAMES
+    assert person["choreo_pose_confidence"][names.index("REye")] == E.DERIVED_CONFIDENCE
+    assert person["choreo_pose_confidence"][names.index("Nose")] == 1.0
+    assert person["hand_right_keypoints_2d"][3 * 9 + 2] == 1.0 and person["choreo_hand_right_confidence"] == E.ESTIMATED_CONFIDENCE
+    (kept5,) = controlnet_loader(json.loads(files[5].read_text()))
+    assert kept5[names.index("LWrist")] is None  # a missing joint stays 0, 0, 0
+
+
 def test_motion_npz_flags_and_travel(tmp_path):
     poses = make_dance(40)
     conf = np.ones((40, 21), np.float32)

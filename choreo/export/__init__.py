@@ -24,11 +24,13 @@ Formats (:data:`FORMATS`):
   a PNG per frame or an H.264 MP4 (limbs dimmed to 60 % first, full-colour dots on top, as ControlNet draws).
 * ``csv`` / ``json``: frame, time and pixel x, y (y down) of the 21 joints, with a header naming them.
 
-Confidence written for a keypoint (openpose-json): a joint of the dance gets the dance's confidence
+Confidence (openpose-json): every point written has 1.0 in its triple (the ControlNet editors' loader
+drops points below 1.0; a missing one is ``0, 0, 0``), and choreo's own confidence goes in the person's
+``choreo_pose_confidence``: a joint of the dance gets the dance's confidence
 (``.motion.npz``; 1.0 for a generated dance); a joint the dance's flags mark as estimated gets at most
 :data:`ESTIMATED_CONFIDENCE`; a point derived here (eyes, heels, big/small toes) gets
 :data:`DERIVED_CONFIDENCE` times the smallest confidence of the joints it is made from; a missing (NaN)
-joint is written ``0, 0, 0`` as OpenPose does.
+joint gets 0.
 
 =================  ======================================================================================
 module             what it holds

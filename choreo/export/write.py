@@ -106,14 +106,17 @@ def export_dance(
         provenance.update(
             layout=layout,
             hands="hand_*_keypoints_2d: point 9 (middle-finger knuckle) is choreo's hand, the other points 0",
-            confidence={"joint": "the dance's (1.0 for a generated dance)", "estimated_joint": ESTIMATED_CONFIDENCE,
-                        "derived_point_factor": DERIVED_CONFIDENCE, "missing": 0.0},  # fmt: skip
+            confidence={"pose_keypoints_2d": "1.0 for every point written (the ControlNet loader drops points below 1.0), "
+                                             "0 for a missing one",
+                        "choreo_pose_confidence": {"joint": "the dance's (1.0 for a generated dance)",
+                                                   "estimated_joint": ESTIMATED_CONFIDENCE,
+                                                   "derived_point_factor": DERIVED_CONFIDENCE, "missing": 0.0}},  # fmt: skip
         )
     if fmt in ("pose-images", "pose-video"):
         provenance["drawing"] = "ControlNet annotator OpenPose COCO-18 scheme (limbs first, 4 px sticks dimmed to 60 %; 4 px dots on top)"
     with atomic_folder(folder, force) as tmp:
         if fmt == "openpose-json":
-            files = _write_openpose(tmp, stem, pixels, conf, layout, progress)
+            files = _write_openpose(tmp, stem, pixels, conf, layout, (w, h), progress)
         elif fmt in ("pose-images", "pose-video"):
             coco, _, _ = openpose_keypoints(pixels, conf, "coco18")
             if fmt == "pose-images":
