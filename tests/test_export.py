@@ -78,6 +78,43 @@ def test_openpose_json_round_trip_through_choreos_own_reader(tmp_path, layout):
         assert err[_J["RToe"]] > 1e-3
 
 
+def test_the_folder_holds_only_frames_for_tools_that_take_every_json(tmp_path):
+    # Pose2Sim lists the folder's *.json and reads each as a frame: the record is in a subfolder
+    import fnmatch
+    import os
+
+    npy = save_dance(tmp_path / "in", T=12)
+    result = E.export_dance(npy, "openpose-json", tmp_path / "out")
+    names = fnmatch.filter(os.listdir(result.folder), "*.json")
+    assert len(names) == 12 and all(n.endswith("_keypoints.json") for n in names)
+    for name in names:
+        assert len(json.loads((result.folder / name).read_text())["people"][0]["pose_keypoints_2d"]) == 75
+    assert (result.folder / E.PROVENANCE_NAME).is_file() and E.read_provenance(result.folder)["frames"] == 12
+    # a folder of an older choreo, with export.json at the top, still reads
+    old = tmp_path / "old"
+    old.mkdir()
+    (old / "export.json").write_text((result.folder / E.PROVENANCE_NAME).read_text())
+    assert E.read_provenance(old)["transform"] == E.read_provenance(result.folder)["transform"]
+    with pytest.raises(E.OutputError, match="not a readable export record"):
+        E.read_provenance(tmp_path / "in")
+
+
+def test_force_replaces_a_folder_with_its_record_subfolder_or_an_old_top_level_record(tmp_path):
+    npy = save_dance(tmp_path, T=10)
+    args = ["export", str(npy), "--format", "csv", "-o", str(tmp_path / "out"), "-q"]
+    assert runner.invoke(app, args).exit_code == 0
+    folder = tmp_path / "out" / "song.locking-csv"
+    assert sorted(p.name for p in folder.iterdir()) == ["choreo", "song.locking.csv"]
+    assert runner.invoke(app, [*args, "--force"]).exit_code == 0  # choreo/ is the export's own
+    (folder / E.PROVENANCE_NAME).rename(folder / E.LEGACY_PROVENANCE_NAME)  # a folder of an older choreo
+    (folder / "choreo").rmdir()
+    assert runner.invoke(app, [*args, "--force"]).exit_code == 0
+    assert sorted(p.name for p in folder.iterdir()) == ["choreo", "song.locking.csv"]
+    (folder / "NOTES.txt").write_text("the user's")
+    result = runner.invoke(app, [*args, "--force"])
+    assert result.exit_code == 1 and "NOTES.txt" in result.output and (folder / "NOTES.txt").is_file()
+
+
 def test_round_trip_with_fps_and_size_and_travel(tmp_path):
     npy = save_dance(tmp_path / "in", T=60)
     dance = np.load(npy).astype(np.float64)
@@ -316,7 +353,7 @@ def test_csv_header_and_one_row_per_frame(tmp_path):
     assert rows[0][:4] == ["frame", "time", "Nose_x", "Nose_y"] and len(rows[0]) == 2 + 2 * 21
     assert rows[0][-2:] == ["LToe_x", "LToe_y"]
     assert len(rows) - 1 == 75 and rows[-1][0] == "74" and float(rows[-1][1]) == pytest.approx(74 / 30)
-    prov = json.loads((tmp_path / "out" / "song.locking-csv" / "export.json").read_text())
+    prov = json.loads((tmp_path / "out" / "song.locking-csv" / "choreo" / "export.json").read_text())
     assert prov["source_metadata"]["style"] == "locking" and prov["frames"] == 75 and prov["size"] == [512, 768]
 
 

@@ -34,9 +34,10 @@ def check_export_options(
 def export_owned(stem: str):
     """Which entries of an existing ``<stem>-<format>/`` folder an export wrote, so that --force replaces
     them (and refuses a folder holding anything else: a NOTES.txt of the user's is never deleted)."""
-    from ..export import PROVENANCE_NAME
+    from ..export import LEGACY_PROVENANCE_NAME, PROVENANCE_NAME
 
-    return lambda name: name == PROVENANCE_NAME or name.startswith(stem)
+    record = {PROVENANCE_NAME.split("/")[0], LEGACY_PROVENANCE_NAME}  # choreo/ (its export.json); an older export.json
+    return lambda name: name in record or name.startswith(stem)
 
 
 @command("export")
@@ -55,7 +56,7 @@ def export_command(
     force: Force = False,
     quiet: Quiet = False,
 ) -> None:
-    """Export dances to the formats pose tools read: one folder [bold]<dance>-<format>/[/] each, with export.json (the dance's metadata, size and transform).
+    """Export dances to the formats pose tools read: one folder [bold]<dance>-<format>/[/] each, with choreo/export.json (the dance's metadata, size and transform).
 
     openpose-json: <dance>_<frame>_keypoints.json per frame (BODY_25 or COCO-18); pose-images: the
     OpenPose drawing (ControlNet-OpenPose, AnimateDiff, MimicMotion) as a PNG per frame; pose-video: the

@@ -10,8 +10,8 @@ pose-guided video generators expect) with ONE transform for every frame
 (``px = x * scale + x0``, ``py = y0 - y * scale``; :func:`choreo.video.fit_frame`, the renderer's own
 fit), so the dancer fills the frame without pulsing. Every export is one folder
 ``<out_dir>/<stem>-<format>/`` written into a temp folder and renamed at the end (complete or absent),
-holding the files and ``export.json``: the dance's metadata, the size, the fps and the transform, so
-the inverse (``x = (px - x0) / scale``, ``y = (y0 - py) / scale``) gives model space back.
+holding the files and ``choreo/export.json`` (a subfolder: tools that glob the folder see only frames):
+the dance's metadata, the size, the fps and the transform, so the inverse (``x = (px - x0) / scale``, ``y = (y0 - py) / scale``) gives model space back.
 
 Formats (:data:`FORMATS`):
 
@@ -53,12 +53,14 @@ from .openpose_draw import (OPENPOSE_COLORS, OPENPOSE_JOINT_RADIUS, OPENPOSE_LIM
                             draw_openpose)  # fmt: skip
 from .pixels import DEFAULT_MARGIN, DEFAULT_SIZE, Transform, fit_transform, parse_size
 from .source import DanceSource, load_dance
-from .write import EXPORT_FORMAT_VERSION, FORMATS, PROVENANCE_NAME, ExportResult, export_dance, read_provenance, to_model_space
+from .write import (EXPORT_FORMAT_VERSION, FORMATS, LEGACY_PROVENANCE_NAME, PROVENANCE_NAME, ExportResult, export_dance,
+                    read_provenance, to_model_space)  # fmt: skip
 
 __all__ = [
     "DEFAULT_MARGIN", "DEFAULT_SIZE", "DERIVED_CONFIDENCE", "ESTIMATED_CONFIDENCE", "EXPORT_FORMAT_VERSION", "EYE_ABOVE_NOSE",
     "EYE_TOWARDS_EAR", "FORMATS", "HEEL_SHIN", "OPENPOSE_COLORS", "OPENPOSE_JOINT_RADIUS", "OPENPOSE_LAYOUTS", "OPENPOSE_LIMBS",
-    "OPENPOSE_LIMB_ALPHA", "OPENPOSE_STICK_WIDTH", "PROVENANCE_NAME", "TOE_HALF_SPREAD", "DanceSource", "ExportResult", "OutputError",
+    "LEGACY_PROVENANCE_NAME", "OPENPOSE_LIMB_ALPHA", "OPENPOSE_STICK_WIDTH", "PROVENANCE_NAME", "TOE_HALF_SPREAD", "DanceSource",
+    "ExportResult", "OutputError",
     "Transform", "atomic_folder", "check_folder_writable", "draw_openpose", "export_dance", "export_folder", "fit_transform",
     "joint_confidence", "load_dance", "openpose_keypoints", "parse_size", "read_provenance", "to_model_space",
 ]

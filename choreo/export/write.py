@@ -1,5 +1,9 @@
-"""``export_dance``: one dance to one format's folder, with ``export.json`` (the dance's metadata, size, fps,
-transform), and the way back to model space (:func:`read_provenance`, :func:`to_model_space`)."""
+"""``export_dance``: one dance to one format's folder, with ``choreo/export.json`` (the dance's metadata, size,
+fps, transform), and the way back to model space (:func:`read_provenance`, :func:`to_model_space`).
+
+The record sits in a subfolder so that tools which take every ``*.json`` (or every file) of the folder as a
+frame (Pose2Sim lists ``*.json``) see only the frames; folders written before kept it as ``export.json`` at
+the top, and :func:`read_provenance` reads either."""
 
 from __future__ import annotations
 
@@ -24,7 +28,8 @@ from .table import _write_table
 
 FORMATS: tuple[str, ...] = ("openpose-json", "pose-images", "pose-video", "csv", "json")
 EXPORT_FORMAT_VERSION = 1
-PROVENANCE_NAME = "export.json"
+PROVENANCE_NAME = "choreo/export.json"  # relative to the export folder
+LEGACY_PROVENANCE_NAME = "export.json"  # where choreo < issue 20 wrote it
 
 
 @dataclass
@@ -51,7 +56,7 @@ def export_dance(
     preset: str = "ultrafast",
 ) -> ExportResult:
     """Export one dance (a path, see :func:`load_dance`, or a :class:`DanceSource`) to
-    ``<out_dir>/<stem>-<fmt>/`` (complete or absent) with ``export.json`` beside the files.
+    ``<out_dir>/<stem>-<fmt>/`` (complete or absent) with ``choreo/export.json`` (:data:`PROVENANCE_NAME`).
 
     ``fmt``: one of :data:`FORMATS`. ``size`` (w, h) or 'WxH'; ``margin`` a fraction of the frame;
     ``layout`` body25 or coco18 (openpose-json); ``fps`` resamples (default: the dance's own);
@@ -126,13 +131,18 @@ def export_dance(
         else:
             files = _write_table(tmp, stem, fmt, pixels, out_fps, (w, h))
         provenance["files"] = files
-        (tmp / PROVENANCE_NAME).write_text(json.dumps(provenance, indent=2) + "\n")
+        record = tmp / PROVENANCE_NAME
+        record.parent.mkdir()
+        record.write_text(json.dumps(provenance, indent=2) + "\n")
     return ExportResult(folder, files, int(len(poses)), transform, notes)
 
 
 def read_provenance(folder: PathLike) -> dict:
-    """The ``export.json`` of an export folder (OutputError if it has none)."""
+    """The ``choreo/export.json`` of an export folder, or the ``export.json`` of an older one (OutputError
+    if it has neither)."""
     path = Path(folder) / PROVENANCE_NAME
+    if not path.is_file() and (Path(folder) / LEGACY_PROVENANCE_NAME).is_file():
+        path = Path(folder) / LEGACY_PROVENANCE_NAME
     try:
         return json.loads(path.read_text())
     except (OSError, ValueError) as exc:
@@ -140,5 +150,5 @@ def read_provenance(folder: PathLike) -> dict:
 
 
 def to_model_space(pixels: np.ndarray, provenance: dict) -> np.ndarray:
-    """Pixel coordinates (y down) of an export -> model space, with the transform its export.json records."""
+    """Pixel coordinates (y down) of an export -> model space, with the transform its record holds."""
     return Transform.from_dict(provenance["transform"]).to_model(pixels)
