@@ -350,11 +350,23 @@ def test_csv_header_and_one_row_per_frame(tmp_path):
     assert result.exit_code == 0, result.output
     with open(tmp_path / "out" / "song.locking-csv" / "song.locking.csv") as f:
         rows = list(csv.reader(f))
-    assert rows[0][:4] == ["frame", "time", "Nose_x", "Nose_y"] and len(rows[0]) == 2 + 2 * 21
-    assert rows[0][-2:] == ["LToe_x", "LToe_y"]
+    assert rows[0][:5] == ["frame", "time_s", "Nose_x_px", "Nose_y_px", "Nose_conf"] and len(rows[0]) == 2 + 3 * 21
+    assert rows[0][-3:] == ["LToe_x_px", "LToe_y_px", "LToe_conf"]
     assert len(rows) - 1 == 75 and rows[-1][0] == "74" and float(rows[-1][1]) == pytest.approx(74 / 30)
+    assert {r[4] for r in rows[1:]} == {"1.0000"}
     prov = json.loads((tmp_path / "out" / "song.locking-csv" / "choreo" / "export.json").read_text())
     assert prov["source_metadata"]["style"] == "locking" and prov["frames"] == 75 and prov["size"] == [512, 768]
+
+
+def test_csv_confidence_of_estimated_and_missing_joints(tmp_path):
+    poses = make_dance(10)
+    poses[3, _J["LWrist"]] = np.nan
+    src = E.DanceSource(poses, estimated=np.array([n == "RHand" for n in skeleton.JOINTS]))
+    result = E.export_dance(src, "csv", tmp_path)
+    with open(next(result.folder.glob("*.csv"))) as f:
+        rows = list(csv.DictReader(f))
+    assert float(rows[0]["RHand_conf"]) == E.ESTIMATED_CONFIDENCE and float(rows[0]["Neck_conf"]) == 1.0
+    assert rows[3]["LWrist_x_px"] == "" and float(rows[3]["LWrist_conf"]) == 0
 
 
 def test_json_export_names_the_joints(tmp_path):
@@ -363,6 +375,7 @@ def test_json_export_names_the_joints(tmp_path):
     doc = json.loads((result.folder / "song.locking.json").read_text())
     assert doc["joints"] == list(skeleton.JOINTS) and len(doc["frames"]) == result.frames == 7
     assert doc["frames"][1]["time"] == pytest.approx(0.1) and len(doc["frames"][0]["keypoints"]) == 21
+    assert doc["frames"][0]["confidence"] == [1.0] * 21 and doc["time_units"] == "seconds"
 
 
 # ------------------------------------------------------------------------------------ bad input
@@ -441,6 +454,21 @@ def test_a_folder_is_complete_or_absent_and_needs_force(tmp_path, monkeypatch):
     assert len(list(folder.glob("*_keypoints.json"))) == 30
     E.export_dance(npy, "openpose-json", out, force=True, fps=15)
     assert len(list(folder.glob("*_keypoints.json"))) == 15 and sorted(p.name for p in out.iterdir()) == ["song.locking-openpose-json"]
+
+
+def test_exports_go_beside_the_dance_unless_o_says_where(tmp_path, monkeypatch):
+    # one rule, as `generate --export`: the export folder goes beside the dance, not into the current folder
+    npy = save_dance(tmp_path / "dances", T=10)
+    elsewhere = tmp_path / "elsewhere"
+    elsewhere.mkdir()
+    monkeypatch.chdir(elsewhere)
+    result = runner.invoke(app, ["export", str(npy), "--format", "csv", "-q"])
+    assert result.exit_code == 0, result.output
+    assert (tmp_path / "dances" / "song.locking-csv" / "song.locking.csv").is_file() and not any(elsewhere.iterdir())
+    assert result.output.strip().endswith("song.locking-csv")
+    assert E.export_dance(npy, "json").folder == tmp_path / "dances" / "song.locking-json"  # the API's default too
+    result = runner.invoke(app, ["export", str(npy), "--format", "csv", "-q", "-o", "out"])
+    assert result.exit_code == 0 and (elsewhere / "out" / "song.locking-csv").is_dir()
 
 
 def test_export_command_has_help_with_examples():

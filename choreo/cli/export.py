@@ -9,9 +9,13 @@ from typing import Annotated, List, Optional
 import typer
 
 from ..errors import OutputError
-from ._common import Force, OutDir, Quiet, command, console, each_input, escape, print_paths, progress, report_batch
+from ._common import Force, Quiet, command, console, each_input, escape, print_paths, progress, report_batch
 
 FORMAT_HELP = "openpose-json, pose-images, pose-video, csv or json."
+# One rule for where exports go, the same as `generate --export`: beside the dance, unless -o says where.
+ExportDir = Annotated[
+    Optional[Path], typer.Option("--out-dir", "-o", help="Folder for the export folders (default: beside each dance).")
+]
 
 
 def check_export_options(
@@ -47,7 +51,7 @@ def export_command(
         typer.Argument(help="Dances: .npy of `choreo generate` (with its .json) or .motion.npz of `choreo extract`.", show_default=False),
     ],
     fmt: Annotated[str, typer.Option("--format", "-F", help=FORMAT_HELP, show_default=False)] = "",
-    out_dir: OutDir = None,
+    out_dir: ExportDir = None,
     size: Annotated[str, typer.Option("--size", help="Frame size WIDTHxHEIGHT in pixels (even numbers).")] = "512x768",
     margin: Annotated[float, typer.Option("--margin", help="Fraction of the frame kept free on every side.")] = 0.05,
     layout: Annotated[str, typer.Option("--layout", help="openpose-json keypoints: body25 or coco18.")] = "body25",
@@ -59,9 +63,10 @@ def export_command(
     """Export dances to the formats pose tools read: one folder [bold]<dance>-<format>/[/] each, with choreo/export.json (the dance's metadata, size and transform).
 
     openpose-json: <dance>_<frame>_keypoints.json per frame (BODY_25 or COCO-18); pose-images: the
-    OpenPose drawing (ControlNet-OpenPose, AnimateDiff, MimicMotion) as a PNG per frame; pose-video: the
-    same as an MP4; csv / json: frame, time and pixel x, y of the 21 joints. The dancer fills the frame
-    with one transform for the whole dance.
+    OpenPose drawing of ControlNet's annotator (ControlNet-OpenPose, AnimateDiff) as a PNG per frame;
+    pose-video: the same as an MP4; csv / json: frame, time, pixel x, y and confidence of the 21 joints.
+    The dancer fills the frame with one transform for the whole dance. The folders go beside each dance
+    (as with `choreo generate --export`), or into -o.
 
     Examples:
 
@@ -77,7 +82,6 @@ def export_command(
     if not fmt:
         raise OutputError(f"--format is required: {FORMAT_HELP}")
     w, h = check_export_options(fmt, size, margin, layout, fps)
-    folder = out_dir or Path(".")
     failures: list[tuple[str, str]] = []
     seen: dict[Path, Path] = {}
     with progress(quiet) as bar:
@@ -85,6 +89,7 @@ def export_command(
         for dance in dances:
             bar.update(task, description=dance.name)
             with each_input(failures, dance):
+                folder = out_dir if out_dir is not None else dance.parent
                 name = dance.name[: -len(".motion.npz")] if dance.name.endswith(".motion.npz") else dance.stem
                 target = export_folder(folder, name, fmt).resolve()
                 if target in seen:

@@ -9,9 +9,10 @@ Pixel space: the whole dance is fitted into ``size`` (width, height; default 512
 pose-guided video generators expect) with ONE transform for every frame
 (``px = x * scale + x0``, ``py = y0 - y * scale``; :func:`choreo.video.fit_frame`, the renderer's own
 fit), so the dancer fills the frame without pulsing. Every export is one folder
-``<out_dir>/<stem>-<format>/`` written into a temp folder and renamed at the end (complete or absent),
-holding the files and ``choreo/export.json`` (a subfolder: tools that glob the folder see only frames):
-the dance's metadata, the size, the fps and the transform, so the inverse (``x = (px - x0) / scale``, ``y = (y0 - py) / scale``) gives model space back.
+``<out_dir>/<stem>-<format>/`` (``out_dir``: beside the dance unless given), written into a temp folder
+and renamed at the end (complete or absent), holding the files and ``choreo/export.json`` (a subfolder:
+tools that glob the folder see only frames): the dance's metadata, the size, the fps and the transform,
+so the inverse (``x = (px - x0) / scale``, ``y = (y0 - py) / scale``) gives model space back.
 
 Formats (:data:`FORMATS`):
 
@@ -22,7 +23,8 @@ Formats (:data:`FORMATS`):
   the hand. Points the layout has and choreo does not are derived (rules in :func:`openpose_keypoints`).
 * ``pose-images`` / ``pose-video``: the OpenPose drawing of COCO-18 keypoints (:func:`draw_openpose`),
   a PNG per frame or an H.264 MP4 (limbs dimmed to 60 % first, full-colour dots on top, as ControlNet draws).
-* ``csv`` / ``json``: frame, time and pixel x, y (y down) of the 21 joints, with a header naming them.
+* ``csv`` / ``json``: frame, time, pixel x, y (y down) and confidence of the 21 joints, with a header naming
+  them and their units (``time_s``, ``<joint>_x_px``, ``<joint>_y_px``, ``<joint>_conf``).
 
 Confidence (openpose-json): every point written has 1.0 in its triple (the ControlNet editors' loader
 drops points below 1.0; a missing one is ``0, 0, 0``), and choreo's own confidence goes in the person's

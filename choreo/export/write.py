@@ -44,7 +44,7 @@ class ExportResult:
 def export_dance(
     dance: Union[PathLike, DanceSource],
     fmt: str,
-    out_dir: PathLike = ".",
+    out_dir: Optional[PathLike] = None,
     size: Union[str, Sequence[int]] = DEFAULT_SIZE,
     margin: float = DEFAULT_MARGIN,
     layout: str = "body25",
@@ -57,6 +57,8 @@ def export_dance(
 ) -> ExportResult:
     """Export one dance (a path, see :func:`load_dance`, or a :class:`DanceSource`) to
     ``<out_dir>/<stem>-<fmt>/`` (complete or absent) with ``choreo/export.json`` (:data:`PROVENANCE_NAME`).
+    ``out_dir`` None: beside the dance (the folder of its file; the current folder for a
+    :class:`DanceSource` without a path), as ``choreo export`` and ``choreo generate --export`` do.
 
     ``fmt``: one of :data:`FORMATS`. ``size`` (w, h) or 'WxH'; ``margin`` a fraction of the frame;
     ``layout`` body25 or coco18 (openpose-json); ``fps`` resamples (default: the dance's own);
@@ -72,6 +74,8 @@ def export_dance(
     if fps is not None and not (math.isfinite(fps) and 1 <= fps <= 240):
         raise OutputError(f"--fps must be between 1 and 240, got {fps}")
     src = dance if isinstance(dance, DanceSource) else load_dance(dance)
+    if out_dir is None:
+        out_dir = src.path.parent if src.path is not None else Path(".")
     folder = export_folder(out_dir, src.name, fmt)
     check_folder_writable(folder, force)
     notes = list(src.notes)
@@ -129,7 +133,7 @@ def export_dance(
             else:
                 files = _write_video(tmp / f"{stem}.mp4", coco, (w, h), out_fps, progress, preset)
         else:
-            files = _write_table(tmp, stem, fmt, pixels, out_fps, (w, h))
+            files = _write_table(tmp, stem, fmt, pixels, conf, out_fps, (w, h))
         provenance["files"] = files
         record = tmp / PROVENANCE_NAME
         record.parent.mkdir()
