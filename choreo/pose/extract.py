@@ -85,6 +85,8 @@ class VideoPoses:
             raise MotionError(f"{path}: dancer {self.chosen[k]} is found for only {tail - lead} frame(s): "
                               f"a clip needs at least {MIN_CLIP_SECONDS:g} s")
         kp, conf = to_choreo_names(lm[lead:tail], vis[lead:tail])
+        from .smooth import smooth_video_poses  # swaps, spikes and jitter out; the cache keeps the raw landmarks
+        kp, conf, _ = smooth_video_poses(kp, conf, CHOREO_VOCABULARY, self.info.fps)
         kp = kp.astype(np.float64)
         kp[..., 1] = -kp[..., 1]  # pixels, y down -> y up, as the pack's 2D clips
         return _finish(
