@@ -158,8 +158,8 @@ def trial_race(kind: str) -> Outcome:
             o.failures.append(f"race {kind}: the loser said {loser[0][2].strip()[-200:]!r}")
         if not target.exists():
             o.lost.append(str(target))
-        elif kind == "export" and not (target / "export.json").is_file():
-            o.lost.append(f"{target} without export.json")
+        elif kind == "export" and not (target / "choreo" / "export.json").is_file():
+            o.lost.append(f"{target} without choreo/export.json")
         o.strays += strays(box.work, box.tmp)
     return o
 
@@ -174,7 +174,7 @@ def trial_skip_existing_race() -> Outcome:
         o.tracebacks += sum(tracebacks(r[2]) for r in results)
         for k in range(3):
             folder = box.work / "out" / f"d{k}-csv"
-            if not ((folder / "export.json").is_file() and (folder / f"d{k}.csv").is_file()):
+            if not ((folder / "choreo" / "export.json").is_file() and (folder / f"d{k}.csv").is_file()):
                 o.lost.append(str(folder))
         o.strays += strays(box.work, box.tmp)
     return o
