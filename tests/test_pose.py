@@ -532,3 +532,17 @@ def test_a_video_clip_mostly_without_its_dancer_is_refused():
     lm2[40:45] = np.nan  # a short gap is filled by the readers' rules
     clip = VideoPoses(info, [{"number": 1}], [1], True, 0, [lm2], [vis]).motion(0)
     assert len(clip.poses) == 90 and np.isfinite(clip.poses).all() and (clip.confidence[40:45] == 0).all()
+
+
+@needs_video
+def test_the_poses_of_a_video_do_not_depend_on_how_many_cores_were_free(tmp_path, monkeypatch):
+    """A pass is always cut into the same parts (each starts its own trackers), so one worker or two give
+    the same poses: a fit-style is the same on a busy machine as on an idle one."""
+    from choreo.pose import read_video
+
+    video = _cut(TWO_DANCERS, tmp_path / "short.mp4", "-t", "3", "-c:v", "libx264", "-preset", "ultrafast", "-an")
+    poses = []
+    for workers in ("1", "2"):
+        monkeypatch.setenv("CHOREO_VIDEO_WORKERS", workers)
+        poses.append(np.nan_to_num(read_video(video, use_cache=False).motion().poses))
+    assert np.array_equal(poses[0], poses[1])

@@ -229,6 +229,9 @@ def _extract(info: VideoInfo, key: str, first: int, stop: Optional[int], progres
     return people, chosen, lms, vis, n_frames
 
 
+PARTS = 2  # a pass is always cut into this many parts (more with $CHOREO_VIDEO_WORKERS above it)
+
+
 def workers() -> int:
     """Threads for the two passes: one per free core, at most 2 (``$CHOREO_VIDEO_WORKERS`` overrides).
     MediaPipe runs its models without Python's lock, so each thread keeps a core busy; a core that other
@@ -283,13 +286,19 @@ def _segments(first: int, stop: int, n: int, align: int = 1) -> list[tuple[int, 
     return [(a, b) for a, b in zip(cuts[:-1], cuts[1:]) if b > a]
 
 
-def _in_threads(fn, parts: list):
-    """``[fn(*part) for part in parts]``, each part in its own thread (exceptions re-raised here)."""
-    if len(parts) == 1:
-        return [fn(*parts[0])]
+def _parts(threads: int) -> int:
+    """Parts a pass is cut into: never fewer than :data:`PARTS`, whatever the free cores, so that the
+    poses of a video do not depend on how busy the machine was (each part starts its own trackers)."""
+    return max(PARTS, threads)
+
+
+def _in_threads(fn, parts: list, threads: int = 1):
+    """``[fn(*part) for part in parts]`` on up to ``threads`` threads (exceptions re-raised here)."""
+    if len(parts) == 1 or threads <= 1:
+        return [fn(*part) for part in parts]
     from concurrent.futures import ThreadPoolExecutor
 
-    with ThreadPoolExecutor(len(parts)) as pool:
+    with ThreadPoolExecutor(min(threads, len(parts))) as pool:
         futures = [pool.submit(fn, *part) for part in parts]
         return [f.result() for f in futures]
 
@@ -299,13 +308,13 @@ def _scan(info: VideoInfo, first: int, stop: Optional[int], progress: StageProgr
     every = max(1, int(round(info.fps / SCAN_RATE)))
     end = stop if stop is not None else (info.n_frames or first + 1)
     counter = _Counter(progress, "finding dancers", end - first)  # in video frames, as the tracking pass
-    parts = _segments(first, end, threads, align=every)
+    parts = _segments(first, end, _parts(threads), align=every)
     if stop is None:  # the last part runs to the end of what decodes, whatever the container says
         parts[-1] = (parts[-1][0], None)
     scanners = [PersonScanner(cache_root(), max_people=MAX_PEOPLE) for _ in parts]  # made here: one bundle file
     try:
         results = _in_threads(lambda a, b, scanner: _scan_part(info, a, b, every, scanner, counter),
-                              [(a, b, sc) for (a, b), sc in zip(parts, scanners)])
+                              [(a, b, sc) for (a, b), sc in zip(parts, scanners)], threads)
     finally:
         for scanner in scanners:
             scanner.close()
@@ -413,8 +422,8 @@ def _track(info: VideoInfo, first: int, last: int, chosen: list[Person], people:
     lms = [np.full((n, len(BLAZEPOSE_NAMES), 2), np.nan, np.float32) for _ in chosen]
     vis = [np.zeros((n, len(BLAZEPOSE_NAMES)), np.float32) for _ in chosen]
     counter = _Counter(progress, "tracking", n)
-    parts = _segments(first, last + 1, threads)
-    ends = _in_threads(lambda a, b: _track_part(info, first, a, b, chosen, people, lms, vis, counter), parts)
+    parts = _segments(first, last + 1, _parts(threads))
+    ends = _in_threads(lambda a, b: _track_part(info, first, a, b, chosen, people, lms, vis, counter), parts, threads)
     decoded = max(ends) - first  # the container may state more frames than there are
     if decoded < n:
         lms = [lm[:decoded] for lm in lms]
