@@ -208,7 +208,7 @@ def trial_signal(sig: int, delay: float) -> Outcome:
         else:
             if code not in (-sig, 128 + sig, 1):
                 o.failures.append(f"{signal.Signals(sig).name} at {delay} s: exit code {code}")
-            if any(made):
+            if any(made) and not all(made):  # a signal after the set was placed leaves it whole: allowed
                 o.failures.append(f"{signal.Signals(sig).name} at {delay} s: half a set left: {made}")
         if (box.work / "old.txt").read_text() != "the user's":
             o.lost.append("old.txt")

@@ -55,13 +55,7 @@ def test_two_batches_racing_lose_no_output(bench):
     _clean(bench.trial_skip_existing_race())
 
 
-@pytest.mark.parametrize("sig, delay", [
-    (signal.SIGINT, 0.8),
-    (signal.SIGTERM, 1.5),
-    # failed once in .ci/run under full load (passes alone, 3 of 3): a late signal's race is being looked
-    # into under issue 21; kept running, reported as xfail/xpass, so it is seen either way
-    pytest.param(signal.SIGHUP, 2.2, marks=pytest.mark.xfail(reason="a race under load, issue 21", strict=False)),
-])
+@pytest.mark.parametrize("sig, delay", [(signal.SIGINT, 0.8), (signal.SIGTERM, 1.5), (signal.SIGHUP, 2.2)])
 def test_a_signal_mid_render_leaves_the_whole_set_or_nothing(bench, sig, delay):
     _clean(bench.trial_signal(sig, delay))
 
