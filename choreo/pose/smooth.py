@@ -26,6 +26,8 @@ from typing import Sequence
 
 import numpy as np
 
+from ..skeleton import repair_spikes
+
 SPIKE_TORSO = 0.2  # a spike lies at least this far (torso lengths) from its neighbours' line ...
 SPIKE_RATIO = 4.0  # ... and this many times further than the neighbours move per frame
 SWAP_MIN_TORSO = 0.15  # a swap is only looked for when the frame is this far from the prediction ...
@@ -92,25 +94,6 @@ def _repair_swaps(x: np.ndarray, conf: np.ndarray, groups: list[list[tuple[int, 
     return len(swapped)
 
 
-def _repair_spikes(x: np.ndarray) -> int:
-    """Put joints that jump out for one or two frames back on their neighbours' line, in place: -> points."""
-    repaired = 0
-    for width in (1, 2):
-        if len(x) < width + 2:
-            continue
-        before, after = x[: -width - 1], x[width + 1 :]
-        local = np.linalg.norm(after - before, axis=-1) / (width + 1)  # (T', J)
-        for k in range(width):
-            inner = x[1 + k : len(x) - width + k]
-            guess = before + (after - before) * (k + 1) / (width + 1)
-            away = np.linalg.norm(inner - guess, axis=-1)
-            bad = (away > SPIKE_TORSO) & (away > SPIKE_RATIO * np.maximum(local, 0.02))  # NaN compares False
-            frames, joints = np.nonzero(bad)
-            inner[frames, joints] = guess[frames, joints]
-            repaired += len(frames)
-    return repaired
-
-
 def _alpha(cutoff_hz, dt: float):
     tau = 1.0 / (2 * np.pi * cutoff_hz)
     return 1.0 / (1.0 + tau / dt)
@@ -157,7 +140,7 @@ def smooth_video_poses(
     # the whole body first (the detector's usual mistake: the dancer seen from the back), then each part
     groups = [_pairs(names, _ARMS + _LEGS + _FACE), _pairs(names, _ARMS), _pairs(names, _LEGS), _pairs(names, _FACE)]
     swaps = _repair_swaps(x, conf, groups)
-    spikes = _repair_spikes(x)
+    spikes = len(repair_spikes(x, SPIKE_TORSO, SPIKE_RATIO))
     both = 0.5 * (one_euro(x, fps) + one_euro(x[::-1], fps)[::-1])
     out = np.where(ok[..., None], both * torso, kp)
     return out, conf, SmoothReport(swaps, spikes, torso)

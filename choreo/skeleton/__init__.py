@@ -5,7 +5,7 @@ space is what :func:`normalize` gives (see :mod:`choreo.skeleton.space`).
 
 Modules: ``layout`` (the joints, bones, mirror map), ``convert`` (other joint sets -> the 21 joints),
 ``space`` (projection, mirror, lengths, :func:`normalize` / :func:`denormalize`) and ``gaps``
-(:func:`interpolate_gaps`, :func:`fill_missing`, :func:`resample`). Everything is importable from
+(:func:`interpolate_gaps`, :func:`fill_missing`, :func:`resample`, :func:`repair_spikes`). Everything is importable from
 ``choreo.skeleton`` itself.
 """
 
@@ -28,7 +28,7 @@ from .convert import (
     from_body25,
     from_coco,
 )
-from .gaps import fill_missing, interpolate_gaps, resample
+from .gaps import fill_missing, interpolate_gaps, repair_spikes, resample
 from .layout import BONES, CENTER, CORE_JOINTS, JOINT_INDEX, JOINTS, LEFT, MIRROR, NUM_JOINTS, RIGHT
 from .space import (
     STANDARD_ROOT_HEIGHT,
@@ -77,6 +77,6 @@ __all__ = [
     "mirror",
     "normalize",
     "project",
-    "resample",
+    "repair_spikes", "resample",
     "torso_length",
 ]

@@ -117,3 +117,28 @@ def resample(poses: np.ndarray, fps_in: float, fps_out: float = 30.0) -> np.ndar
     a, b = x[i0].astype(np.float64), x[i1].astype(np.float64)
     out = np.where(w < 1e-9, a, (1 - w) * a + w * b)
     return out.astype(x.dtype if np.issubdtype(x.dtype, np.floating) else np.float64)
+
+
+def repair_spikes(poses: np.ndarray, spike: float = 0.2, ratio: float = 4.0) -> list[tuple[int, int]]:
+    """Put joints that jump out for one or two frames back on the line between the frames around them,
+    IN PLACE on ``poses (T, J, 2)`` (float, in torso lengths): a joint is a spike when it lies more than
+    ``spike`` from that line and at least ``ratio`` x further than those frames lie from each other per
+    frame (NaN compares False: a missing joint is never a spike). -> the (frame, joint) pairs repaired.
+
+    One detector for both places that meet a 2D detector's glitches: the motion graph's bank
+    (:func:`choreo.generators.graph.clean.repair_glitches`) and video poses (:mod:`choreo.pose.smooth`)."""
+    repaired: list[tuple[int, int]] = []
+    for width in (1, 2):  # spikes one or two frames long
+        if len(poses) < width + 2:
+            continue
+        before, after = poses[: -width - 1], poses[width + 1 :]
+        for k in range(width):
+            inner = poses[1 + k : len(poses) - width + k]
+            guess = before + (after - before) * (k + 1) / (width + 1)
+            away = np.linalg.norm(inner - guess, axis=-1)  # (T', J)
+            local = np.linalg.norm(after - before, axis=-1) / (width + 1)
+            bad = (away > spike) & (away > ratio * np.maximum(local, 0.02))
+            frames, joints = np.nonzero(bad)
+            inner[frames, joints] = guess[frames, joints]
+            repaired += [(int(f) + 1 + k, int(j)) for f, j in zip(frames, joints)]
+    return repaired

@@ -17,6 +17,7 @@ from __future__ import annotations
 import numpy as np
 
 from ...constants import FPS
+from ...skeleton import repair_spikes
 from ...skeleton.layout import JOINT_INDEX, MIRROR
 from .body import frames_at
 
@@ -48,21 +49,7 @@ def repair_glitches(poses: np.ndarray, spike: float = 0.2) -> tuple[np.ndarray, 
             if keep > 0.1 and swap < 0.4 * keep:
                 p[t] = _swap_groups(p[t : t + 1], group)[0]
                 repaired.add(t)
-    for width in (1, 2):  # spikes one or two frames long
-        if len(p) < width + 4:
-            continue
-        before, after = p[: -width - 1], p[width + 1 :]
-        for k in range(width):
-            inner = p[1 + k : len(p) - width + k]
-            guess = before + (after - before) * (k + 1) / (width + 1)
-            away = np.linalg.norm(inner - guess, axis=-1)  # (T', 21)
-            local = np.linalg.norm(after - before, axis=-1) / (width + 1)
-            bad = (away > spike) & (away > 4 * np.maximum(local, 0.02))
-            frames, joints = np.nonzero(bad)
-            for f, j in zip(frames, joints):
-                t = f + 1 + k
-                p[t, j] = guess[f, j]
-                repaired.add(int(t))
+    repaired.update(t for t, _ in repair_spikes(p, spike))
     return p.astype(np.float32), len(repaired)
 
 
