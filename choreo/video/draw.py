@@ -112,18 +112,17 @@ def _camera_mode(follow) -> str:
 
 def pan_camera(poses: np.ndarray, fps: float, dead_zone: float = DEAD_ZONE) -> np.ndarray:
     """The camera's x (T,) that keeps a travelling dancer in view: it holds still while the 1-s average of
-    the hips stays within ``dead_zone`` torso lengths of its centre, pans when they leave it, and eases
-    every pan over a second (a camera operator's lazy follow, not a lock on the hips)."""
+    the hips (the root :func:`choreo.skeleton.normalize` takes out, the "follow" camera's centre) stays
+    within ``dead_zone`` torso lengths of its centre, pans when they leave it, and eases every pan over
+    a second (a camera operator's lazy follow, not a lock on the hips)."""
+    from scipy.ndimage import gaussian_filter1d
+
     p = np.asarray(poses, np.float64)
-    hip = p[:, skeleton.JOINT_INDEX["MidHip"], 0]
-    known = np.isfinite(hip)
-    camera = np.zeros(len(p))
     torso = skeleton.torso_length(p)
-    if known.sum() < 2 or not np.isfinite(torso) or torso <= 0:
+    camera = np.zeros(len(p))
+    if not np.isfinite(torso) or torso <= 0 or not np.isfinite(p[:, skeleton.JOINT_INDEX["MidHip"]]).any():
         return camera
-    hip = np.interp(np.arange(len(p)), np.flatnonzero(known), hip[known])
-    k = max(1, int(fps) | 1)
-    hip = np.convolve(np.pad(hip, k // 2, mode="edge"), np.ones(k) / k, mode="valid")
+    hip = np.asarray(skeleton.normalize(p, fps=fps)[1].root_trajectory, np.float64)[:, 0]
     zone = dead_zone * torso
     centre = hip[0]
     for t, x in enumerate(hip):
@@ -131,10 +130,7 @@ def pan_camera(poses: np.ndarray, fps: float, dead_zone: float = DEAD_ZONE) -> n
         camera[t] = centre
     if np.ptp(camera) == 0:
         return camera
-    sigma = 0.5 * fps
-    radius = int(3 * sigma)
-    kernel = np.exp(-0.5 * (np.arange(-radius, radius + 1) / sigma) ** 2)
-    return np.convolve(np.pad(camera, radius, mode="edge"), kernel / kernel.sum(), mode="valid")
+    return gaussian_filter1d(camera, 0.5 * fps, mode="nearest", truncate=3.0)
 
 
 def _following(poses: np.ndarray, fps: float, follow) -> np.ndarray:
