@@ -61,7 +61,6 @@ class GraphConfig:
     energy_weight: float = 2.0  # score per unit of |music energy rank - move energy rank|
     successor_penalty: float = 1.0  # score taken from the join that simply plays the source clip on
     tempo_range: tuple[float, float] = (0.7, 1.45)  # accepted move duration / song step duration
-    tempo_weight: float = 0.0  # score per unit of (log playback speed / log of the range's top)^2: moves near their own speed
     snap_fraction: float = 0.3  # a cut point moves to the dancer's nearest slow-down within this share of a beat
     velocity_weight: float = 1.5  # weight of the velocity (torso/s / 10) next to the pose in a transition's cost
     accent_weight: float = 1.0  # score per unit of the share of a move's beats that are its dancer's slow-downs
@@ -320,7 +319,6 @@ class GraphGenerator(Moves, Dance, UsesStyleEncoder, BankFamily):
         for t, (t0, t1) in enumerate(zip(step_starts, step_ends)):
             ratio = duration / max(t1 - t0, 1e-6)
             u = base + np.where((ratio >= low) & (ratio <= high), 0.0, -4.0 - 4.0 * np.abs(np.log(ratio)))
-            u = u - config.tempo_weight * (np.log(ratio) / np.log(high)) ** 2
             if has_audio:
                 u = u - config.energy_weight * np.abs(self.move_energy[moves] - energy_rank[t])
             unary[t] = np.concatenate([u, u if config.mirror else np.full(n, -np.inf)])
