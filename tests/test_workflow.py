@@ -391,7 +391,7 @@ def _choreo(*args, **kw):
 
     import signal
 
-    env = dict(os.environ, PYTHONPATH=str(Path(__file__).resolve().parents[1]))
+    env = dict(os.environ, PYTHONPATH=str(Path(__file__).resolve().parents[1]), **kw.pop("env", {}))
     # as a user's terminal starts it: SIGHUP not ignored, even when this test run was started under nohup
     # (choreo keeps an ignored SIGHUP ignored, on purpose)
     reset = kw.pop("preexec_fn", None) or (lambda: signal.signal(signal.SIGHUP, signal.SIG_DFL))
@@ -443,7 +443,6 @@ def test_sigterm_during_generate_render_ends_the_helpers_and_leaves_nothing(tmp_
     """Stopped while the video is being made: ended by the signal; the dance's outputs are one set, so none of
     them is left (no .npy, .json or video, no temp file), no helper process (the music reader) and no
     soundtrack or parts folder left in the temp dir."""
-    import tempfile
     import time
 
     from test_render import terminate_while_rendering
@@ -452,16 +451,17 @@ def test_sigterm_during_generate_render_ends_the_helpers_and_leaves_nothing(tmp_
 
     song = write_wav(tmp_path / "long.wav", example_song(seconds=150, bpm=120, sr=22050, seed=3), 22050)
     out = tmp_path / "out"
-    temp = Path(tempfile.gettempdir())
-    before = {p.name for p in temp.glob("choreo-*")}
+    # a temp dir of this run's own: any other choreo on the machine keeps its private folder in /tmp
+    temp = tmp_path / "tmp"
+    temp.mkdir()
     import signal
 
-    proc = _choreo("generate", str(song), "--style", "locking", "--render", "-o", str(out), "-q")
+    proc = _choreo("generate", str(song), "--style", "locking", "--render", "-o", str(out), "-q", env={"TMPDIR": str(temp)})
     terminate_while_rendering(proc, out, getattr(signal, signame))  # SIGHUP: the terminal was closed
     assert sorted(p.name for p in out.iterdir()) == []
     time.sleep(0.2)
     assert not _processes_mentioning(str(tmp_path))
-    assert {p.name for p in temp.glob("choreo-*")} <= before
+    assert sorted(p.name for p in temp.iterdir()) == []
 
 
 def test_skip_existing_reads_nothing_ahead_for_a_song_that_is_done(tmp_path, monkeypatch):
