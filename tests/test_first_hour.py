@@ -66,6 +66,9 @@ def test_a_missing_song_is_reported_before_the_model_loads(no_torch, tmp_path):
     assert r.stderr == "error: nosuch.wav: no such file\n"  # one line, no progress bar before it
     r = no_torch("generate", "a.wav", "b.wav", "--style", "locking")
     assert r.returncode == 1 and "2 of 2 song(s) failed" in r.stderr and "b.wav: no such file" in r.stderr, r
+    (tmp_path / "empty.wav").write_bytes(b"")
+    r = no_torch("generate", "empty.wav", "--style", "locking")
+    assert r.returncode == 1 and r.stderr == "error: empty.wav: empty file (0 bytes)\n", r
 
 
 def test_an_unknown_model_is_reported_before_anything_loads(no_torch, song):

@@ -122,10 +122,11 @@ def generate_command(
     failures: list[tuple[str, str]] = []
     present = []
     for song in songs:
-        if song.exists():
+        problem = _missing(song) if not song.exists() else f"{song}: empty file (0 bytes)" if _is_empty(song) else None
+        if problem is None:
             present.append(song)
         else:
-            failures.extend((_dance_name(song, label, len(specs)), _missing(song)) for _, label in specs)
+            failures.extend((_dance_name(song, label, len(specs)), problem) for _, label in specs)
     plan, skipped = _plan(present, specs, out, len(songs), render, sheet, skip_existing, force, export)
     todo = [song for song, jobs in plan if any(job[1] not in skipped for job in jobs)]
     total = len(failures) + sum(len(jobs) for _, jobs in plan)
@@ -159,6 +160,13 @@ def _missing(song: Path) -> str:
     if song.name.lower() in _FLAG_WORDS:
         return f"{song}: no such file (a flag such as --render takes no value: write --render, not --render {song})"
     return f"{song}: no such file"
+
+
+def _is_empty(song: Path) -> bool:
+    try:
+        return song.is_file() and song.stat().st_size == 0
+    except OSError:
+        return False  # the reader says what is wrong with it
 
 
 def _dance_name(song, label: str, n_styles: int) -> str:
