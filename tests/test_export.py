@@ -5,6 +5,10 @@ from __future__ import annotations
 import csv
 import json
 import math
+import os
+import subprocess
+import sys
+from pathlib import Path
 
 import cv2
 import numpy as np
@@ -490,3 +494,17 @@ def test_generate_export_writes_the_dance_and_its_export(tmp_path):
     assert E.read_provenance(folder)["source_metadata"]["style"] == "popping"
     bad = runner.invoke(app, ["generate", str(song), "--style", "popping", "-o", str(tmp_path / "b"), "--export", "gif"])
     assert bad.exit_code == 1 and "unknown --export" in bad.output and not (tmp_path / "b").exists()
+
+
+def test_a_missing_dance_is_one_line_and_the_batch_goes_on(tmp_path):
+    """A missing dance is said in one line before any progress bar (none is drawn when nothing is left to
+    export); in a batch the others are exported and the missing one is listed at the end."""
+    env = dict(os.environ, PYTHONPATH=str(Path(__file__).resolve().parents[1]))
+    run = subprocess.run([sys.executable, "-m", "choreo.cli", "export", "nosuch.npy", "--format", "csv"], cwd=tmp_path,
+                         env=env, capture_output=True, text=True, timeout=120)
+    assert run.returncode == 1 and run.stderr == "error: nosuch.npy: no such dance file\n", run
+    npy = save_dance(tmp_path, T=30)
+    result = runner.invoke(app, ["export", str(tmp_path / "nosuch.npy"), str(npy), "--format", "csv", "-o", str(tmp_path / "out"), "-q"])
+    assert result.exit_code == 1
+    assert (tmp_path / "out" / "song.locking-csv" / "song.locking.csv").is_file()
+    assert "nosuch.npy: no such dance file" in result.output

@@ -84,9 +84,12 @@ def export_command(
     w, h = check_export_options(fmt, size, margin, layout, fps)
     failures: list[tuple[str, str]] = []
     seen: dict[Path, Path] = {}
-    with progress(quiet) as bar:
-        task = bar.add_task("exporting", total=len(dances))
-        for dance in dances:
+    missing = [d for d in dances if not d.exists()]
+    failures.extend((str(d), f"{d}: no such dance file") for d in missing)  # said before any progress bar
+    present = [d for d in dances if d not in missing]
+    with progress(quiet or not present) as bar:
+        task = bar.add_task("exporting", total=len(present))
+        for dance in present:
             bar.update(task, description=dance.name)
             with each_input(failures, dance):
                 folder = out_dir if out_dir is not None else dance.parent
