@@ -173,6 +173,7 @@ def fit_style(
     from ..styles import fit_style as _fit
 
     model = as_model(model)
+    inputs = list(inputs)
     clips, failures = read_clips(inputs, progress, layout=layout, source_fps=source_fps, trim_start=trim_start,
                                  trim_end=trim_end, person=person)
     windows, used, carried = [], [], []
@@ -190,7 +191,7 @@ def fit_style(
         carried.append({"name": motion.name, "sha256": sha, "poses": half(poses), "travel": half((root - root[:1]) / params.scale),
                         "beats": None if motion.beat_times is None else np.asarray(motion.beat_times, np.float64)})
     if not windows:
-        reason = "; ".join(r if r.startswith(f"{n}: ") else f"{n}: {r}" for n, r in failures[:3]) or "no coach clips found"
+        reason = "; ".join(r if r.startswith(f"{n}: ") else f"{n}: {r}" for n, r in failures[:3]) or ("no coach clips found in " + ", ".join(str(p) for p in inputs[:3]) + (" ..." if len(inputs) > 3 else ""))
         raise StyleError(f"no usable coach clip for style {name!r} ({reason})")
     all_windows = np.concatenate(windows)
     attention, embeddings = model.style_attention(all_windows)
