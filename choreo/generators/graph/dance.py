@@ -86,21 +86,7 @@ class Dance:
             previous = np.stack([p0, p0])
         for t, ((a, b), knots_song) in enumerate(zip(spans, step_knots)):
             m, flip = int(move_of[t]), bool(flip_of[t])
-            clip = int(self.move_clip[m])
-            first = int(self.move_first[m]) - self.beat_offset[clip]
-            knots = self.clip_beats[clip][first : first + int(self.move_length[m]) + 1].copy()
-            knots[-1] += exit_offset[t] / FPS
-            times = np.arange(a, b) / FPS
-            source = self.warp(knots, knots_song, times)
-            source_prev = self.warp(knots, knots_song, np.maximum(times - 1 / FPS, knots_song[0]))
-            piece = self._poses_at(clip, source)
-            if self.bank.style_of[clip] != body_style:  # another style's move, danced by this dance's body
-                piece = body.retarget(piece, lengths, reference=self.bank.skeleton[self.bank.style_of[clip]])
-            travel = self.bank.travel[clip]
-            moved = body.frames_at(travel, source, np.float32) - body.frames_at(travel, source_prev, np.float32)
-            feet = self.bank.contacts[clip][np.clip(np.round(source * FPS).astype(int), 0, len(self.bank.contacts[clip]) - 1)]
-            if flip:
-                piece, moved, feet = self._mirror(piece), moved * np.array([-1.0, 1.0], np.float32), feet[:, ::-1]
+            piece, moved, feet, source, clip = self._piece(m, flip, int(exit_offset[t]), knots_song, a, b, body_style)
             if previous is not None:
                 halflife = config.halflife if t > 0 else 0.25
                 if t == 0 or kinds[t - 1] != "on":
@@ -133,6 +119,27 @@ class Dance:
                   "contacts": contacts, "amplitude": amplitude, "hold": hold, "body_style": body_style, "join_cost": join_cost}
         return out, plan, detail
 
+    def _piece(self, move: int, flip: bool, exit_offset: int, knots_song: np.ndarray, a: int, b: int, body_style: int):
+        """One step's move, time-warped so that its beats land on ``knots_song`` (s), for frames [a, b) of the
+        dance: (poses (L, 21, 2) danced by ``body_style``'s body, travel per frame (L, 2), foot contacts (L, 2),
+        source times (s), clip). ``exit_offset``: frames the move's exit moves to meet the next move's entry."""
+        clip = int(self.move_clip[move])
+        first = int(self.move_first[move]) - self.beat_offset[clip]
+        knots = self.clip_beats[clip][first : first + int(self.move_length[move]) + 1].copy()
+        knots[-1] += exit_offset / FPS
+        times = np.arange(a, b) / FPS
+        source = self.warp(knots, knots_song, times)
+        source_prev = self.warp(knots, knots_song, np.maximum(times - 1 / FPS, knots_song[0]))
+        piece = self._poses_at(clip, source)
+        if self.bank.style_of[clip] != body_style:  # another style's move, danced by this dance's body
+            piece = body.retarget(piece, self.bank.skeleton[body_style], reference=self.bank.skeleton[self.bank.style_of[clip]])
+        travel = self.bank.travel[clip]
+        moved = body.frames_at(travel, source, np.float32) - body.frames_at(travel, source_prev, np.float32)
+        feet = self.bank.contacts[clip][np.clip(np.round(source * FPS).astype(int), 0, len(self.bank.contacts[clip]) - 1)]
+        if flip:
+            piece, moved, feet = self._mirror(piece), moved * np.array([-1.0, 1.0], np.float32), feet[:, ::-1]
+        return piece, moved, feet, source, clip
+
     def _amplitude(self, level: np.ndarray, spans, total: int) -> tuple[np.ndarray, np.ndarray]:
         """Per frame: the amplitude (1 for the song's loud steps, down to ``quiet_scale`` ``quiet_db`` under
         them) and the hold weight (1 in a break: a step ``hold_db`` under them), both eased over half a second."""
@@ -164,13 +171,14 @@ class Dance:
             parts.append(y)
         return body.pose_from_angles(parts[0], parts[1], parts[2], lengths)
 
-    def _travel(self, steps: np.ndarray, amplitude: np.ndarray) -> np.ndarray:
+    def _travel(self, steps: np.ndarray, amplitude: np.ndarray, start: float = 0.0, first: int = 0) -> np.ndarray:
         """The dancer's path across the floor (T, 2): the moves' own travel, scaled with the amplitude, kept
-        within ``stage`` torso lengths of the centre (a soft wall: the overshoot is walked back)."""
+        within ``stage`` torso lengths of the centre (a soft wall: the overshoot is walked back). ``start``:
+        the position before frame ``first`` (the frames before it are left at 0; a live dance's window)."""
         x = np.zeros(len(steps))
         dx = _smooth(steps[:, 0].astype(np.float64), int(0.4 * FPS)) * amplitude  # no jolt where two moves' travel meet
-        position = 0.0
-        for t in range(len(steps)):
+        position = float(start)
+        for t in range(first, len(steps)):
             position += float(dx[t])
             over = abs(position) - self.config.stage
             if over > 0:  # walked back over ~0.3 s (the planted feet hold: the legs take it)
