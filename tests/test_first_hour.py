@@ -69,6 +69,9 @@ def test_a_missing_song_is_reported_before_the_model_loads(no_torch, tmp_path):
     (tmp_path / "empty.wav").write_bytes(b"")
     r = no_torch("generate", "empty.wav", "--style", "locking")
     assert r.returncode == 1 and r.stderr == "error: empty.wav: empty file (0 bytes)\n", r
+    (tmp_path / "notes.mp3").write_text("bring the speakers\nrehearsal at 7\n")  # a text file renamed .mp3
+    r = no_torch("generate", "notes.mp3", "--style", "locking")
+    assert r.returncode == 1 and r.stderr == "error: notes.mp3: a text file, not audio\n", r
 
 
 def test_an_unknown_model_is_reported_before_anything_loads(no_torch, song):
@@ -209,3 +212,9 @@ def test_styles_does_not_offer_a_style_of_another_model(tmp_path, monkeypatch):
     names = [line.split("│")[1].strip() for line in r.output.splitlines() if line.startswith("│ ") and line.split("│")[1].strip()]
     assert "waltz2" in names and "robot" not in names, r.output
     assert "not listed, fitted for another model: robot" in " ".join(r.output.split())
+
+
+def test_a_bad_choice_is_said_plainly(no_torch):
+    r = no_torch("render", "dance.npy", "--camera", "bogus")
+    assert r.returncode == 1 and len(r.stderr.splitlines()) == 1, r
+    assert "'bogus' is not one of 'auto', 'follow', 'fixed'" in r.stderr and "Value error" not in r.stderr, r

@@ -42,13 +42,14 @@ def _one_line_usage_errors() -> Iterator[None]:
             raise
         ctx = getattr(exc, "ctx", None)
         hint = f" (see `{ctx.command_path} --help`)" if ctx is not None else ""
-        raise fail(exc.format_message().rstrip(".") + hint) from None
+        message = exc.format_message().replace("Value error, ", "")  # pydantic-style wording of some typer versions
+        raise fail(message.rstrip(".") + hint) from None
 
 
 # The order of `choreo --help`: by how often a user needs each command (the import order of the command
 # modules does not matter); a command not named here comes after these, in the order it was registered.
 COMMAND_ORDER = (
-    "generate", "render", "styles", "models", "fit-style", "extract", "export", "evaluate",
+    "generate", "render", "styles", "models", "fit-style", "live", "extract", "export", "evaluate",
     "sample-style", "inspect-styles", "train",
 )
 

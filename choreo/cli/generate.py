@@ -122,7 +122,8 @@ def generate_command(
     failures: list[tuple[str, str]] = []
     present = []
     for song in songs:
-        problem = _missing(song) if not song.exists() else f"{song}: empty file (0 bytes)" if _is_empty(song) else None
+        problem = (_missing(song) if not song.exists() else f"{song}: empty file (0 bytes)" if _is_empty(song)
+                   else f"{song}: a text file, not audio" if _is_text(song) else None)
         if problem is None:
             present.append(song)
         else:
@@ -167,6 +168,26 @@ def _is_empty(song: Path) -> bool:
         return song.is_file() and song.stat().st_size == 0
     except OSError:
         return False  # the reader says what is wrong with it
+
+
+def _is_text(song: Path) -> bool:
+    """Whether a file is plain text (a note saved as .mp3, a playlist): its first 4 KB decode as UTF-8 and
+    hold no control character but tabs and line ends. Audio and feature files never do (binary headers),
+    so this refuses no song; the model is then not loaded for nothing."""
+    try:
+        with open(song, "rb") as f:
+            head = f.read(4096)
+    except OSError:
+        return False  # the reader says what is wrong with it
+    if not head:
+        return False
+    try:
+        text = head.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        if exc.start < len(head) - 4:  # not just a character cut at the 4 KB boundary
+            return False
+        text = head[: exc.start].decode("utf-8")
+    return all(c.isprintable() or c in "\t\n\r" for c in text)
 
 
 def _dance_name(song, label: str, n_styles: int) -> str:
