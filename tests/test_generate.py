@@ -125,6 +125,7 @@ def test_cli_fit_sample_generate_render(tiny_model, two_style_data, song, tmp_pa
     m = str(tiny_model)
     r = runner.invoke(app, ["fit-style", str(two_style_data / "popping"), "--name", "robot", "--model", m])
     assert r.exit_code == 0, r.output
+    assert r.output.startswith("wrote "), r.output  # not a terminal: no empty line where a bar was
     assert (tmp_path / "my-styles" / "robot.json").exists()
     r = runner.invoke(app, ["styles", "--model", m])
     assert r.exit_code == 0 and "robot" in r.output

@@ -336,7 +336,8 @@ ModelOpt = Annotated[
 
 
 def progress(quiet: bool = False, transient: bool = False):
-    """A rich progress bar on stderr, silent when ``quiet``."""
+    """A rich progress bar on stderr, silent when ``quiet``; a ``transient`` one also when stderr is not a
+    terminal (a log or a pipe: it would leave an empty line where it was)."""
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
 
     return Progress(
@@ -346,7 +347,7 @@ def progress(quiet: bool = False, transient: bool = False):
         TimeElapsedColumn(),
         TimeRemainingColumn(),
         console=console,
-        disable=quiet,
+        disable=quiet or (transient and not console.is_terminal),
         transient=transient,
     )
 
