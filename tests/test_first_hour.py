@@ -12,6 +12,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 from typer.testing import CliRunner
 
@@ -218,3 +219,10 @@ def test_a_bad_choice_is_said_plainly(no_torch):
     r = no_torch("render", "dance.npy", "--camera", "bogus")
     assert r.returncode == 1 and len(r.stderr.splitlines()) == 1, r
     assert "'bogus' is not one of 'auto', 'follow', 'fixed'" in r.stderr and "Value error" not in r.stderr, r
+
+
+def test_a_dance_of_infinities_is_not_called_nan(no_torch, tmp_path):
+    np.save(tmp_path / "inf.npy", np.full((30, 21, 2), np.inf, np.float32))
+    for command in (["render", "inf.npy"], ["export", "inf.npy", "--format", "csv"]):
+        r = no_torch(*command)
+        assert r.returncode == 1 and len(r.stderr.splitlines()) == 1 and "NaN or infinite" in r.stderr, r

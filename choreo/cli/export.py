@@ -87,7 +87,7 @@ def export_command(
     missing = [d for d in dances if not d.exists()]
     failures.extend((str(d), f"{d}: no such dance file") for d in missing)  # said before any progress bar
     present = [d for d in dances if d not in missing]
-    with progress(quiet or not present) as bar:
+    with progress(quiet or len(present) < 2) as bar:  # one dance: a 1/1 bar says nothing (and came before its error)
         task = bar.add_task("exporting", total=len(present))
         for dance in present:
             bar.update(task, description=dance.name)

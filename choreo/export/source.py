@@ -125,5 +125,5 @@ def _check_dance(array, path: Path) -> np.ndarray:
         raise MotionError(f"{path}: the dance has no frames")
     a = a.astype(np.float32)
     if not np.isfinite(a).any():
-        raise MotionError(f"{path}: every joint of the dance is NaN")
+        raise MotionError(f"{path}: every joint of the dance is NaN or infinite")
     return a

@@ -73,7 +73,7 @@ def _finish(
     if len(kp) == 0:
         raise MotionError(f"{path}: the clip has no frames")
     if not np.isfinite(kp).any():
-        raise MotionError(f"{path}: every coordinate is NaN: no pose to read")
+        raise MotionError(f"{path}: every coordinate is NaN or infinite: no pose to read")
     if not np.isfinite(fps) or fps <= 0:
         raise MotionError(f"{path}: invalid frame rate {fps} (pass --fps)")
     try:

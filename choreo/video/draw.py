@@ -81,7 +81,7 @@ def _check_poses(poses) -> np.ndarray:
     if len(p) == 0:
         raise MotionError("the dance has no frames")
     if not np.isfinite(p).any():
-        raise MotionError("every joint of the dance is NaN: nothing to draw")
+        raise MotionError("every joint of the dance is NaN or infinite: nothing to draw")
     return p
 
 
