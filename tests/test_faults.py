@@ -337,6 +337,16 @@ def test_a_deeply_nested_style_file_is_one_line(tmp_path):
         Style.load(tmp_path / "deep.json")
 
 
+def test_a_mean_embedding_of_the_wrong_size_is_refused_for_the_model(tmp_path):
+    from choreo import api
+
+    data = _shipped_style()
+    data["mean_embedding"] = [1.0, 2.0, 3.0]
+    (tmp_path / "three.json").write_text(json.dumps(data))
+    with pytest.raises(StyleError, match="three.json: malformed style file: 'mean_embedding' has 3 values, this model's style embeddings have 128"):
+        api.load_style(tmp_path / "three.json", api.load_model("default"))
+
+
 def test_an_empty_style_name_is_refused():
     from typer.testing import CliRunner
 

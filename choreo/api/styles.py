@@ -49,6 +49,10 @@ def load_style(spec: StyleSpec, model=None):
         style = Style.load(path)
         if model is not None:
             check_model(style, accepted_fingerprints(model), path)
+            dim = None if isinstance(model, (str, os.PathLike)) else getattr(getattr(model, "style_encoder", None), "embedding_dim", None)
+            if dim and style.mean_embedding is not None and len(style.mean_embedding) != dim:
+                raise StyleError(f"{path}: malformed style file: 'mean_embedding' has {len(style.mean_embedding)} values, "
+                                 f"this model's style embeddings have {dim}")
     if model is not None and not isinstance(spec, (str, os.PathLike)):
         check_model(style, accepted_fingerprints(model))
     return style
