@@ -340,7 +340,7 @@ def test_a_deeply_nested_style_file_is_one_line(tmp_path):
 def test_a_mean_embedding_of_the_wrong_size_is_refused_for_the_model(tmp_path):
     from choreo import api
 
-    data = _shipped_style()
+    data = json.loads(next(api.model_styles_dir("default").glob("*.json")).read_text())
     data["mean_embedding"] = [1.0, 2.0, 3.0]
     (tmp_path / "three.json").write_text(json.dumps(data))
     with pytest.raises(StyleError, match="three.json: malformed style file: 'mean_embedding' has 3 values, this model's style embeddings have 128"):
