@@ -1,0 +1,1 @@
+"""choreo live: a dancer that dances to the music as it plays."""
