@@ -468,6 +468,80 @@ def test_the_first_fit_style_extracts_and_caches_the_second_reads_the_cache(tmp_
 
 
 @needs_video
+def test_the_cache_holds_every_dancer_so_another_person_choice_runs_no_model(tmp_path, monkeypatch):
+    """The pose cache is keyed by the video, not by --person: the first extraction tracks every dancer
+    into one entry; the other dancer, --person all and the default then read it, with no model run."""
+    import time
+
+    from choreo.pose import blazepose, extract, read_video
+
+    monkeypatch.setenv("CHOREO_CACHE_DIR", str(tmp_path / "cache"))
+    END = 2.0  # seconds of the video: short, and still a clip
+    runs = {"scan": 0, "track": 0}  # calls of the two MediaPipe models
+    real_scan, real_track = blazepose.PersonScanner.scan, blazepose.PoseTracker.track
+    monkeypatch.setattr(blazepose.PersonScanner, "scan", lambda self, rgb: runs.__setitem__("scan", runs["scan"] + 1) or real_scan(self, rgb))
+    monkeypatch.setattr(blazepose.PoseTracker, "track", lambda self, rgb: runs.__setitem__("track", runs["track"] + 1) or real_track(self, rgb))
+    first = read_video(TWO_DANCERS, end=END)  # the default dancer: the models run once, for both dancers
+    assert not first.from_cache and len(first.people) == 2 and len(first.chosen) == 1
+    assert runs["scan"] > 0 and runs["track"] > 1.5 * 30 * END  # both dancers tracked through every frame
+    entries = list((tmp_path / "cache" / "poses").glob("*.npz"))
+    assert len(entries) == 1 and "auto" not in entries[0].name  # one entry for the video, whatever the choice
+    done = dict(runs)
+    other = 2 if first.chosen == [1] else 1
+    began = time.perf_counter()
+    second = read_video(TWO_DANCERS, person=other, end=END)
+    seconds = time.perf_counter() - began
+    every = read_video(TWO_DANCERS, person="all", end=END)
+    again = read_video(TWO_DANCERS, end=END)
+    assert runs == done, f"a model ran again: {runs} after {done}"
+    assert second.from_cache and every.from_cache and again.from_cache
+    assert second.chosen == [other] and every.chosen == [1, 2] and again.chosen == first.chosen and again.auto
+    assert np.array_equal(again.landmarks[0], first.landmarks[0], equal_nan=True)
+    assert np.array_equal(every.landmarks[other - 1], second.landmarks[0], equal_nan=True)
+    assert seconds < 2.0, f"the second person choice took {seconds:.2f} s"
+    assert len(second.motion(0).poses) > 45  # a clip of the other dancer, from the cache
+    with pytest.raises(MotionError, match="only 2 dancer"):
+        read_video(TWO_DANCERS, person=3, end=END)  # from the cache too
+    assert runs == done
+
+
+def test_a_pose_cache_entry_of_another_schema_or_settings_is_not_read(tmp_path, monkeypatch):
+    """Entries are checked (checksum, source hash, schema); the per-person entries of cache version 1 and
+    entries of other extractor settings are removed when the video is cached again."""
+    from choreo.cache_entry import write_entry
+    from choreo.pose import extract
+    from choreo.pose.video import VideoInfo
+
+    monkeypatch.setenv("CHOREO_CACHE_DIR", str(tmp_path))
+    info = VideoInfo(Path("v.mp4"), 30.0, 90, 640, 480, None, 3.0)
+    sha = "ab" * 32
+    lm = _constructed_landmarks(T=90).astype(np.float32)
+    vis = np.ones(lm.shape[:2], np.float32)
+    people_seen = [{"number": n, "seen_share": 1.0, "mean_size": 100.0, "mean_x": 100.0 * n, "prominence": p}
+                   for n, p in ((1, 0.1), (2, 0.3))]
+    poses = extract.VideoPoses(info, people_seen, [1, 2], False, 0, [lm, lm + 200], [vis, vis], sha256=sha, found=[1.0, 1.0])
+    settings = extract.settings_tag()
+    old = tmp_path / "poses" / f"{sha[:32]}-0-end-auto-v1.npz"
+    write_entry(old, {"x": np.zeros(1)}, sha, "poses-v1")
+    path = extract._cache_file(sha, None, None, settings)
+    extract._save_cached(path, poses, settings)
+    assert sorted(p.name for p in (tmp_path / "poses").iterdir()) == [path.name]  # the v1 entry is gone
+    back = extract._load_cached(path, info, sha, settings)
+    assert back.chosen == [1, 2] and np.array_equal(back.landmarks[1], lm + 200)
+    auto = extract._choose(back, "auto")
+    assert auto.chosen == [2] and auto.auto and np.array_equal(auto.landmarks[0], lm + 200)  # the most prominent
+    assert extract._load_cached(path, info, sha, "v2-00000000") is None  # other settings: removed, made again
+    assert not path.exists()
+    extract._save_cached(path, poses, settings)
+    assert extract._load_cached(path, info, "cd" * 32, settings) is None  # another video's entry
+    extract._save_cached(path, poses, settings)
+    raw = bytearray(path.read_bytes())
+    raw[len(raw) // 2] ^= 0xFF  # a byte of the landmarks
+    path.write_bytes(bytes(raw))
+    assert extract._load_cached(path, info, sha, settings) is None  # corrupt
+
+
+@needs_video
 def test_render_over_refuses_another_video_of_the_same_size(both_dancers, tmp_path):
     other = tmp_path / "other.mp4"
     from choreo.video import encode_h264
