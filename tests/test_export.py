@@ -196,6 +196,46 @@ def test_the_controlnet_loader_keeps_every_limb_and_choreos_confidences_stay(tmp
     assert kept5[names.index("LWrist")] is None  # a missing joint stays 0, 0, 0
 
 
+def test_choreos_reader_takes_the_true_confidences_back_from_its_openpose_export(tmp_path):
+    """The triples say 1.0 for the ControlNet loader; choreo's OpenPose reader reads the true confidences
+    from ``choreo_pose_confidence`` / ``choreo_hand_*_confidence`` instead (a file without them: the triples)."""
+    T = 30
+    poses = make_dance(T)
+    conf = np.round(np.random.default_rng(5).uniform(0.2, 1.0, (T, 21)), 4)
+    result = E.export_dance(E.DanceSource(poses, confidence=conf), "openpose-json", tmp_path, layout="body25")
+    files = sorted(result.folder.glob("*_keypoints.json"))
+    first = json.loads(files[0].read_text())["people"][0]
+    assert set(first["pose_keypoints_2d"][2::3]) == {1.0}  # inflated for the ControlNet loader
+    motion = read_motion(result.folder)
+    # BODY_25 carries every choreo joint but the toes (the mean of its big and small toe, derived points)
+    carried = [j for j, n in enumerate(skeleton.JOINTS) if n not in ("RToe", "LToe")]
+    np.testing.assert_allclose(motion.confidence[:, carried], conf[:, carried], atol=1e-4)
+    toes = [_J["RToe"], _J["LToe"]]
+    assert (motion.confidence[:, toes] <= E.DERIVED_CONFIDENCE + 1e-6).all()
+    # without choreo's fields (another tool rewrote the files) the triples are all there is
+    plain = tmp_path / "plain"
+    plain.mkdir()
+    for f in files:
+        doc = json.loads(f.read_text())
+        for key in ("choreo_pose_confidence", "choreo_hand_left_confidence", "choreo_hand_right_confidence"):
+            doc["people"][0].pop(key)
+        (plain / f.name).write_text(json.dumps(doc))
+    assert (read_motion(plain).confidence[:, carried] == 1.0).all()
+    # a point removed in an editor that kept choreo's fields stays missing (filled in: confidence 0)
+    edited = json.loads(files[10].read_text())
+    i = skeleton.BODY25_NAMES.index("LWrist")
+    edited["people"][0]["pose_keypoints_2d"][3 * i : 3 * i + 3] = [0, 0, 0]
+    files[10].write_text(json.dumps(edited))
+    assert read_motion(result.folder).confidence[10, _J["LWrist"]] == 0
+    # a field that is there but holds no confidences is one clear error, not a guess
+    edited["people"][0]["choreo_pose_confidence"] = [2.0] * 25
+    files[10].write_text(json.dumps(edited))
+    from choreo.errors import MotionError
+
+    with pytest.raises(MotionError, match="choreo_pose_confidence.*25 numbers"):
+        read_motion(result.folder)
+
+
 def test_motion_npz_flags_and_travel(tmp_path):
     poses = make_dance(40)
     conf = np.ones((40, 21), np.float32)

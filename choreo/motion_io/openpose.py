@@ -1,6 +1,13 @@
 """OpenPose output: a folder of ``*_keypoints.json`` (one per frame) or one such file.
 
 BODY_25, COCO-18 and MPI-15 models; the main person is tracked across frames.
+
+choreo's own exports (``choreo export --format openpose-json``) write 1.0 in every triple, for the
+ControlNet editors' loader that drops points below 1.0, and the true confidences in the person's
+``choreo_pose_confidence`` (one per keypoint) and ``choreo_hand_{left,right}_confidence``: when those
+are there, they are the confidences read. A point whose triple says 0 (missing, or removed in an editor
+that kept choreo's fields) stays missing; a point with a triple score but 0 in choreo's field (added in an
+editor) keeps the triple's score.
 """
 
 from __future__ import annotations
@@ -44,15 +51,42 @@ def _openpose_people(path: Path) -> list[dict]:
             continue
         if len(pose) not in _OPENPOSE_MODELS:
             raise MotionError(f"{path}: {len(pose)} keypoints per person: not an OpenPose BODY_25, COCO or MPI model")
+        own = _choreo_confidence(path, i, person.get("choreo_pose_confidence"), len(pose))
+        if own is not None:
+            pose[:, 2] = np.where((pose[:, 2] > 0) & (own > 0), own, pose[:, 2])
         entry = {"pose": pose}
-        for side, key in (("R", "hand_right_keypoints_2d"), ("L", "hand_left_keypoints_2d")):
-            hand = person.get(key)
+        for side, key in (("R", "hand_right"), ("L", "hand_left")):
+            hand = person.get(f"{key}_keypoints_2d")
             entry[side + "Hand"] = None
             if isinstance(hand, list) and len(hand) == 63:
-                knuckle = np.asarray(hand, dtype=np.float64).reshape(21, 3)[_HAND_MIDDLE_KNUCKLE]
-                entry[side + "Hand"] = knuckle if knuckle[2] > 0 else None
+                try:
+                    knuckle = np.asarray(hand, dtype=np.float64).reshape(21, 3)[_HAND_MIDDLE_KNUCKLE]
+                except (TypeError, ValueError):
+                    raise MotionError(f"{path}: person {i}: '{key}_keypoints_2d' holds non-numbers") from None
+                if knuckle[2] > 0:
+                    hand_own = _choreo_confidence(path, i, person.get(f"choreo_{key}_confidence"), None)
+                    if hand_own is not None and hand_own > 0:
+                        knuckle[2] = hand_own
+                    entry[side + "Hand"] = knuckle
         people.append(entry)
     return people
+
+
+def _choreo_confidence(path: Path, person: int, value, n: Optional[int]):
+    """choreo's own confidence field of a person (``n`` values, or one number when ``n`` is None), or None
+    when the file has none; a field that is there but not confidences is an error, never guessed around."""
+    if value is None:
+        return None
+    what = "choreo_pose_confidence" if n is not None else "choreo_hand_*_confidence"
+    try:
+        conf = np.asarray(value, dtype=np.float64)
+    except (TypeError, ValueError):
+        conf = None
+    if conf is None or conf.shape != ((n,) if n is not None else ()) or not (np.isfinite(conf).all() and
+                                                                             ((conf >= 0) & (conf <= 1)).all()):
+        size = f"{n} numbers (one per keypoint)" if n is not None else "a number"
+        raise MotionError(f"{path}: person {person}: '{what}' is not {size} from 0 to 1")
+    return conf if n is not None else float(conf)
 
 
 def _person_stats(pose: np.ndarray) -> tuple[float, float]:
