@@ -373,6 +373,109 @@ def test_joint_dots_and_limb_colours_in_an_exported_png(tmp_path):
         assert list(img[my, mx]) == expected, (i, img[my, mx], expected)
 
 
+def mimicmotion_reference_draw(keypoints: np.ndarray, scores: np.ndarray, size) -> np.ndarray:
+    """The dwpose look written from MimicMotion's published ``draw_pose`` (mimicmotion/dwpose/util.py),
+    independently of choreo's drawer: keypoints as fractions of the frame, a canvas whose shorter side is
+    2160 px, limbs in colour x (score_a x score_b) skipping any keypoint under 0.3, the whole canvas x 0.6,
+    dots in colour x score for scores over 0.3, a bilinear resize to the frame and BGR -> RGB. -> RGB."""
+    w, h = size
+    ratio = 2160 / min(w, h) if min(w, h) != 2160 else 1
+    canvas = np.zeros((int(h * ratio), int(w * ratio), 3), np.uint8)
+    H, W = canvas.shape[:2]
+    frac = keypoints / np.array([w, h], dtype=np.float64)
+    scores = scores.astype(np.float32)
+    for i, (a, b) in enumerate(E.OPENPOSE_LIMBS):
+        if scores[a] < 0.3 or scores[b] < 0.3 or not (np.isfinite(frac[a]).all() and np.isfinite(frac[b]).all()):
+            continue
+        xs, ys = frac[[a, b], 0] * float(W), frac[[a, b], 1] * float(H)
+        length = ((ys[0] - ys[1]) ** 2 + (xs[0] - xs[1]) ** 2) ** 0.5
+        angle = math.degrees(math.atan2(ys[0] - ys[1], xs[0] - xs[1]))
+        poly = cv2.ellipse2Poly((int(np.mean(xs)), int(np.mean(ys))), (int(length / 2), 4), int(angle), 0, 360, 1)
+        cv2.fillConvexPoly(canvas, poly, [int(c * (scores[a] * scores[b])) for c in E.OPENPOSE_COLORS[i]])
+    canvas = (canvas * 0.6).astype(np.uint8)
+    for i in range(18):
+        if scores[i] > 0.3 and np.isfinite(frac[i]).all():
+            cv2.circle(canvas, (int(frac[i, 0] * W), int(frac[i, 1] * H)), 4, [int(c * scores[i]) for c in E.OPENPOSE_COLORS[i]], thickness=-1)
+    return cv2.cvtColor(cv2.resize(canvas, (w, h)), cv2.COLOR_BGR2RGB)
+
+
+def test_the_dwpose_look_is_mimicmotions_drawing_pixel_for_pixel():
+    poses = make_dance(3, seed=7)
+    for size in ((512, 768), (576, 1024), (640, 360)):
+        tr = E.fit_transform(poses, size)
+        coco, conf, _ = E.openpose_keypoints(tr.to_pixels(poses), np.ones((3, 21)), "coco18")
+        rng = np.random.default_rng(size[0])
+        for t in range(len(coco)):
+            scores = rng.uniform(0.2, 1.0, 18)  # some under 0.3: left out, with their limbs (exactly 0.3 is
+            # ill-defined in MimicMotion: a limb is drawn from a keypoint that is not; choreo draws neither)
+            ref = mimicmotion_reference_draw(coco[t], scores, size)
+            ours = E.draw_dwpose(np.zeros((size[1], size[0], 3), np.uint8), coco[t], scores, bgr=False)
+            assert (ours != ref).any(-1).sum() == 0, (size, t, (ours != ref).any(-1).sum())
+            bgr = E.draw_dwpose(np.zeros((size[1], size[0], 3), np.uint8), coco[t], scores, bgr=True)
+            np.testing.assert_array_equal(bgr[..., ::-1], ref)
+
+
+def test_the_dwpose_look_swaps_red_and_blue_thins_the_sticks_and_dims_by_confidence():
+    size = (512, 768)
+    nose = np.full((18, 2), np.nan)
+    nose[0] = (200.3, 300.6)
+    openpose = E.draw_openpose(np.zeros((768, 512, 3), np.uint8), nose, bgr=False)
+    dwpose = E.draw_dwpose(np.zeros((768, 512, 3), np.uint8), nose, np.ones(18), bgr=False)
+    assert tuple(openpose[300, 200]) == (255, 0, 0) and tuple(dwpose[300, 200]) == (0, 0, 255)  # the nose: red, blue
+    half = E.draw_dwpose(np.zeros((768, 512, 3), np.uint8), nose, np.full(18, 0.5), bgr=False)
+    assert tuple(half[300, 200]) == (0, 0, 127)  # a dot in its colour times its confidence
+    gone = E.draw_dwpose(np.zeros((768, 512, 3), np.uint8), nose, np.full(18, 0.3), bgr=False)
+    assert gone.sum() == 0  # 0.3 and under: not drawn (choreo's rule where MimicMotion's is ill-defined)
+    # a long horizontal limb (neck - right shoulder): 9 px thick in the OpenPose look, about 2 in dwpose
+    kp = np.full((18, 2), np.nan)
+    kp[1], kp[2] = (100.0, 400.0), (400.0, 400.0)
+    thick = (E.draw_openpose(np.zeros((768, 512, 3), np.uint8), kp, bgr=False)[:, 250].sum(-1) > 0).sum()
+    thin = E.draw_dwpose(np.zeros((768, 512, 3), np.uint8), kp, np.ones(18), bgr=False)[:, 250]
+    assert thick == 9 and 1 <= (thin.sum(-1) > 0).sum() <= 3
+    assert thin.max() <= int(255 * 0.6)  # the limb's colour, dimmed to 60 %, blended by the resize
+
+
+def test_exports_in_the_dwpose_look_and_a_bad_look_is_one_line(tmp_path):
+    npy = save_dance(tmp_path, T=3)
+    images = E.export_dance(npy, "pose-images", tmp_path / "out", look="dwpose")
+    record = E.read_provenance(images.folder)
+    assert record["look"] == "dwpose" and "MimicMotion" in record["drawing"]
+    tr = E.Transform.from_dict(record["transform"])
+    coco, conf, _ = E.openpose_keypoints(tr.to_pixels(np.load(npy)[:1]), np.ones((1, 21)), "coco18")
+    png = cv2.imread(str(sorted(images.folder.glob("*.png"))[0]))[..., ::-1]
+    np.testing.assert_array_equal(png, mimicmotion_reference_draw(coco[0], conf[0], (512, 768)))
+    video = E.export_dance(npy, "pose-video", tmp_path / "out", look="dwpose")
+    assert "yuv420p(tv, bt709, progressive)" in _stream_colour(video.folder / "song.locking.mp4")
+    result = runner.invoke(app, ["export", str(npy), "--format", "pose-images", "--look", "dw"])
+    assert result.exit_code == 1 and "unknown --look 'dw'" in result.output and "Traceback" not in result.output
+    result = runner.invoke(app, ["export", str(npy), "--format", "csv", "--look", "dwpose"])
+    assert result.exit_code == 1 and "has no drawing" in result.output
+    result = runner.invoke(app, ["export", str(npy), "--format", "pose-images", "--look", "dwpose", "-o", str(tmp_path / "cli")])
+    assert result.exit_code == 0, result.output
+    assert E.read_provenance(tmp_path / "cli" / "song.locking-pose-images")["look"] == "dwpose"
+
+
+def test_the_pose_videos_openpose_frames_are_the_drawing_in_bt709():
+    """The pose video draws the OpenPose look as palette indices and looks Y, Cb, Cr up in tables, only
+    inside the dancer's box: the same I420 as converting the colour drawing pixel by pixel, within a level."""
+    from choreo.export.openpose_draw import pose_frames
+    from choreo.export.pose_video import openpose_i420_bt709
+    from choreo.video.encode import bgr_to_i420_bt709
+
+    T, size = 40, (512, 768)
+    poses = make_dance(T, seed=2) * np.array([1.6, 1.0])  # wide arms: the box changes from frame to frame
+    coco, _, _ = E.openpose_keypoints(E.fit_transform(poses, size).to_pixels(poses), np.ones((T, 21)), "coco18")
+    coco[10, 4] = np.nan  # a missing wrist
+    coco[11] = np.nan  # no dancer at all
+    coco[12, :, 0] += 400  # half the dancer off the frame
+    worst = 0
+    for t, (bgr, i420) in enumerate(zip(pose_frames(coco, size), openpose_i420_bt709(coco, size))):
+        diff = np.abs(bgr_to_i420_bt709(bgr).astype(int) - i420.astype(int))
+        worst = max(worst, int(diff.max()))
+        assert i420.shape == (size[0] * size[1] * 3 // 2,)
+    assert worst <= 1
+
+
 def test_pose_video_has_the_resampled_frame_count(tmp_path):
     npy = save_dance(tmp_path, T=60)
     result = E.export_dance(npy, "pose-video", tmp_path / "out", fps=15)
@@ -383,6 +486,85 @@ def test_pose_video_has_the_resampled_frame_count(tmp_path):
         n += 1
     cap.release()
     assert n == result.frames == 30 and E.read_provenance(result.folder)["fps"] == 15
+
+
+def _stream_colour(mp4: Path) -> str:
+    """The colour description ffmpeg reports for the video stream: what a player reads (ffprobe is not
+    installed here; ``ffmpeg -i`` prints the same fields, "yuv420p(tv, bt709, progressive)")."""
+    import imageio_ffmpeg
+
+    info = subprocess.run([imageio_ffmpeg.get_ffmpeg_exe(), "-hide_banner", "-i", str(mp4)], capture_output=True, text=True).stderr
+    (line,) = [x for x in info.splitlines() if "Video:" in x]
+    return line
+
+
+def _first_frame_rgb(mp4: Path, size, matrix: str) -> np.ndarray:
+    """Frame 0 decoded to RGB by ffmpeg as a player would: with ``matrix`` ("auto": the stream's tags)."""
+    import imageio_ffmpeg
+
+    w, h = size
+    vf = "format=rgb24" if matrix == "auto" else f"scale=in_color_matrix={matrix}:in_range=tv,format=rgb24"
+    raw = subprocess.run([imageio_ffmpeg.get_ffmpeg_exe(), "-loglevel", "error", "-i", str(mp4), "-frames:v", "1", "-vf", vf,
+                          "-f", "rawvideo", "-"], capture_output=True, check=True).stdout
+    return np.frombuffer(raw, np.uint8)[: w * h * 3].reshape(h, w, 3)
+
+
+def test_pose_video_is_bt709_and_says_so(tmp_path):
+    """The pose video is converted with the BT.709 matrix and tagged bt709 (primaries, transfer, matrix)
+    in tv range, in the H.264 stream and in the MP4's colr box: a player that honours the tags, one that
+    assumes BT.709 (as players do for HD), and OpenCV all get the drawing's colours back (measured at the
+    dots' centres: at most 7 levels off, 1.7 on average; decoded as BT.601: 25 and 8.4)."""
+    size = (512, 768)
+    npy = save_dance(tmp_path, T=4)
+    result = E.export_dance(npy, "pose-video", tmp_path / "out", size=size)
+    mp4 = result.folder / "song.locking.mp4"
+    assert "yuv420p(tv, bt709, progressive)" in _stream_colour(mp4)
+    data = mp4.read_bytes()
+    colr = data.find(b"colrnclx")
+    assert colr > 0 and data[colr + 8 : colr + 15] == bytes([0, 1, 0, 1, 0, 1, 0])  # primaries, transfer, matrix 1; not full range
+    tr = E.Transform.from_dict(E.read_provenance(result.folder)["transform"])
+    kp, _, _ = E.openpose_keypoints(tr.to_pixels(np.load(npy)[:1]), np.ones((1, 21)), "coco18")
+    drawn = E.draw_openpose(np.zeros((size[1], size[0], 3), np.uint8), kp[0], bgr=False)
+    centres = [(int(y), int(x)) for x, y in kp[0]]  # the dots' centres: flat colour, away from edges
+    want = np.array([drawn[c] for c in centres], int)
+    cap = cv2.VideoCapture(str(mp4))
+    ok, bgr = cap.read()
+    cap.release()
+    decoded = {"tags": _first_frame_rgb(mp4, size, "auto"), "bt709": _first_frame_rgb(mp4, size, "bt709"), "opencv": bgr[..., ::-1]}
+    for how, img in decoded.items():
+        got = np.array([img[c] for c in centres], int)
+        err = np.abs(got - want)
+        assert err.max() <= 8 and err.mean() <= 2.5, (how, err.max(), err.mean())  # 4:2:0 chroma on 9-px dots, x264
+    # a player that decodes it as BT.601 is off by much more: the test tells the matrices apart
+    bt601 = np.array([_first_frame_rgb(mp4, size, "bt601")[c] for c in centres], int)
+    assert np.abs(bt601 - want).max() > 15 and np.abs(bt601 - want).mean() > 5  # measured: 25 and 8.4
+
+
+def test_the_bt709_conversion_is_the_published_matrix(tmp_path):
+    """Flat patches through the encoder, losslessly (crf 0), and the decoded Y, Cb, Cr planes read as they
+    are: BT.709 in 8-bit tv range, Y = 16 + 219 (0.2126 R + 0.7152 G + 0.0722 B) / 255, Cb and Cr 128 +- 112."""
+    import imageio_ffmpeg
+
+    from choreo.video import encode_h264
+
+    expected = {(255, 0, 0): (63, 102, 240), (0, 255, 0): (173, 42, 26), (0, 0, 255): (32, 240, 118),
+                (255, 255, 255): (235, 128, 128), (0, 0, 0): (16, 128, 128), (255, 85, 0): (115, 74, 206)}
+    w, h = 16 * len(expected), 16
+    frame = np.zeros((h, w, 3), np.uint8)
+    for k, rgb in enumerate(expected):
+        frame[:, 16 * k : 16 * (k + 1)] = rgb[::-1]  # BGR
+    mp4 = tmp_path / "patches.mp4"
+    encode_h264([frame] * 2, mp4, (w, h), 30.0, 2, preset="ultrafast", crf=0, colour="bt709")
+    raw = subprocess.run([imageio_ffmpeg.get_ffmpeg_exe(), "-loglevel", "error", "-i", str(mp4), "-frames:v", "1",
+                          "-f", "rawvideo", "-pix_fmt", "yuv420p", "-"], capture_output=True, check=True).stdout
+    y = np.frombuffer(raw[: w * h], np.uint8).reshape(h, w)
+    cb = np.frombuffer(raw[w * h : w * h * 5 // 4], np.uint8).reshape(h // 2, w // 2)
+    cr = np.frombuffer(raw[w * h * 5 // 4 : w * h * 3 // 2], np.uint8).reshape(h // 2, w // 2)
+    for k, (rgb, yuv) in enumerate(expected.items()):
+        got = (int(y[8, 16 * k + 8]), int(cb[4, 8 * k + 4]), int(cr[4, 8 * k + 4]))
+        assert max(abs(a - b) for a, b in zip(got, yuv)) <= 1, (rgb, got, yuv)
+    with pytest.raises(E.OutputError, match="colour matrix"):
+        encode_h264([frame], tmp_path / "x.mp4", (w, h), 30.0, 1, colour="srgb")
 
 
 # ------------------------------------------------------------------------------------ csv and json

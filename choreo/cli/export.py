@@ -19,13 +19,17 @@ ExportDir = Annotated[
 
 
 def check_export_options(
-    fmt: str, size: str, margin: float, layout: str, fps: Optional[float], option: str = "--format"
+    fmt: str, size: str, margin: float, layout: str, fps: Optional[float], option: str = "--format", look: str = "openpose"
 ) -> tuple[int, int]:
     """Refuse bad options once, before any dance is read: -> (width, height)."""
-    from ..export import FORMATS, OPENPOSE_LAYOUTS, parse_size
+    from ..export import FORMATS, LOOKS, OPENPOSE_LAYOUTS, parse_size
 
     if fmt not in FORMATS:
         raise OutputError(f"unknown {option} {fmt!r} (choose {', '.join(FORMATS)})")
+    if look not in LOOKS:
+        raise OutputError(f"unknown --look {look!r} (choose {', '.join(LOOKS)})")
+    if look != "openpose" and fmt not in ("pose-images", "pose-video"):
+        raise OutputError(f"--look {look} draws pose-images and pose-video; {option} {fmt} has no drawing")
     if layout not in OPENPOSE_LAYOUTS:
         raise OutputError(f"unknown --layout {layout!r} (choose {', '.join(OPENPOSE_LAYOUTS)})")
     if not (math.isfinite(margin) and 0 <= margin < 0.5):
@@ -57,6 +61,7 @@ def export_command(
     layout: Annotated[str, typer.Option("--layout", help="openpose-json keypoints: body25 or coco18.")] = "body25",
     fps: Annotated[Optional[float], typer.Option("--fps", help="Frame rate to resample to (e.g. 8 or 16 for video models). Default: the dance's (30).")] = None,
     travel: Annotated[bool, typer.Option("--travel", help="Restore the floor travel where the source has it (a .motion.npz).")] = False,
+    look: Annotated[str, typer.Option("--look", help="pose-images / pose-video drawing: openpose (ControlNet's annotator) or dwpose (MimicMotion's DWPose drawing).")] = "openpose",
     force: Force = False,
     quiet: Quiet = False,
 ) -> None:
@@ -64,13 +69,21 @@ def export_command(
 
     openpose-json: <dance>_<frame>_keypoints.json per frame (BODY_25 or COCO-18); pose-images: the
     OpenPose drawing of ControlNet's annotator (ControlNet-OpenPose, AnimateDiff) as a PNG per frame;
-    pose-video: the same as an MP4; csv / json: frame, time, pixel x, y and confidence of the 21 joints.
-    The dancer fills the frame with one transform for the whole dance. The folders go beside each dance
-    (as with `choreo generate --export`), or into -o.
+    pose-video: the same as an MP4 (BT.709, tagged); csv / json: frame, time, pixel x, y and confidence
+    of the 21 joints. The dancer fills the frame with one transform for the whole dance. The folders go
+    beside each dance (as with `choreo generate --export`), or into -o.
+
+    --look dwpose draws pose-images and pose-video as MimicMotion's DWPose pipeline does (the pictures
+    MimicMotion-style models were trained on): sticks and dots 4 px at a 2160-px shorter side, so thin
+    at 512 px; red and blue swapped against the OpenPose look (the nose is blue); each limb and dot
+    dimmed by its confidence, and keypoints of confidence 0.3 or less left out. No hands or face (choreo
+    has one point per hand). Pictures of both looks: docs/export-look-openpose.png, docs/export-look-dwpose.png.
 
     Examples:
 
       choreo export song.locking.npy --format pose-video --fps 16
+
+      choreo export song.locking.npy --format pose-video --look dwpose --size 576x1024
 
       choreo export dances/*.npy --format openpose-json --layout coco18 -o poses/
 
@@ -81,7 +94,7 @@ def export_command(
 
     if not fmt:
         raise OutputError(f"--format is required: {FORMAT_HELP}")
-    w, h = check_export_options(fmt, size, margin, layout, fps)
+    w, h = check_export_options(fmt, size, margin, layout, fps, look=look)
     failures: list[tuple[str, str]] = []
     seen: dict[Path, Path] = {}
     missing = [d for d in dances if not d.exists()]
@@ -103,7 +116,7 @@ def export_command(
                     # a folder that holds nothing but what an export writes.
                     staged = outputs.folder(export_folder(folder, name, fmt), owned=export_owned(name))
                     result = export_dance(dance, fmt, staged.parent, size=(w, h), margin=margin, layout=layout, fps=fps,
-                                          travel=travel)
+                                          travel=travel, look=look)
                     outputs.commit()
                 seen[target] = dance
                 for note in result.notes:

@@ -21,8 +21,11 @@ Formats (:data:`FORMATS`):
   (``layout``). The hands go in ``hand_{left,right}_keypoints_2d`` (21 triples, the middle-finger
   knuckle, OpenPose hand point 9, set; the others 0), which is what choreo's OpenPose reader takes as
   the hand. Points the layout has and choreo does not are derived (rules in :func:`openpose_keypoints`).
-* ``pose-images`` / ``pose-video``: the OpenPose drawing of COCO-18 keypoints (:func:`draw_openpose`),
-  a PNG per frame or an H.264 MP4 (limbs dimmed to 60 % first, full-colour dots on top, as ControlNet draws).
+* ``pose-images`` / ``pose-video``: the OpenPose drawing of COCO-18 keypoints, a PNG per frame or an H.264
+  MP4 (BT.709, tagged), in one of two looks (``look``): ``openpose`` (:func:`draw_openpose`: limbs dimmed
+  to 60 % first, full-colour dots on top, as ControlNet's annotators draw) or ``dwpose``
+  (:func:`draw_dwpose`: MimicMotion's DWPose drawing, thin sticks at a 2160-px reference scale, red and
+  blue swapped, brightness by confidence).
 * ``csv`` / ``json``: frame, time, pixel x, y (y down) and confidence of the 21 joints, with a header naming
   them and their units (``time_s``, ``<joint>_x_px``, ``<joint>_y_px``, ``<joint>_conf``).
 
@@ -40,7 +43,7 @@ module             what it holds
 ``source``         :func:`load_dance`: a ``.npy`` (+ ``.json``) or ``.motion.npz`` -> :class:`DanceSource`
 ``pixels``         :class:`Transform`, :func:`fit_transform`, :func:`parse_size`
 ``keypoints``      :func:`openpose_keypoints` (BODY_25, COCO-18, derived points), :func:`joint_confidence`
-``openpose_draw``  :func:`draw_openpose`: ControlNet's COCO-18 drawing
+``openpose_draw``  :func:`draw_openpose`: ControlNet's COCO-18 drawing; :func:`draw_dwpose`: MimicMotion's
 ``openpose_json``  the ``openpose-json`` format; ``pose_images``, ``pose_video``, ``table`` (csv, json) the others
 ``folders``        one export folder, complete or absent (:func:`atomic_folder`)
 ``write``          :func:`export_dance`, :func:`read_provenance`, :func:`to_model_space`
@@ -51,18 +54,18 @@ from ..errors import OutputError
 from .folders import atomic_folder, check_folder_writable, export_folder
 from .keypoints import (DERIVED_CONFIDENCE, ESTIMATED_CONFIDENCE, EYE_ABOVE_NOSE, EYE_TOWARDS_EAR, HEEL_SHIN, OPENPOSE_LAYOUTS,
                         TOE_HALF_SPREAD, joint_confidence, openpose_keypoints)  # fmt: skip
-from .openpose_draw import (OPENPOSE_COLORS, OPENPOSE_JOINT_RADIUS, OPENPOSE_LIMB_ALPHA, OPENPOSE_LIMBS, OPENPOSE_STICK_WIDTH,
-                            draw_openpose)  # fmt: skip
+from .openpose_draw import (DWPOSE_MIN_SCORE, DWPOSE_REFERENCE_SIDE, LOOKS, OPENPOSE_COLORS, OPENPOSE_JOINT_RADIUS,
+                            OPENPOSE_LIMB_ALPHA, OPENPOSE_LIMBS, OPENPOSE_STICK_WIDTH, draw_dwpose, draw_openpose)  # fmt: skip
 from .pixels import DEFAULT_MARGIN, DEFAULT_SIZE, Transform, fit_transform, parse_size
 from .source import DanceSource, load_dance
 from .write import (EXPORT_FORMAT_VERSION, FORMATS, LEGACY_PROVENANCE_NAME, PROVENANCE_NAME, ExportResult, export_dance,
                     read_provenance, to_model_space)  # fmt: skip
 
 __all__ = [
-    "DEFAULT_MARGIN", "DEFAULT_SIZE", "DERIVED_CONFIDENCE", "ESTIMATED_CONFIDENCE", "EXPORT_FORMAT_VERSION", "EYE_ABOVE_NOSE",
+    "DEFAULT_MARGIN", "DEFAULT_SIZE", "DERIVED_CONFIDENCE", "DWPOSE_MIN_SCORE", "DWPOSE_REFERENCE_SIDE", "LOOKS", "ESTIMATED_CONFIDENCE", "EXPORT_FORMAT_VERSION", "EYE_ABOVE_NOSE",
     "EYE_TOWARDS_EAR", "FORMATS", "HEEL_SHIN", "OPENPOSE_COLORS", "OPENPOSE_JOINT_RADIUS", "OPENPOSE_LAYOUTS", "OPENPOSE_LIMBS",
     "LEGACY_PROVENANCE_NAME", "OPENPOSE_LIMB_ALPHA", "OPENPOSE_STICK_WIDTH", "PROVENANCE_NAME", "TOE_HALF_SPREAD", "DanceSource",
     "ExportResult", "OutputError",
-    "Transform", "atomic_folder", "check_folder_writable", "draw_openpose", "export_dance", "export_folder", "fit_transform",
+    "Transform", "atomic_folder", "check_folder_writable", "draw_dwpose", "draw_openpose", "export_dance", "export_folder", "fit_transform",
     "joint_confidence", "load_dance", "openpose_keypoints", "parse_size", "read_provenance", "to_model_space",
 ]

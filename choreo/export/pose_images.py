@@ -1,4 +1,4 @@
-"""``pose-images``: the OpenPose drawing of each frame as a PNG, encoded by a few threads at once."""
+"""``pose-images``: the pose drawing (either look) of each frame as a PNG, encoded by a few threads at once."""
 
 from __future__ import annotations
 
@@ -10,12 +10,15 @@ import numpy as np
 
 from ..errors import OutputError
 from .folders import frame_name
-from .openpose_draw import openpose_frames
+from typing import Optional
+
+from .openpose_draw import pose_frames
 from .source import Progress
 
 
 def _write_images(
-    tmp: Path, stem: str, coco: np.ndarray, size: tuple[int, int], progress: Progress, threads: int
+    tmp: Path, stem: str, coco: np.ndarray, size: tuple[int, int], progress: Progress, threads: int,
+    look: str = "openpose", confidence: Optional[np.ndarray] = None,
 ) -> int:
     T = len(coco)
     params = [cv2.IMWRITE_PNG_COMPRESSION, 1]
@@ -30,14 +33,14 @@ def _write_images(
         (tmp / frame_name(stem, t, ".png")).write_bytes(data.tobytes())
 
     if threads <= 1:
-        for t, frame in enumerate(openpose_frames(coco, size)):
+        for t, frame in enumerate(pose_frames(coco, size, look, confidence)):
             encode((t, frame))
             if progress and (t % 100 == 99 or t == T - 1):
                 progress(t + 1, T)
         return T
     with ThreadPoolExecutor(threads) as pool:  # OpenCV's PNG encoder and file writes release the GIL
         pending = []
-        for t, frame in enumerate(openpose_frames(coco, size)):
+        for t, frame in enumerate(pose_frames(coco, size, look, confidence)):
             pending.append(pool.submit(encode, (t, frame.copy())))
             if len(pending) >= 4 * threads:
                 pending.pop(0).result()

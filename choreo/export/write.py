@@ -19,6 +19,7 @@ from .. import __version__, skeleton
 from ..errors import OutputError
 from .folders import atomic_folder, check_folder_writable, export_folder
 from .keypoints import DERIVED_CONFIDENCE, ESTIMATED_CONFIDENCE, OPENPOSE_LAYOUTS, joint_confidence, openpose_keypoints
+from .openpose_draw import LOOK_DESCRIPTIONS, LOOKS
 from .openpose_json import _write_openpose
 from .pixels import DEFAULT_MARGIN, DEFAULT_SIZE, Transform, fit_transform, parse_size
 from .pose_images import _write_images
@@ -54,6 +55,7 @@ def export_dance(
     progress: Progress = None,
     threads: int = 2,
     preset: str = "ultrafast",
+    look: str = "openpose",
 ) -> ExportResult:
     """Export one dance (a path, see :func:`load_dance`, or a :class:`DanceSource`) to
     ``<out_dir>/<stem>-<fmt>/`` (complete or absent) with ``choreo/export.json`` (:data:`PROVENANCE_NAME`).
@@ -65,11 +67,15 @@ def export_dance(
     ``travel`` adds the source's floor travel back (a note says so when the source has none).
     ``threads``: PNG encoders at once (pose-images); ``preset``: the x264 preset of pose-video
     (ultrafast: a stick figure on black stays small, and a 3-minute dance encodes in seconds).
+    ``look`` (pose-images, pose-video): "openpose", ControlNet's annotator drawing, or "dwpose",
+    MimicMotion's DWPose drawing (:data:`~choreo.export.openpose_draw.LOOK_DESCRIPTIONS`).
     """
     if fmt not in FORMATS:
         raise OutputError(f"unknown export format {fmt!r} (choose {', '.join(FORMATS)})")
     if layout not in OPENPOSE_LAYOUTS:
         raise OutputError(f"unknown layout {layout!r} (choose {', '.join(OPENPOSE_LAYOUTS)})")
+    if look not in LOOKS:
+        raise OutputError(f"unknown look {look!r} (choose {', '.join(LOOKS)})")
     w, h = parse_size(size)
     if fps is not None and not (math.isfinite(fps) and 1 <= fps <= 240):
         raise OutputError(f"--fps must be between 1 and 240, got {fps}")
@@ -122,16 +128,19 @@ def export_dance(
                                                    "derived_point_factor": DERIVED_CONFIDENCE, "missing": 0.0}},  # fmt: skip
         )
     if fmt in ("pose-images", "pose-video"):
-        provenance["drawing"] = "ControlNet annotator OpenPose COCO-18 scheme (limbs first, 4 px sticks dimmed to 60 %; 4 px dots on top)"
+        provenance["look"] = look
+        provenance["drawing"] = LOOK_DESCRIPTIONS[look]
+    if fmt == "pose-video":
+        provenance["colour"] = "BT.709 matrix, tv range; tagged bt709 (primaries, transfer, matrix) and tv"
     with atomic_folder(folder, force) as tmp:
         if fmt == "openpose-json":
             files = _write_openpose(tmp, stem, pixels, conf, layout, (w, h), progress)
         elif fmt in ("pose-images", "pose-video"):
-            coco, _, _ = openpose_keypoints(pixels, conf, "coco18")
+            coco, coco_conf, _ = openpose_keypoints(pixels, conf, "coco18")
             if fmt == "pose-images":
-                files = _write_images(tmp, stem, coco, (w, h), progress, threads)
+                files = _write_images(tmp, stem, coco, (w, h), progress, threads, look, coco_conf)
             else:
-                files = _write_video(tmp / f"{stem}.mp4", coco, (w, h), out_fps, progress, preset)
+                files = _write_video(tmp / f"{stem}.mp4", coco, (w, h), out_fps, progress, preset, look, coco_conf)
         else:
             files = _write_table(tmp, stem, fmt, pixels, conf, out_fps, (w, h))
         provenance["files"] = files

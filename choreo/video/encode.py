@@ -49,6 +49,58 @@ def _x264_args(preset: str) -> list[str]:
 
 FrameSource = Union[Iterable[np.ndarray], Callable[[int, int], Iterable[np.ndarray]]]
 
+#: ``colour`` of :func:`encode_h264`. "bt601": OpenCV's conversion with the BT.601 matrix, and no colour
+#: tags (what players assume for SD video). "bt709": the BT.709 matrix in limited ("tv") range, and the
+#: stream says so: colour primaries, transfer and matrix bt709, range tv, in the H.264 VUI and the MP4's
+#: colr box. BT.709 is what players assume for an untagged HD video; pose videos are drawn in exact colours
+#: that ControlNet reads back, which a player or reader decoding with another matrix than the one encoded
+#: shifts (by up to 40 levels of the OpenPose palette).
+COLOURS = ("bt601", "bt709")
+BT709_TAGS = ("-colorspace", "bt709", "-color_primaries", "bt709", "-color_trc", "bt709", "-color_range", "tv")
+_KR, _KB = 0.2126, 0.0722  # BT.709's luma weights of red and blue (green: the rest)
+_KG = 1.0 - _KR - _KB
+_Y709 = np.array([[_KB, _KG, _KR, 0.0]]) * (219.0 / 255.0) + np.array([[0.0, 0.0, 0.0, 16.0]])  # BGR -> Y 16..235
+_UV709 = (np.array([[1 - _KB, -_KG, -_KR, 0.0], [-_KB, -_KG, 1 - _KR, 0.0]]) * (224.0 / 255.0)
+          / np.array([[2 * (1 - _KB)], [2 * (1 - _KR)]]) + np.array([[0.0, 0.0, 0.0, 128.0]]))  # BGR -> Cb, Cr 16..240
+
+
+def bt709_ycbcr(rgb: np.ndarray) -> np.ndarray:
+    """RGB colours ``(..., 3)`` in 0..255 -> their BT.709 ``Y, Cb, Cr`` ``(..., 3)`` in tv range, unrounded:
+    Y = 16 + 219 Y' / 255 with Y' = 0.2126 R + 0.7152 G + 0.0722 B; Cb, Cr = 128 + 224 (B - Y', R - Y') / 255
+    / (2 (1 - 0.0722), 2 (1 - 0.2126))."""
+    bgr = np.asarray(rgb, dtype=np.float64)[..., ::-1]
+    y = bgr @ _Y709[0, :3] + _Y709[0, 3]
+    uv = bgr @ _UV709[:, :3].T + _UV709[:, 3]
+    return np.concatenate([y[..., None], uv], axis=-1)
+
+
+def bgr_to_i420_bt709(frame: np.ndarray) -> np.ndarray:
+    """A BGR uint8 frame (even width and height) -> I420 bytes with the BT.709 matrix in limited range:
+    Y per pixel, Cb and Cr of each 2x2 block's mean colour (within half a level: the mean is rounded).
+
+    Only the box around what is not black is converted (black is Y 16, Cb = Cr = 128): a pose drawing
+    covers a third of its frame or less, so this costs about what OpenCV's whole-frame BT.601 conversion does."""
+    h, w = frame.shape[:2]
+    out = np.empty(h * w * 3 // 2, np.uint8)
+    y, cb, cr = out[: h * w].reshape(h, w), out[h * w : h * w * 5 // 4].reshape(h // 2, w // 2), out[h * w * 5 // 4 :].reshape(h // 2, w // 2)
+    cols = np.flatnonzero(frame.reshape(h, w * 3).max(axis=0)) // 3  # (the channels side by side)
+    if len(cols) == 0:
+        y[:] = 16
+        cb[:] = cr[:] = 128
+        return out
+    x0, x1 = int(cols[0]) & ~1, min(w, (int(cols[-1]) + 2) & ~1)  # even bounds: whole 2x2 blocks
+    rows = np.flatnonzero(frame[:, x0:x1].reshape(h, -1).max(axis=1))
+    y0, y1 = int(rows[0]) & ~1, min(h, (int(rows[-1]) + 2) & ~1)
+    if (x1 - x0) * (y1 - y0) < h * w:
+        y[:] = 16
+        cb[:] = cr[:] = 128
+    crop = frame[y0:y1, x0:x1]
+    y[y0:y1, x0:x1] = cv2.transform(crop, _Y709)  # rounded and saturated by OpenCV
+    uv = cv2.transform(cv2.resize(crop, ((x1 - x0) // 2, (y1 - y0) // 2), interpolation=cv2.INTER_AREA), _UV709)
+    cb[y0 // 2 : y1 // 2, x0 // 2 : x1 // 2] = uv[..., 0]
+    cr[y0 // 2 : y1 // 2, x0 // 2 : x1 // 2] = uv[..., 1]
+    return out
+
 
 def encode_h264(
     frames: FrameSource,
@@ -65,6 +117,7 @@ def encode_h264(
     name: Optional[str] = None,
     i420: bool = False,
     parts: Optional[int] = 1,
+    colour: str = "bt601",
 ) -> int:
     """Pipe ``total`` BGR uint8 frames ``(H, W, 3)`` to ffmpeg as an H.264 MP4 at ``out_file`` (the caller
     makes it atomic), with ``music`` muxed in as AAC when given (frame 0 at ``music_offset`` s of the song;
@@ -78,17 +131,23 @@ def encode_h264(
     once (``None``: one per core, up to 2, for a video of 10 s or more), in pieces (:func:`part_bounds`)
     joined without re-encoding. On 2 cores this is about 1.3x faster than one x264 with its own threads,
     whose lookahead runs on one core, and uses less CPU (benchmarks/bench_render.py).
+
+    ``colour``: "bt601" or "bt709" (:data:`COLOURS`, :func:`bgr_to_i420_bt709`); with ``i420`` the frames
+    must already be in that matrix.
     """
-    x264 = _x264_args(preset)
+    if colour not in COLOURS:
+        raise OutputError(f"unknown colour matrix {colour!r} (one of {', '.join(COLOURS)})")
+    x264 = _x264_args(preset) + (list(BT709_TAGS) if colour == "bt709" else [])
+    convert = _converter(colour, i420)
     if callable(frames):
         parts = auto_parts(total, fps) if parts is None else max(1, min(int(parts), total))
     else:
         parts = 1
     if parts > 1:
         _encode_parts(frames, Path(out_file), size, fps, total, x264, crf, music, music_offset, progress,
-                      progress_every, name or str(out_file), i420, parts)
+                      progress_every, name or str(out_file), convert, parts, colour)
         return total
-    cmd = _video_input(size, fps)
+    cmd = _video_input(size, fps, colour)
     if isinstance(music, Soundtrack):  # already encoded (and offset): copied in
         cmd += ["-i", str(music.wait()), "-map", "0:v:0", "-map", "1:a:0", "-c:a", "copy"]
     elif music is not None:
@@ -104,7 +163,7 @@ def encode_h264(
         if progress and (done % progress_every == 0 or done == total):
             progress(done, total)
 
-    _Encoder(cmd, name or str(out_file)).run(stream, i420, report)
+    _Encoder(cmd, name or str(out_file)).run(stream, convert, report)
     return total
 
 
@@ -113,9 +172,23 @@ def auto_parts(total: int, fps: float) -> int:
     return 1 if total < 10 * fps else max(1, min(2, usable_cores()))
 
 
-def _video_input(size: tuple[int, int], fps: float) -> list[str]:
+def _video_input(size: tuple[int, int], fps: float, colour: str = "bt601") -> list[str]:
+    """ffmpeg reading raw I420 frames from its stdin. For bt709 the input says so too: with the tags on
+    the output only, ffmpeg's filter graph would convert the (already BT.709) frames from BT.601."""
     w, h = size
-    return [*ffmpeg_command(), "-f", "rawvideo", "-pix_fmt", "yuv420p", "-s", f"{w}x{h}", "-r", _fps_arg(fps), "-i", "pipe:0"]
+    tags = list(BT709_TAGS) if colour == "bt709" else []
+    return [*ffmpeg_command(), "-f", "rawvideo", "-pix_fmt", "yuv420p", "-s", f"{w}x{h}", "-r", _fps_arg(fps), *tags, "-i", "pipe:0"]
+
+
+def _converter(colour: str, i420: bool) -> Callable[[np.ndarray], object]:
+    """BGR frame -> the I420 bytes written to ffmpeg (``i420``: the frames are already I420)."""
+    if i420:
+        return lambda frame: frame
+    if colour == "bt709":
+        return bgr_to_i420_bt709
+    # OpenCV's I420 conversion (BT.601, limited range, as ffmpeg assumes of an untagged stream) is much
+    # cheaper than letting ffmpeg convert BGR, and halves the bytes through the pipe.
+    return lambda frame: cv2.cvtColor(frame, cv2.COLOR_BGR2YUV_I420).data
 
 
 def _ffmpeg_failed(name: str, errors, code: int) -> OutputError:
@@ -130,7 +203,8 @@ class _Encoder:
         self.proc: Optional[subprocess.Popen] = None
         self.killed = False
 
-    def run(self, frames: Iterable[np.ndarray], i420: bool, report: Callable[[int], None]) -> None:
+    def run(self, frames: Iterable[np.ndarray], convert: Callable[[np.ndarray], object], report: Callable[[int], None]) -> None:
+        """Feed ``frames`` to ffmpeg, each as ``convert(frame)`` (:func:`_converter`)."""
         with tempfile.TemporaryFile() as errors:
             self.proc = proc = subprocess.Popen(self.cmd, stdin=subprocess.PIPE, stdout=subprocess.DEVNULL, stderr=errors)
             if self.killed:
@@ -139,7 +213,7 @@ class _Encoder:
                 for t, frame in enumerate(frames, 1):
                     # OpenCV's I420 conversion (BT.601, limited range, as ffmpeg assumes) is much cheaper
                     # than letting ffmpeg convert BGR, and halves the bytes through the pipe.
-                    proc.stdin.write(frame if i420 else cv2.cvtColor(frame, cv2.COLOR_BGR2YUV_I420).data)
+                    proc.stdin.write(convert(frame))
                     report(t)
                 proc.stdin.close()
             except BrokenPipeError:
@@ -172,7 +246,7 @@ def part_bounds(total: int, workers: int) -> list[int]:
 
 
 def _encode_parts(make, out_file: Path, size, fps, total, x264, crf, music, music_offset, progress, progress_every,
-                  name: str, i420: bool, workers: int) -> None:
+                  name: str, convert: Callable[[np.ndarray], object], workers: int, colour: str = "bt601") -> None:
     """:func:`encode_h264` by ``workers`` threads at once, each drawing the frames of one piece after another
     (OpenCV and the pipe writes release the GIL) into its own single-threaded x264 (pieces:
     :func:`part_bounds`); then ffmpeg's concat demuxer joins the pieces and the soundtrack into
@@ -185,7 +259,7 @@ def _encode_parts(make, out_file: Path, size, fps, total, x264, crf, music, musi
         if music is not None and not isinstance(music, Soundtrack):
             music = stack.enter_context(Soundtrack(music, music_offset, seconds=total / fps))
         files = [folder / f"part{k}.mp4" for k in range(n_parts)]
-        encoders = [_Encoder(_video_input(size, fps) + ["-map", "0:v:0", "-c:v", "libx264", *x264, "-threads", "1",
+        encoders = [_Encoder(_video_input(size, fps, colour) + ["-map", "0:v:0", "-c:v", "libx264", *x264, "-threads", "1",
                                                         "-crf", str(int(crf)), "-pix_fmt", "yuv420p", "-f", "mp4", str(f)], name)
                     for f in files]  # fmt: skip
         done = [0] * n_parts
@@ -211,7 +285,7 @@ def _encode_parts(make, out_file: Path, size, fps, total, x264, crf, music, musi
                     done[k] = t
 
                 try:
-                    encoders[k].run(make(bounds[k], bounds[k + 1]), i420, count)
+                    encoders[k].run(make(bounds[k], bounds[k + 1]), convert, count)
                 except BaseException as exc:  # noqa: BLE001 - handed to the main thread
                     failures.append(exc)
                     for other in encoders:
