@@ -554,7 +554,7 @@ def test_render_over_refuses_another_video_of_the_same_size(both_dancers, tmp_pa
 def test_the_passes_are_cut_into_contiguous_parts_and_workers_follow_free_cores(monkeypatch):
     import os
 
-    from choreo.pose import extract
+    from choreo.pose import parallel as extract  # the passes' threads and parts (choreo.pose.extract uses them)
 
     assert extract._segments(0, 100, 2, align=7) == [(0, 49), (49, 100)]  # scan parts start on a scanned frame
     assert extract._segments(10, 11, 2) == [(10, 11)]
