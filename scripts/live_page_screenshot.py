@@ -207,7 +207,12 @@ def main(argv=None) -> int:
     parser.add_argument("--seconds", type=float, default=4.1, help="how long to dance before the screenshot")
     parser.add_argument("--start", type=float, default=8.0, help="where in the dance to begin, in seconds")
     parser.add_argument("--synthetic", action="store_true", help="a swinging standing dancer instead of a model's dance")
+    parser.add_argument("--live", type=Path, metavar="SONG", help="run `choreo live SONG --serve` itself (the real thing, "
+                        "in real time) and capture its page after --seconds")
+    parser.add_argument("--style", default="locking")
     args = parser.parse_args(argv)
+    if args.live is not None:
+        return _live(args)
     from choreo.live.serve import PageServer
 
     size = tuple(int(v) for v in args.size.lower().split("x"))
@@ -232,6 +237,44 @@ def main(argv=None) -> int:
         time.sleep(args.seconds)
         png = browser.screenshot()
         dancer.join()
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    tmp = args.out.with_name(f".{args.out.name}.{os.getpid()}.tmp")
+    tmp.write_bytes(png)
+    os.replace(tmp, args.out)
+    print(args.out)
+    return 0
+
+
+def _live(args) -> int:
+    """The page of a real `choreo live SONG --serve` run, captured after ``args.seconds`` of dancing."""
+    import socket
+
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    size = tuple(int(v) for v in args.size.lower().split("x"))
+    cmd = [sys.executable, "-m", "choreo.cli", "live", str(args.live), "--style", args.style, "--seed", "0", "--serve",
+           "--port", str(port), "--no-play", "-q"]
+    proc = subprocess.Popen(cmd, start_new_session=True, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    try:
+        url = f"http://127.0.0.1:{port}/"
+        deadline = time.monotonic() + 120
+        while time.monotonic() < deadline:
+            with contextlib.suppress(OSError), urllib.request.urlopen(url, timeout=1):
+                break
+            if proc.poll() is not None:
+                raise SystemExit(f"choreo live ended: {proc.stderr.read().decode()[-500:]}")
+            time.sleep(0.2)
+        with HeadlessChromium(url, size) as browser:
+            time.sleep(args.seconds)
+            png = browser.screenshot()
+    finally:
+        with contextlib.suppress(ProcessLookupError):
+            os.killpg(proc.pid, signal.SIGINT)
+        with contextlib.suppress(subprocess.TimeoutExpired):
+            proc.wait(10)
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
     args.out.parent.mkdir(parents=True, exist_ok=True)
     tmp = args.out.with_name(f".{args.out.name}.{os.getpid()}.tmp")
     tmp.write_bytes(png)

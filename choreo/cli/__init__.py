@@ -40,6 +40,6 @@ def main(
 
 
 # Registering the commands (the order of `choreo --help` is _common.COMMAND_ORDER, not this one).
-from . import extract, render, train, styles, models, generate, evaluate, export  # noqa: E402, F401, I001
+from . import extract, render, train, styles, models, generate, evaluate, export, live  # noqa: E402, F401, I001
 
 __all__ = ["app"]
