@@ -1,11 +1,13 @@
 """A screenshot of the live page (`choreo live --serve`) in headless Chromium: docs/live-page.png.
 
     python scripts/live_page_screenshot.py [--out docs/live-page.png] [--size 1280x720] [--synthetic]
+    python scripts/live_page_screenshot.py --live examples/song.wav --style locking --seconds 12   (docs/live-page.png)
 
 It serves the page with :class:`choreo.live.serve.PageServer`, opens it in Debian's headless
 ``chromium``, sends it a dance at 30 frames/s for a few seconds (the default model's locking dance of
 the bundled example song, seed 0; ``--synthetic``: a standing dancer swinging its arms, no model needed)
-and captures the page through the DevTools protocol (``Page.captureScreenshot``).
+and captures the page through the DevTools protocol (``Page.captureScreenshot``). ``--live SONG`` runs the
+real ``choreo live SONG --serve`` instead and captures its page after ``--seconds`` of dancing.
 ``tests/test_live_outputs.py`` drives the browser with the same helpers: :class:`HeadlessChromium`,
 :func:`swing_dance` and :func:`play`.
 """
