@@ -59,7 +59,15 @@ TWO_STYLES = {
 
 
 @pytest.fixture(scope="session")
-def two_style_data(shared_data, tmp_path_factory):
+def music_feature_cache(tmp_path_factory) -> Path:
+    """One music-feature cache for the session's training data (``TrainingData(cache_dir=)``, ``train(cache_dir=)``):
+    entries are keyed by the song file's content hash and the feature layout, so the same pack song
+    (e.g. the waltz mp3s of TWO_STYLES) is analysed once, not once per fixture that loads it."""
+    return tmp_path_factory.mktemp("music-features")
+
+
+@pytest.fixture(scope="session")
+def two_style_data(shared_data, tmp_path_factory, music_feature_cache):
     """Real pack clips of two styles (symlinked: nothing of the pack is copied), as TrainingData."""
     from choreo.data import DataConfig
     from choreo.data import TrainingData
@@ -69,7 +77,7 @@ def two_style_data(shared_data, tmp_path_factory):
         (root / style).mkdir()
         for rel in files:
             os.symlink(shared_data / "coach-v1" / rel, root / style / Path(rel).name)
-    return TrainingData(root, DataConfig(yaw_degrees=(0.0,)), cache_dir=tmp_path_factory.mktemp("cache"))
+    return TrainingData(root, DataConfig(yaw_degrees=(0.0,)), cache_dir=music_feature_cache)
 
 
 @pytest.fixture(scope="session")

@@ -39,12 +39,13 @@ def two_style_data(shared_data, tmp_path_factory) -> Path:
 
 
 @pytest.fixture(scope="session")
-def tiny_model(two_style_data, tmp_path_factory) -> Path:
+def tiny_model(two_style_data, tmp_path_factory, music_feature_cache) -> Path:
     from choreo.generators.gendance.config import ModelConfig, tiny_train_config
     from choreo.generators.gendance.train import train
 
     run = tmp_path_factory.mktemp("run")
-    train(two_style_data, run, ModelConfig.tiny(), tiny_train_config(), seed=0, steps=STEPS)
+    # the waltz songs' features from the session's cache: the same files conftest's two_style_data reads
+    train(two_style_data, run, ModelConfig.tiny(), tiny_train_config(), seed=0, steps=STEPS, cache_dir=music_feature_cache)
     return run / "model.pt"
 
 
@@ -68,7 +69,8 @@ def song(tmp_path_factory) -> Path:
     from choreo.synth import example_song, write_wav
 
     path = tmp_path_factory.mktemp("song") / "song.wav"
-    write_wav(path, example_song(seconds=25, bpm=120, sr=22050, seed=1), 22050)
+    # 12 s: still over the 10 s from which `--render` makes the video in parts (as a real song does)
+    write_wav(path, example_song(seconds=12, bpm=120, sr=22050, seed=1), 22050)
     return path
 
 
