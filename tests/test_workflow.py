@@ -449,7 +449,9 @@ def test_sigterm_during_generate_render_ends_the_helpers_and_leaves_nothing(tmp_
 
     from choreo.synth import example_song, write_wav
 
-    song = write_wav(tmp_path / "long.wav", example_song(seconds=150, bpm=120, sr=22050, seed=3), 22050)
+    # 60 s: the video (1800 frames, in parts, beside the song's soundtrack) takes seconds to make, so the
+    # signal comes while all of it is under way; a longer song only makes the music and the dance take longer
+    song = write_wav(tmp_path / "long.wav", example_song(seconds=60, bpm=120, sr=22050, seed=3), 22050)
     out = tmp_path / "out"
     # a temp dir of this run's own: any other choreo on the machine keeps its private folder in /tmp
     temp = tmp_path / "tmp"
