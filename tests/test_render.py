@@ -381,8 +381,9 @@ def test_a_video_in_parts_has_every_frame_in_order(tmp_path):
 @pytest.mark.parametrize("offset", [0.0, 1.0, -0.5])
 def test_soundtrack_and_parts_keep_the_music_in_sync(tmp_path, offset):
     """The song encoded beforehand (Soundtrack, as `generate --render` does) or beside the parts is where it
-    is when ffmpeg encodes it with the video in one go: the clicks land within 3 ms of their times."""
-    seconds = 12.0
+    is when ffmpeg encodes it with the video in one go: the clicks land within 3 ms of their times.
+    (6 s: 180 frames, cut into the same six pieces as a longer video.)"""
+    seconds = 6.0
     clicks = _click_song(tmp_path / "clicks.wav", seconds + 2)
     poses = _moving_dance(int(seconds * 30))
     videos = {"one": render.render_video(poses, tmp_path / "one.mp4", music=tmp_path / "clicks.wav", music_offset=offset, parts=1),
