@@ -22,6 +22,27 @@ def _own_style_dir(tmp_path, monkeypatch):
     monkeypatch.setenv("CHOREO_STYLE_DIR", str(tmp_path / "my-styles"))
 
 
+@pytest.fixture(autouse=True, scope="module")
+def _model_file_read_once():
+    """The shipped model's file is read once for the module, not once per command run here (0.5 s each, some
+    thirty times): what every command does with the model is unchanged. The commands in a fresh process
+    below read it as a user's do."""
+    import choreo.generators as generators
+
+    real, loaded = generators.load_generator, {}
+
+    def once(path, *args, **kwargs):
+        stat = Path(path).stat()
+        key = (str(Path(path).resolve()), stat.st_mtime_ns, stat.st_size, args, tuple(sorted(kwargs.items())))
+        if key not in loaded:
+            loaded[key] = real(path, *args, **kwargs)
+        return loaded[key]
+
+    generators.load_generator = once
+    yield
+    generators.load_generator = real
+
+
 @pytest.fixture(scope="module")
 def song(tmp_path_factory) -> Path:
     from choreo.synth import example_song, write_wav
