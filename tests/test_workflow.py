@@ -22,6 +22,27 @@ def _own_style_dir(tmp_path, monkeypatch):
     monkeypatch.setenv("CHOREO_STYLE_DIR", str(tmp_path / "my-styles"))
 
 
+@pytest.fixture(autouse=True, scope="module")
+def _model_file_read_once():
+    """The shipped model's file is read once for the module, not once per command run here (0.5 s each, some
+    thirty times): what every command does with the model is unchanged. The commands in a fresh process
+    below read it as a user's do."""
+    import choreo.generators as generators
+
+    real, loaded = generators.load_generator, {}
+
+    def once(path, *args, **kwargs):
+        stat = Path(path).stat()
+        key = (str(Path(path).resolve()), stat.st_mtime_ns, stat.st_size, args, tuple(sorted(kwargs.items())))
+        if key not in loaded:
+            loaded[key] = real(path, *args, **kwargs)
+        return loaded[key]
+
+    generators.load_generator = once
+    yield
+    generators.load_generator = real
+
+
 @pytest.fixture(scope="module")
 def song(tmp_path_factory) -> Path:
     from choreo.synth import example_song, write_wav
@@ -449,7 +470,9 @@ def test_sigterm_during_generate_render_ends_the_helpers_and_leaves_nothing(tmp_
 
     from choreo.synth import example_song, write_wav
 
-    song = write_wav(tmp_path / "long.wav", example_song(seconds=150, bpm=120, sr=22050, seed=3), 22050)
+    # 60 s: the video (1800 frames, in parts, beside the song's soundtrack) takes seconds to make, so the
+    # signal comes while all of it is under way; a longer song only makes the music and the dance take longer
+    song = write_wav(tmp_path / "long.wav", example_song(seconds=60, bpm=120, sr=22050, seed=3), 22050)
     out = tmp_path / "out"
     # a temp dir of this run's own: any other choreo on the machine keeps its private folder in /tmp
     temp = tmp_path / "tmp"
