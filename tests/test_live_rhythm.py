@@ -3,7 +3,8 @@
 Measured with this tracker (so the bounds below have a margin, and can fail): it locks 2.5 s into a click
 track at 90-150 BPM with the tempo within 0.02 %, declares beats within 50 ms of the clicks (a frame's
 end: 33 ms of resolution) and predicts the next ones within 22 ms; on a drum loop that changes from 100
-to 128 BPM it holds the new tempo, locked, 7.8 s after the change; in 3 s of silence it declares no beat
+to 128 BPM it holds the new tempo, locked, 14.8 s after the change (slow: the autocorrelation is averaged
+over 15 s, which dances steady songs better; 4 s re-locks in 7.8 s but halves the BAS gain); in 3 s of silence it declares no beat
 after two predicted ones and re-locks 1.3 s after the clicks return."""
 
 from __future__ import annotations
@@ -50,8 +51,8 @@ def test_a_tempo_change_is_followed():
     locked = np.array([f.locked for f in frames])
     assert abs(np.median(tempo[(t > 8) & (t < 15)]) - 100.0) < 2.0
     following = (t > 15) & locked & (np.abs(tempo - 128.0) / 128.0 < 0.03)
-    assert following.any() and t[following][0] - 15.0 <= 10.0
-    assert following[t > 26].all()  # and it stays there
+    assert following.any() and t[following][0] - 15.0 <= 18.0
+    assert following[t > 15.0 + 16.0].all()  # and it stays there
 
 
 def test_frames_do_not_depend_on_the_blocks_or_on_the_future():

@@ -276,12 +276,15 @@ def test_batch_script_finds_the_venv_shows_progress_and_resumes(song, tmp_path):
 
 # 16. a fake .mp3 is "not an audio file", in plain words (no libsndfile "possibly a pipe?")
 def test_a_fake_mp3_is_not_an_audio_file(tmp_path):
-    fake = tmp_path / "fake.mp3"
-    fake.write_text("this is not music\n" * 50)
+    fake = tmp_path / "fake.mp3"  # binary, not text (a text file is refused before the decoders: test_first_hour)
+    fake.write_bytes(bytes(np.random.default_rng(0).integers(0, 256, 4096, dtype=np.uint8)))
     r = runner.invoke(app, ["generate", str(fake), "--style", "popping", "-o", str(tmp_path)])
     assert r.exit_code == 1
     said = " ".join(r.output.split())
     assert "fake.mp3: not an audio file" in said and "pipe" not in said
+    fake.write_text("this is not music\n" * 50)
+    r = runner.invoke(app, ["generate", str(fake), "--style", "popping", "-o", str(tmp_path)])
+    assert r.exit_code == 1 and "fake.mp3: a text file, not audio" in " ".join(r.output.split())
 
 
 # 11. tables: `evaluate` prints whole dance names (two mixes stay apart); `styles` keeps its whole "where"
