@@ -1,111 +1,165 @@
-"""The online rhythm of `choreo live` on click tracks and drum loops with a known tempo, and on a real song.
+"""The online rhythm tracker (choreo.live.rhythm) on click tracks and drum loops of known tempo, and on real songs.
 
-Measured with this tracker (so the bounds below have a margin, and can fail): it locks 2.5 s into a click
-track at 90-150 BPM with the tempo within 0.02 %, declares beats within 50 ms of the clicks (a frame's
-end: 33 ms of resolution) and predicts the next ones within 22 ms; on a drum loop that changes from 100
-to 128 BPM it holds the new tempo, locked, 14.8 s after the change (slow: the autocorrelation is averaged
-over 15 s, which dances steady songs better; 4 s re-locks in 7.8 s but halves the BAS gain); in 3 s of silence it declares no beat
-after two predicted ones and re-locks 1.3 s after the clicks return."""
+Measured with this tracker (the bounds below keep a margin, and can fail): on click tracks at 90-150 BPM,
+at 16-44.1 kHz, it locks 2.5 s in, the tempo within 0.02 %, declared and predicted beats 19-22 ms after the
+click attacks (the offline tracker's envelope puts them 16.7 ms after); a drum loop going from 100 to
+128 BPM is locked on the new tempo 4.3 s after the change; 2 s of silence lose the lock 0.6-0.8 s in
+(two beats) and it re-locks 2.4 s after the music returns; F-measure against the offline beats after 5 s:
+1.00 on choice-drum-bass, 0.92 on vibe-ace.
+"""
 
 from __future__ import annotations
+
+import dataclasses
 
 import numpy as np
 import pytest
 
-from choreo.live.rhythm import OnlineRhythm
-from choreo.synth import click_track, drum_loop
+from choreo.live.rhythm import OnlineRhythm, RhythmFrame
+from choreo.synth import click_track, drum_loop, example_song
 
 SR = 22050
 
 
-def _run(audio, block=700, sr=SR):
-    rhythm = OnlineRhythm(sr, 30)
-    frames = []
-    for i in range(0, len(audio), block):
-        frames += rhythm.push(audio[i : i + block])
+def _run(audio, sr=SR, blocks=737):
+    """Frames and tracker for ``audio`` pushed in blocks: an int (that size) or a list of sizes (cycled)."""
+    rhythm, frames, i, k = OnlineRhythm(sr), [], 0, 0
+    sizes = [blocks] if isinstance(blocks, int) else list(blocks)
+    while i < len(audio):
+        n = int(sizes[k % len(sizes)])
+        frames += rhythm.push(audio[i : i + n])
+        i, k = i + n, k + 1
     return rhythm, frames
 
 
-@pytest.mark.parametrize("bpm", [90.0, 120.0, 150.0])
-def test_a_click_track_locks_on_its_tempo_and_its_clicks(bpm):
-    offset = 0.25
-    rhythm, frames = _run(click_track(bpm, 16.0, SR, offset=offset).astype(np.float32))
-    clicks = offset + 60.0 / bpm * np.arange(60)
-    lock = next(f for f in frames if f.locked)
-    assert lock.time <= 4.0
-    assert abs(frames[-1].tempo - bpm) / bpm < 0.02
-    beats = np.array([f.time for f in frames if f.beat])
-    assert len(beats) >= 0.8 * (16.0 - lock.time) * bpm / 60
-    assert np.abs(beats[:, None] - clicks[None]).min(1).max() <= 0.06
+def _rows(frames):
+    return np.array([dataclasses.astuple(f) for f in frames], dtype=np.float64)
+
+
+def _nearest(times, grid):
+    """Per time, the signed distance to the nearest grid time."""
+    times, grid = np.asarray(times, dtype=np.float64), np.asarray(grid, dtype=np.float64)
+    d = times[:, None] - grid[None, :]
+    return d[np.arange(len(times)), np.abs(d).argmin(axis=1)]
+
+
+def f_measure(estimated, reference, tolerance=0.07):
+    """mir_eval's beat F-measure: each reference beat matched at most once, within the tolerance."""
+    estimated, reference = np.sort(estimated), np.sort(reference)
+    if len(estimated) == 0 or len(reference) == 0:
+        return 0.0
+    used, hits = np.zeros(len(reference), dtype=bool), 0
+    for t in estimated:
+        d = np.where(used, np.inf, np.abs(reference - t))
+        j = int(np.argmin(d))
+        if d[j] <= tolerance:
+            used[j], hits = True, hits + 1
+    return 0.0 if hits == 0 else 2.0 * hits / (len(estimated) + len(reference))
+
+
+@pytest.mark.parametrize(("bpm", "sr", "block"), [(90.0, SR, 737), (120.0, SR, 737), (150.0, SR, 737), (120.0, 16000, 1001)])
+def test_a_click_track_locks_on_its_tempo_and_its_clicks(bpm, sr, block):
+    offset, seconds = 0.25, 16.0
+    rhythm, frames = _run(click_track(bpm, seconds, sr, offset=offset), sr, block)
+    clicks = offset + 60.0 / bpm * np.arange(int(seconds * bpm / 60.0) + 3)
+    assert len(frames) == int(seconds * 30)
+    assert all(isinstance(f, RhythmFrame) for f in frames)
+    lock = next(f for f in frames if f.locked).time
+    assert lock <= 3.5
+    assert all(f.locked for f in frames if f.time > lock)  # it stays locked
+    assert abs(frames[-1].tempo - bpm) / bpm < 0.02 and abs(frames[-1].period - 60.0 / bpm) < 0.01
+    beats = rhythm.beats
+    assert sum(f.beat for f in frames) == len(beats)
+    assert np.abs(_nearest(beats, clicks)).max() <= 0.04
+    after_lock = clicks[(clicks > lock + 0.1) & (clicks < seconds - 0.1)]
+    assert np.abs(_nearest(after_lock, beats)).max() <= 0.04  # no click is missed after the lock
+    for f in frames:
+        assert f.beat == bool(np.any((beats > f.time - 1 / 30) & (beats <= f.time)))
     predicted = np.array([f.next_beat for f in frames if f.locked])
-    assert np.percentile(np.abs(predicted[:, None] - clicks[None]).min(1), 95) <= 0.04
-    ahead = rhythm.predict_beats(frames[-1].time, 3)
-    assert np.all(np.diff(ahead) > 0) and np.abs(ahead[:, None] - clicks[None]).min(1).max() <= 0.04
+    assert np.all(np.isfinite(predicted)) and np.abs(_nearest(predicted, clicks)).max() <= 0.04
+    assert np.all(np.isnan([f.next_beat for f in frames if not f.locked]))
+    now = frames[-1].time
+    ahead = rhythm.predict_beats(now, 2)
+    upcoming = clicks[clicks > now + 0.04][:2]
+    assert np.abs(ahead - upcoming).max() <= 0.04
 
 
-def test_a_tempo_change_is_followed():
-    audio = np.concatenate([drum_loop(100.0, 15.0, SR, seed=1), drum_loop(128.0, 15.0, SR, seed=2)]).astype(np.float32)
-    _, frames = _run(audio)
-    t = np.array([f.time for f in frames])
-    tempo = np.array([f.tempo for f in frames])
-    locked = np.array([f.locked for f in frames])
-    assert abs(np.median(tempo[(t > 8) & (t < 15)]) - 100.0) < 2.0
-    following = (t > 15) & locked & (np.abs(tempo - 128.0) / 128.0 < 0.03)
-    assert following.any() and t[following][0] - 15.0 <= 18.0
-    assert following[t > 15.0 + 16.0].all()  # and it stays there
+def test_the_next_beats_after_a_beat_are_the_two_that_follow_it():
+    rhythm, frames = _run(click_track(120.0, 10.0, SR))
+    beat = rhythm.beats[-1]  # declared in the last frame or the ones before
+    np.testing.assert_allclose(rhythm.predict_beats(beat, 2), beat + np.array([0.5, 1.0]), atol=0.01)
+    # predictions are of beats not declared yet, even after an older time
+    np.testing.assert_allclose(rhythm.predict_beats(beat - 2.0, 2), beat + np.array([0.5, 1.0]), atol=0.01)
+    assert len(OnlineRhythm(SR).predict_beats(0.0, 2)) == 0  # no tempo yet: nothing to predict
 
 
-def test_frames_do_not_depend_on_the_blocks_or_on_the_future():
-    audio = drum_loop(112.0, 8.0, SR, seed=3).astype(np.float32)
-    _, a = _run(audio, block=512)
-    _, b = _run(audio, block=1)
-    rng = np.random.default_rng(0)
-    rhythm, c = OnlineRhythm(SR, 30), []
-    i = 0
-    while i < len(audio):
-        n = int(rng.integers(1, 5000))
-        c += rhythm.push(audio[i : i + n])
-        i += n
-    assert len(a) == len(b) == len(c) == 240 and a == b == c
-    # the same first 5 s, two different futures: identical frames for the first 5 s
-    _, d = _run(np.concatenate([audio[: 5 * SR], np.zeros(3 * SR, np.float32)]))
-    assert d[:150] == a[:150] and d[150:] != a[150:]
+def test_a_tempo_change_is_followed_within_6_s():
+    change, new = 15.0, 128.0
+    audio = np.concatenate([drum_loop(100.0, change, SR, seed=1), drum_loop(new, 15.0, SR, seed=2)])
+    rhythm, frames = _run(audio, blocks=1000)
+    before = [f for f in frames if 10.0 < f.time < change]
+    assert all(f.locked and abs(f.tempo / 100.0 - 1) < 0.02 for f in before)
+    wrong = [f.time for f in frames if f.time > change and not (f.locked and abs(f.tempo / new - 1) < 0.02)]
+    relock = wrong[-1] + 1 / 30 - change
+    assert relock <= 6.0  # measured 4.3 s: locked on 128 BPM from then to the end
+    grid = change + 60.0 / new * np.arange(40)
+    later = rhythm.beats[rhythm.beats > change + relock]
+    assert len(later) >= 15 and np.abs(_nearest(later, grid)).max() <= 0.04
 
 
-def test_a_break_declares_no_beat_and_relocks():
-    audio = np.concatenate([click_track(110.0, 10.0, SR, offset=0.3), np.zeros(3 * SR), click_track(110.0, 10.0, SR, offset=0.3)])
-    _, frames = _run(audio.astype(np.float32))
-    beats = np.array([f.time for f in frames if f.beat])
-    assert not ((beats > 9.6 + 2 * 60 / 110 + 0.05) & (beats < 13.0)).any()  # the last click is at 9.57 s: two predicted beats at most
-    assert not any(f.locked for f in frames if 11.5 < f.time < 13.0)
-    relock = next(f.time for f in frames if f.time > 13.0 and f.locked)
-    assert relock - 13.0 <= 3.0
+def test_a_break_loses_the_lock_and_it_locks_again_after():
+    audio = click_track(120.0, 20.0, SR)
+    audio[8 * SR : 10 * SR] = 0.0  # the clicks at 8.0 .. 9.5 s are gone
+    rhythm, frames = _run(audio)
+    assert all(f.locked for f in frames if 4.0 < f.time < 8.0)
+    lost = next(f.time for f in frames if f.time > 8.0 and not f.locked)
+    assert lost - 8.0 <= 1.0  # within two beats of silence
+    assert all(not f.locked and not f.beat for f in frames if lost <= f.time < 10.0)
+    beats = rhythm.beats
+    assert len(beats[(beats > 8.05) & (beats < 10.0)]) <= 2  # at most the two beats before it is sure
+    back = next(f.time for f in frames if f.time > 10.0 and f.locked)
+    assert back - 10.0 <= 3.5  # measured 2.4 s
+    assert np.abs(_nearest(beats[beats > back], np.arange(0.0, 20.0, 0.5))).max() <= 0.04
 
 
-def test_other_rates_and_bad_blocks():
-    _, frames = _run(click_track(120.0, 6.0, 16000, offset=0.25).astype(np.float32), block=333, sr=16000)
-    assert len(frames) == 180 and abs(frames[-1].tempo - 120.0) < 2.4  # 16000 / 30 is no whole number of samples
-    rhythm = OnlineRhythm(SR, 30)
-    assert rhythm.push(np.zeros(0, np.float32)) == []
+def test_frames_are_identical_whatever_the_block_sizes():
+    audio = example_song(9.0, 112.0, 16000)  # 16000 / 60 is no integer: the fractional hop
+    reference_rhythm, reference = _run(audio, 16000, 16000)
+    random_sizes = np.random.default_rng(0).integers(1, 4000, size=200)
+    for blocks in (512, random_sizes, [1, 7, 2000, 3]):
+        rhythm, frames = _run(audio, 16000, blocks)
+        assert np.array_equal(_rows(frames), _rows(reference), equal_nan=True)
+        assert np.array_equal(rhythm.beats, reference_rhythm.beats)
+    assert len(reference) == 270 and reference_rhythm.beats.size > 5
+    one_by_one = OnlineRhythm(16000)
+    frames = [f for x in audio[:32000] for f in one_by_one.push(x[None])]  # sample by sample, 2 s
+    assert np.array_equal(_rows(frames), _rows(reference[:60]), equal_nan=True)
+
+
+def test_a_frame_depends_on_no_later_sample():
+    a = drum_loop(110.0, 7.0, SR, seed=3)  # 7 s: frames 0..209 cover it exactly
+    _, with_silence = _run(np.concatenate([a, np.zeros(3 * SR, np.float32)]))
+    _, with_clicks = _run(np.concatenate([a, click_track(150.0, 3.0, SR)]))
+    assert np.array_equal(_rows(with_silence[:210]), _rows(with_clicks[:210]), equal_nan=True)
+    assert not np.array_equal(_rows(with_silence[210:]), _rows(with_clicks[210:]), equal_nan=True)
+    assert with_silence[209].time == pytest.approx(7.0)
+
+
+def test_bad_arguments_are_refused():
+    for args in ((22050.5,), (22050, 0), (22050, 30, 120.0, 100.0)):
+        with pytest.raises(ValueError):
+            OnlineRhythm(*args)
 
 
 @pytest.mark.shared
-def test_a_real_song_against_the_offline_beats(shared_data):
-    """vibe-ace (jazz, 61 s): the declared beats after the first 5 s against the offline tracker's (F at +-70 ms;
-    measured 0.91)."""
+@pytest.mark.parametrize(("song", "bound"), [("choice-drum-bass", 0.9), ("vibe-ace", 0.85)])
+def test_a_real_song_matches_the_offline_beats(shared_data, song, bound):
     from choreo.audio import extract_music, load_audio
 
-    song = shared_data / "music" / "vibe-ace.ogg"
-    reference = np.asarray(extract_music(song, harmony=False).beat_times)
-    _, frames = _run(load_audio(song, SR), block=512)
-    beats = np.array([f.time for f in frames if f.beat])
-    beats, reference = beats[beats > 5], reference[reference > 5]
-    used = np.zeros(len(reference), bool)
-    hits = 0
-    for b in beats:
-        d = np.where(used, np.inf, np.abs(reference - b))
-        j = int(np.argmin(d))
-        if d[j] <= 0.07:
-            used[j], hits = True, hits + 1
-    precision, recall = hits / len(beats), hits / len(reference)
-    assert 2 * precision * recall / (precision + recall) >= 0.8
+    path = shared_data / "music" / f"{song}.ogg"
+    if not path.exists():
+        pytest.skip(f"{path} is absent")
+    offline = extract_music(path, harmony=False).beat_times
+    rhythm, _ = _run(load_audio(path, SR), blocks=1024)
+    beats = rhythm.beats
+    assert f_measure(beats[beats > 5.0], offline[offline > 5.0]) >= bound  # measured 1.00 and 0.92
