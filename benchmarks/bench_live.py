@@ -1,11 +1,9 @@
-"""`choreo live`'s numbers (issue 23): latency, beats, the dance as danced, and a steady 10-minute run.
+"""`choreo live`'s numbers (issue 23): latency, the dance as danced, and a steady 10-minute run (the beats
+against the offline tracker: ``bench_live_rhythm.py``).
 
-    python benchmarks/bench_live.py [--sections rhythm dance steady] [--model default] [--songs 4]
+    python benchmarks/bench_live.py [--sections dance steady] [--model default] [--songs 4]
         [--seeds 0 1] [--styles waltz rumba ...] [--steady-minutes 10] [--out results.json]
 
-- **rhythm**: the online tracker against the offline beats of the same song (F-measure at +-70 ms after the
-  first 5 s, time to lock, tempo), and the re-lock time on a track that changes tempo halfway
-  (``bench_live_rhythm.py``'s table).
 - **dance**: on held-out songs with real audio (the last 20 % of every pack clip that has its song; the
   same as ``evaluate_model.py``), for every style and seed, the live dance (its audio pushed in 512-sample
   blocks, as fast as it goes, strictly causally) beside the offline dance of the same song and seed:
@@ -174,74 +172,9 @@ def steady_section(args) -> dict:
     return out
 
 
-def f_measure(estimated: np.ndarray, reference: np.ndarray, tolerance: float = 0.07) -> float:
-    """Beat F-measure: each reference beat matched at most once, within +-``tolerance`` s."""
-    if not len(estimated) or not len(reference):
-        return 0.0
-    used = np.zeros(len(reference), bool)
-    hits = 0
-    for e in estimated:
-        d = np.where(used, np.inf, np.abs(reference - e))
-        j = int(np.argmin(d))
-        if d[j] <= tolerance:
-            used[j], hits = True, hits + 1
-    precision, recall = hits / len(estimated), hits / len(reference)
-    return 2 * precision * recall / (precision + recall) if hits else 0.0
-
-
-def track(audio: np.ndarray, sr: int):
-    """(frames, ms per frame) of the online tracker on ``audio`` pushed in 512-sample blocks."""
-    from choreo.live.rhythm import OnlineRhythm
-
-    rhythm, frames = OnlineRhythm(sr, 30), []
-    began = time.perf_counter()
-    for i in range(0, len(audio), BLOCK):
-        frames += rhythm.push(audio[i : i + BLOCK])
-    return frames, (time.perf_counter() - began) * 1000 / max(len(frames), 1)
-
-
-def rhythm_section(args) -> dict:
-    from choreo import api
-    from choreo.audio import extract_music, load_audio
-    from choreo.data import TrainingData
-    from choreo.generators.gendance.config import TrainConfig
-    from choreo.synth import drum_loop
-
-    sr = 22050
-    items = [(p.name, load_audio(p, sr), np.asarray(extract_music(p, harmony=False).beat_times)) for p in sorted(MUSIC.glob("*.ogg"))]
-    items.append(("examples/song.wav", load_audio(REPO / "examples" / "song.wav", sr), np.asarray(api.load_music(REPO / "examples" / "song.wav", harmony=False).beat_times)))
-    if args.data.exists():
-        data = TrainingData(args.data, TrainConfig(yaw_degrees=(0.0,)))
-        for song in [s for s in S.recognition_songs(S.choose_songs(data, Counts()), 99) if s.clip.audio_path is not None][: args.songs]:
-            audio = held_out_audio(song, sr)
-            if audio is not None:
-                items.append((f"{song.name} (held out)", audio, np.asarray(song.music.beat_times)))
-    rows, out = [], {"songs": {}}
-    for name, audio, reference in items:
-        frames, ms = track(audio, sr)
-        beats = np.array([f.time for f in frames if f.beat])
-        lock = next((f.time for f in frames if f.locked), float("nan"))
-        offline_tempo = 60.0 / float(np.median(np.diff(reference))) if len(reference) > 1 else float("nan")
-        tempo = float(np.median([f.tempo for f in frames[len(frames) // 2 :]]))
-        f = f_measure(beats[beats > 5], reference[reference > 5])
-        out["songs"][name] = {"f": f, "lock_s": lock, "tempo": tempo, "offline_tempo": offline_tempo, "ms_per_frame": ms}
-        rows.append([name, f"{f:.2f}", f"{lock:.1f}", f"{tempo:.1f} / {offline_tempo:.1f}", f"{ms:.2f}"])
-    change = np.concatenate([drum_loop(100.0, 15.0, sr, seed=1), drum_loop(128.0, 15.0, sr, seed=2)]).astype(np.float32)
-    frames, _ = track(change, sr)
-    t = np.array([f.time for f in frames])
-    ok = (t > 15) & np.array([f.locked for f in frames]) & (np.abs(np.array([f.tempo for f in frames]) - 128) / 128 < 0.03)
-    out["tempo_change_relock_s"] = float(t[ok][0] - 15.0) if ok.any() else float("nan")
-    out["mean_f"] = float(np.mean([v["f"] for v in out["songs"].values()]))
-    print("\n## Online beats against the offline tracker (F at +-70 ms after the first 5 s)\n")
-    print(markdown_table(["song", "F", "lock (s)", "tempo live / offline", "ms per frame"], rows))
-    print(f"\nmean F {out['mean_f']:.2f}; a drum loop changing from 100 to 128 BPM: locked on 128 "
-          f"{out['tempo_change_relock_s']:.1f} s after the change")
-    return out
-
-
 def main(argv=None) -> dict:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    p.add_argument("--sections", nargs="+", default=["rhythm", "dance", "steady"], choices=["rhythm", "dance", "steady"])
+    p.add_argument("--sections", nargs="+", default=["dance", "steady"], choices=["dance", "steady"])
     p.add_argument("--model", default="default")
     p.add_argument("--data", type=Path, default=DEFAULT_DATA)
     p.add_argument("--songs", type=int, default=4)
@@ -253,7 +186,7 @@ def main(argv=None) -> dict:
     args = p.parse_args(argv)
     results = {}
     for name in args.sections:
-        results[name] = {"rhythm": rhythm_section, "dance": dance_section, "steady": steady_section}[name](args)
+        results[name] = {"dance": dance_section, "steady": steady_section}[name](args)
     if args.out:
         args.out.write_text(json.dumps(clean(results), indent=1))
     return results

@@ -32,6 +32,8 @@ from pathlib import Path
 
 import numpy as np
 
+from choreo.metrics.rhythm import beat_f_measure
+
 for _var in ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS", "NUMBA_NUM_THREADS"):
     os.environ.setdefault(_var, "1")
 
@@ -46,18 +48,7 @@ SR, BLOCK, SKIP = 22050, 1024, 5.0
 COACH_SECONDS = 60.0
 
 
-def f_measure(estimated, reference, tolerance=0.07) -> float:
-    """mir_eval's beat F-measure: each reference beat matched at most once, within the tolerance."""
-    estimated, reference = np.sort(np.asarray(estimated)), np.sort(np.asarray(reference))
-    if len(estimated) == 0 or len(reference) == 0:
-        return 0.0
-    used, hits = np.zeros(len(reference), dtype=bool), 0
-    for t in estimated:
-        d = np.where(used, np.inf, np.abs(reference - t))
-        j = int(np.argmin(d))
-        if d[j] <= tolerance:
-            used[j], hits = True, hits + 1
-    return 0.0 if hits == 0 else 2.0 * hits / (len(estimated) + len(reference))
+f_measure = beat_f_measure  # mir_eval's beat F-measure (choreo.metrics.rhythm)
 
 
 def metrical_f(estimated, reference) -> float:

@@ -239,11 +239,16 @@ def main(argv=None) -> int:
         time.sleep(args.seconds)
         png = browser.screenshot()
         dancer.join()
-    args.out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = args.out.with_name(f".{args.out.name}.{os.getpid()}.tmp")
+    return _write_png(args.out, png)
+
+
+def _write_png(out: Path, png: bytes) -> int:
+    """``png`` to ``out`` atomically (a temp file beside it, then a rename); its path on stdout."""
+    out.parent.mkdir(parents=True, exist_ok=True)
+    tmp = out.with_name(f".{out.name}.{os.getpid()}.tmp")
     tmp.write_bytes(png)
-    os.replace(tmp, args.out)
-    print(args.out)
+    os.replace(tmp, out)
+    print(out)
     return 0
 
 
@@ -277,12 +282,7 @@ def _live(args) -> int:
             proc.wait(10)
         if proc.poll() is None:
             os.killpg(proc.pid, signal.SIGKILL)
-    args.out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = args.out.with_name(f".{args.out.name}.{os.getpid()}.tmp")
-    tmp.write_bytes(png)
-    os.replace(tmp, args.out)
-    print(args.out)
-    return 0
+    return _write_png(args.out, png)
 
 
 if __name__ == "__main__":

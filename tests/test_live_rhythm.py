@@ -13,6 +13,8 @@ from __future__ import annotations
 import dataclasses
 
 import numpy as np
+
+from choreo.metrics.rhythm import beat_f_measure
 import pytest
 
 from choreo.live.rhythm import OnlineRhythm, RhythmFrame
@@ -43,18 +45,7 @@ def _nearest(times, grid):
     return d[np.arange(len(times)), np.abs(d).argmin(axis=1)]
 
 
-def f_measure(estimated, reference, tolerance=0.07):
-    """mir_eval's beat F-measure: each reference beat matched at most once, within the tolerance."""
-    estimated, reference = np.sort(estimated), np.sort(reference)
-    if len(estimated) == 0 or len(reference) == 0:
-        return 0.0
-    used, hits = np.zeros(len(reference), dtype=bool), 0
-    for t in estimated:
-        d = np.where(used, np.inf, np.abs(reference - t))
-        j = int(np.argmin(d))
-        if d[j] <= tolerance:
-            used[j], hits = True, hits + 1
-    return 0.0 if hits == 0 else 2.0 * hits / (len(estimated) + len(reference))
+f_measure = beat_f_measure  # mir_eval's beat F-measure (choreo.metrics.rhythm)
 
 
 @pytest.mark.parametrize(("bpm", "sr", "block"), [(90.0, SR, 737), (120.0, SR, 737), (150.0, SR, 737), (120.0, 16000, 1001)])

@@ -58,6 +58,20 @@ def beat_alignment(
     return float(np.mean(np.exp(-(d**2) / (2 * sigma**2))))
 
 
+def beat_f_measure(estimated, reference, tolerance: float = 0.07) -> float:
+    """mir_eval's beat F-measure: each reference beat matched at most once, within ``tolerance`` s."""
+    estimated, reference = np.sort(np.asarray(estimated, np.float64)), np.sort(np.asarray(reference, np.float64))
+    if len(estimated) == 0 or len(reference) == 0:
+        return 0.0
+    used, hits = np.zeros(len(reference), dtype=bool), 0
+    for t in estimated:
+        d = np.where(used, np.inf, np.abs(reference - t))
+        j = int(np.argmin(d))
+        if d[j] <= tolerance:
+            used[j], hits = True, hits + 1
+    return 0.0 if hits == 0 else 2.0 * hits / (len(estimated) + len(reference))
+
+
 def local_beat_periods(beat_times: np.ndarray) -> np.ndarray:
     """Period (s) at each beat: the interval to the next beat (the previous one for the last): (B,) -> (B,)."""
     beat_times = np.asarray(beat_times, dtype=np.float64)
