@@ -128,6 +128,35 @@ def test_style_and_strength_change_while_it_dances(model):
     _bones_hold(np.stack([f.pose for f in frames]), dancer)
 
 
+def test_the_m_key_mixes_towards_the_next_style_a_quarter_at_a_time(model):
+    from choreo.live.dancer import LiveDancer
+    from choreo.live.session import Session
+
+    styles = ["popping", "waltz", "house"]
+    audio = _click(120.0, 12.0)
+    dancer = LiveDancer(model, "popping", sr=SR, seed=2)
+    blocks = [audio[i : i + 512] for i in range(0, len(audio), 512)]
+    session = Session(dancer, iter(blocks), styles=styles)
+    sent, control = [], dancer.control
+    dancer.control = lambda change: (sent.append(change), control(change))
+    seen = []
+    for k, block in enumerate(blocks):
+        if k in (30, 90, 150, 210):  # m four times, 1.4 s apart
+            session._key("m")
+        frames = dancer.push(block)
+        if frames:
+            seen.append((frames[-1].status["mix"], frames[-1].status["style"]))
+    assert sent == [{"mix": "popping=0.75,waltz=0.25"}, {"mix": "popping=0.5,waltz=0.5"}, {"mix": "popping=0.25,waltz=0.75"},
+                    {"style": "waltz"}]
+    mixes = [m for m, _ in seen if m]
+    assert len(dict.fromkeys(mixes)) == 3  # each mix was danced, in turn
+    assert seen[-1] == ("", "waltz")  # the fourth press lands on the next style itself
+    late = [s for s in dancer.planner.step_log if s["frame"] > 10.5 * FPS]
+    assert {int(dancer.planner.graph.move_style[s["move"]]) for s in late} == {dancer.planner.graph.bank.styles.index("waltz")}
+    session._key("p")  # n/p go on from where the mix ended
+    assert sent[-1] == {"style": "popping"}
+
+
 def _write_song(path: Path, audio: np.ndarray) -> Path:
     import soundfile
 

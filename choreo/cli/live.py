@@ -37,7 +37,8 @@ def live(
 
     The beat is tracked live (it locks on within a few seconds and follows tempo changes); each move
     starts on a predicted beat. Show it with --serve (a web page), --osc (TouchDesigner, Resolume...),
-    or keep it with --record. In a terminal: n/p change the style, +/- its strength, q (or Ctrl-C) stops.
+    or keep it with --record. In a terminal: n/p change the style, m takes it a quarter of the way to
+    the next one (a mix), +/- its strength, q (or Ctrl-C) stops.
 
     Examples:
 

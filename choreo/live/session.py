@@ -14,7 +14,7 @@ import numpy as np
 
 from ..constants import FPS
 
-KEYS_HELP = "keys: n/p next/previous style, +/- style strength, q quit"
+KEYS_HELP = "keys: n/p next/previous style, m a quarter of the way to the next style (a mix), +/- style strength, q quit"
 
 
 class Keys:
@@ -71,6 +71,7 @@ class Session:
         self.late = 0  # frames given later than their time (real-time pace only)
         self.quit = False
         self.wall_start = 0.0
+        self._mixing: Optional[tuple[str, str, float]] = None  # the m key's mix in progress: (from, to, weight)
 
     def _key(self, chars: str) -> None:
         d = self.dancer
@@ -80,9 +81,27 @@ class Session:
             elif c in "+=-_":
                 d.control({"strength": max(0.0, round(d.strength + (0.25 if c in "+=" else -0.25), 2))})
             elif c in "np" and self.styles:
-                name = d.style_label if d.style_label in self.styles else self.styles[0]
+                name = self._mixing[0] if self._mixing else d.style_label if d.style_label in self.styles else self.styles[0]
                 step = 1 if c == "n" else -1
+                self._mixing = None
                 d.control({"style": self.styles[(self.styles.index(name) + step) % len(self.styles)]})
+            elif c == "m" and len(self.styles) > 1:
+                d.control(self.mix_step())
+
+    def mix_step(self) -> dict:
+        """The control of the m key: the dance a quarter of the way from its style to the next one in
+        ``styles``, as a mix (``a=0.75,b=0.25``, then 0.5/0.5, 0.25/0.75), and then the next style itself."""
+        d = self.dancer
+        if self._mixing is None:
+            name = d.style_label if d.style_label in self.styles else self.styles[0]
+            self._mixing = (name, self.styles[(self.styles.index(name) + 1) % len(self.styles)], 0.0)
+        a, b, w = self._mixing
+        w += 0.25
+        if w >= 1.0:
+            self._mixing = None
+            return {"style": b}
+        self._mixing = (a, b, w)
+        return {"mix": f"{a}={1 - w:g},{b}={w:g}"}
 
     def run(self) -> dict:
         """Dance until the source ends, ``seconds`` have passed, or q; the summary of the run."""

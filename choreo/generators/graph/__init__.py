@@ -147,6 +147,34 @@ class GraphGenerator(Moves, Dance, UsesStyleEncoder, BankFamily):
             cut_points = [(c["beats"].numpy(), c["accented"].numpy().astype(bool)) for c in stored]
         return cls(config, encoder, bank, transitions, cut_points)
 
+    # ------------------------------------------------------------------------------------ scores
+    def join_weights(self, src: np.ndarray, cost: np.ndarray, on: np.ndarray, n: int) -> np.ndarray:
+        """The log-weight of every edge (:meth:`_edges`) among ``n`` candidate moves: its transition cost
+        (over the median kept cost), less for simply playing the clip on; normalised per source state
+        (p(next move | this move)) so that a move with many easy hand-overs is no hub."""
+        config = self.config
+        scale = max(float(np.median(cost[~on])) if (~on).any() else 0.05, 1e-3)
+        weight = -config.transition_weight * cost / scale - config.successor_penalty * on
+        if config.normalize_joins:
+            by_src = np.argsort(src, kind="stable")
+            sources, first = np.unique(src[by_src], return_index=True)
+            out_mass = np.zeros(2 * n)
+            out_mass[sources] = np.logaddexp.reduceat(weight[by_src], first)
+            weight = weight - out_mass[src]
+        return weight
+
+    def step_scores(self, moves: np.ndarray, base: np.ndarray, seconds: float, energy: float | None) -> np.ndarray:
+        """The score of every state (the candidate ``moves``, then their mirrors) for a step of ``seconds``:
+        ``base`` (style and accents), minus the tempo penalty of a move far from the step's length and, when
+        the music's ``energy`` rank is given, its distance from the move's."""
+        config = self.config
+        ratio = (self.move_end[moves] - self.move_start[moves]) / max(seconds, 1e-6)
+        low, high = config.tempo_range
+        u = base + np.where((ratio >= low) & (ratio <= high), 0.0, -4.0 - 4.0 * np.abs(np.log(ratio)))
+        if energy is not None:
+            u = u - config.energy_weight * np.abs(self.move_energy[moves] - energy)
+        return np.concatenate([u, u if config.mirror else np.full(len(moves), -np.inf)])
+
     # ------------------------------------------------------------------------------------ user styles
     def with_style(self, style) -> "GraphGenerator":
         """This graph for ``style``. A style of the bank: the same graph, its own moves leading (a sampled
@@ -303,25 +331,10 @@ class GraphGenerator(Moves, Dance, UsesStyleEncoder, BankFamily):
         moves = self._candidates(style_score, strength, rng)
         n = len(moves)
         src, dst, cost, offset, on = self._edges(moves)
-        scale = max(float(np.median(cost[~on])) if (~on).any() else 0.05, 1e-3)
-        weight = -config.transition_weight * cost / scale - config.successor_penalty * on
-        if config.normalize_joins:  # p(next move | this move): a move with many easy hand-overs is no hub
-            by_src = np.argsort(src, kind="stable")
-            sources, first = np.unique(src[by_src], return_index=True)
-            out_mass = np.zeros(2 * n)
-            out_mass[sources] = np.logaddexp.reduceat(weight[by_src], first)
-            weight = weight - out_mass[src]
-        # step scores of every state (plain and mirrored share them)
-        duration = self.move_end[moves] - self.move_start[moves]
+        weight = self.join_weights(src, cost, on, n)
         base = style_score[moves] + config.accent_weight * self.move_accent[moves]
-        unary = np.empty((len(spans), 2 * n))
-        low, high = config.tempo_range
-        for t, (t0, t1) in enumerate(zip(step_starts, step_ends)):
-            ratio = duration / max(t1 - t0, 1e-6)
-            u = base + np.where((ratio >= low) & (ratio <= high), 0.0, -4.0 - 4.0 * np.abs(np.log(ratio)))
-            if has_audio:
-                u = u - config.energy_weight * np.abs(self.move_energy[moves] - energy_rank[t])
-            unary[t] = np.concatenate([u, u if config.mirror else np.full(n, -np.inf)])
+        unary = np.stack([self.step_scores(moves, base, t1 - t0, energy_rank[t] if has_audio else None)
+                          for t, (t0, t1) in enumerate(zip(step_starts, step_ends))]) if len(spans) else np.empty((0, 2 * n))
         path, hard = plan.sample_path(unary, src, dst, weight, rng)
         repeats = plan.repeated_sections(timbre) if structure and has_audio else {}
         if repeats:

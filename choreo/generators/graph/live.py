@@ -69,14 +69,7 @@ class LivePlanner:
         style_score = graph.style_scores(np.asarray(embedding, np.float32), float(strength))
         moves = graph._candidates(style_score, float(strength), self.rng)
         src, dst, cost, offset, on = graph._edges(moves)
-        scale = max(float(np.median(cost[~on])) if (~on).any() else 0.05, 1e-3)
-        weight = -config.transition_weight * cost / scale - config.successor_penalty * on
-        if config.normalize_joins:
-            by_src = np.argsort(src, kind="stable")
-            sources, first = np.unique(src[by_src], return_index=True)
-            out_mass = np.zeros(2 * len(moves))
-            out_mass[sources] = np.logaddexp.reduceat(weight[by_src], first)
-            weight = weight - out_mass[src]
+        weight = graph.join_weights(src, cost, on, len(moves))
         if self.state is not None:  # the current move among the new candidates, or a cut at the next step
             flip = self.state >= len(self.moves)
             where = np.flatnonzero(moves == self.move) if same_bank else []
@@ -84,7 +77,6 @@ class LivePlanner:
         self.graph, self.moves = graph, moves
         self.edges = (src, dst, weight, on, offset)
         self.base_score = style_score[moves] + config.accent_weight * graph.move_accent[moves]
-        self.duration = graph.move_end[moves] - graph.move_start[moves]
 
     # ------------------------------------------------------------------------------------ planning
     def due(self, frame: int) -> bool:
@@ -100,12 +92,7 @@ class LivePlanner:
         a = self.end
         b = max(a + 1, int(round(knots[-1] * FPS)))
         n = len(self.moves)
-        ratio = self.duration / max(knots[-1] - knots[0], 1e-6)
-        low, high = config.tempo_range
-        u = self.base_score + np.where((ratio >= low) & (ratio <= high), 0.0, -4.0 - 4.0 * np.abs(np.log(ratio)))
-        target = energy if locked else min(energy, 0.25)
-        u = u - config.energy_weight * np.abs(graph.move_energy[self.moves] - target)
-        u = np.concatenate([u, u if config.mirror else np.full(n, -np.inf)])
+        u = graph.step_scores(self.moves, self.base_score, knots[-1] - knots[0], energy if locked else min(energy, 0.25))
         if level < -config.hold_db:  # near-silence: a hold, eased to a stop from the way the dancer was moving
             self._hold(a, b)
             piece, moved, feet = self._held(a, b)
