@@ -138,6 +138,28 @@ def test_quiet_prints_the_paths_written_one_a_line(tmp_path, song, monkeypatch):
                                      for ext in (".npy", ".json", ".png")]
 
 
+# Item 5: one seed rule for the CLI and the Python API.
+def test_the_cli_and_the_api_make_the_same_dance_of_a_song_and_seed(tmp_path, song, monkeypatch):
+    """`choreo generate song.wav --seed 7` and `choreo.generate("song.wav", ..., seed=7)` give the same poses
+    (both derive the song's seed from the seed and the song's file name); another song name, another dance."""
+    import json
+
+    import choreo
+
+    monkeypatch.setenv("CHOREO_STYLE_DIR", str(tmp_path / "styles"))
+    r = runner.invoke(app, ["generate", str(song), "--style", "popping", "--seed", "7", "-q", "-o", str(tmp_path / "cli")])
+    assert r.exit_code == 0, r.output
+    cli = np.load(tmp_path / "cli" / "song.popping.npy")
+    meta = json.loads((tmp_path / "cli" / "song.popping.json").read_text())
+    dance = choreo.generate(song, "popping", seed=7)
+    assert np.array_equal(dance.poses, cli)
+    assert dance.metadata["seed"] == meta["seed"] == 7 and dance.metadata["song_seed"] == meta["song_seed"]
+    assert dance.metadata["song_seed"] == choreo.api.song_seed(7, song)
+    other = song.with_name("other.wav")
+    other.write_bytes(song.read_bytes())
+    assert not np.array_equal(choreo.generate(other, "popping", seed=7).poses, cli)  # one seed, a batch: a dance each
+
+
 # Item 7: silent oddities.
 def test_a_beatless_song_says_which_tempo_the_dance_keeps(tmp_path, monkeypatch):
     import numpy as np

@@ -450,7 +450,7 @@ def test_generate_render_of_two_songs_in_a_fresh_process_is_the_api_dance_with_i
     model = choreo.load_model("default")
     for song in songs:
         npy = tmp_path / "out" / f"{song.stem}.locking.npy"
-        expected = choreo.generate(song, "locking", model=model, seed=5, seed_salt=song.name)
+        expected = choreo.generate(song, "locking", model=model, seed=5)  # the one seed rule
         assert np.array_equal(np.load(npy), expected.poses), song.name
         import imageio_ffmpeg
 

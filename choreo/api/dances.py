@@ -167,12 +167,15 @@ def generate(
     the style's mean), turned into a style embedding, and the generator dances the whole song with it,
     continuously, from an initial pose (unless ``init_pose`` is given, one the model draws: a move of the style
     for the motion graph, a pose-VAE sample for GenDance).
-    Same ``seed``, same dance; without one a fresh seed is drawn and recorded in the metadata.
+    Seeds, one rule for this function and ``choreo generate --seed``: the random draws use
+    :func:`song_seed` of ``seed`` and the song's file name (``song_seed`` in the metadata, beside ``seed``), so
+    the same song, style and seed give the same dance here and on the command line, and one seed over a
+    batch of songs gives each song its own dance. Without a seed a fresh one is drawn and recorded.
     ``music`` may pass pre-extracted MusicFeatures (then ``song`` only names it).
     ``style_strength`` S: 0 ignores the style, 1 is the default, > 1 asks for more of it (what it does
     exactly is the model family's: guidance for the motion-graph family, a scaled embedding for GenDance).
-    ``seed_salt`` (what ``choreo generate`` passes: the song's file name): the random draws use
-    :func:`song_seed` of ``seed`` and the salt's name, recorded as ``song_seed`` beside ``seed``.
+    ``seed_salt``: the name to derive the song's seed from instead of ``song``'s file name (recorded as
+    ``seed_salt``), e.g. for ``music`` read from a file of another name.
     ``structure``: repeated sections of the song get the same moves (None: the model's default; the
     motion-graph family plans that, the others ignore it). The motion graph also records in the metadata
     the frames where one move hands over to another (``joins``) and the source clips its moves came from,
@@ -198,7 +201,8 @@ def generate(
                          "uses: read it with load_music(song) (harmony=True), or api.add_harmony(music)")
     if seed is None:
         seed = secrets.randbits(31)
-    draw_seed = song_seed(seed, seed_salt) if seed_salt is not None else int(seed)
+    salt = str(seed_salt) if seed_salt is not None else Path(song).name
+    draw_seed = song_seed(seed, salt)  # the one seed rule (the CLI's too): the seed and the song's file name
     rng = np.random.default_rng(draw_seed)
     attention = style_obj.sample(1, rng, spread=spread)  # (1, H, P)
     embedding = model.embed_from_attention(attention)[0]
@@ -224,7 +228,8 @@ def generate(
         "spread": spread,
         "style_strength": style_strength,
         "seed": int(seed),
-        **({"seed_salt": str(seed_salt), "song_seed": draw_seed} if seed_salt is not None else {}),
+        "seed_salt": salt,
+        "song_seed": draw_seed,
         "init_pose": _init_pose_label(init_pose),
         "model": source,
         "model_family": getattr(model, "family", "?"),

@@ -65,7 +65,7 @@ def generate_command(
     spread: Annotated[float, typer.Option("--spread", help="How far from the style's mean to sample: 0 = the mean, 1 = as varied as the coach clips.")] = 1.0,
     style_strength: Annotated[float, typer.Option("--style-strength", help="How much the style steers the dance: 0 = ignore it, 1 = default, > 1 = more of it (recorded in the .json).")] = 1.0,
     structure: Annotated[str, typer.Option("--structure", help="on: repeated sections of the song (a chorus) get the same moves, or their mirror image, as a choreographer would; off: every section is danced anew. The motion-graph model only.", show_default=True)] = "on",
-    seed: Annotated[Optional[int], typer.Option("--seed", "-s", min=0, help="Random seed: the same seed gives the same result. Each song's own seed is derived from it and the song's file name (recorded in the .json as song_seed). Default: a fresh one each run.")] = None,
+    seed: Annotated[Optional[int], typer.Option("--seed", "-s", min=0, help="Random seed. Each song's own seed is derived from it and the song's file name (song_seed in the .json): one --seed gives each song of a batch its own dance, and the same song name, style and seed give the same dance again, here and in the Python API (choreo.generate(song, style, seed=S)). Default: a fresh one each run.")] = None,
     init_pose: Annotated[Optional[str], typer.Option("--init-pose", help="How the dance starts: 'random' (the default), a pose the model draws itself (the motion graph: a move of the style; GenDance models: a pose-VAE sample); or a dance/pose file whose first frame starts the dance.")] = None,
     render: Annotated[bool, typer.Option("--render", "-r", help="Also render each dance to a stick-figure MP4 whose soundtrack is the song (for a .music.npz: the song it was extracted from, when it is still there).")] = False,
     sheet: Annotated[bool, typer.Option("--sheet", help="Also write a contact sheet of 12 frames beside each dance, <song>.<style>.png, for a quick look (a flag here, as --render; `choreo render --sheet FILE.png` names its one file).")] = False,
@@ -80,7 +80,8 @@ def generate_command(
     """Write a new dance for each SONG, in a style: [bold]<song>.<style>.npy[/] (T, 21, 2) + a .json of how it was made.
 
     The dance lasts the whole song. Every run samples a new dance from the style (its Gaussian over
-    prototype moves); [bold]--seed[/] makes it repeatable. With [bold]--render[/] the MP4's soundtrack is the song.
+    prototype moves); [bold]--seed[/] makes it repeatable (the same song file name, style and seed: the same dance,
+    as the Python API's generate(..., seed=S) makes it). With [bold]--render[/] the MP4's soundtrack is the song.
 
     Examples:
 
@@ -334,7 +335,7 @@ def _one_dance(api, bar, task, where, song, music, spec, npy, mp4, png, loaded, 
     label = api.style_label(spec)
     bar.update(task, description=f"{where}: {label}: dance")
     dance = api.generate(song, spec, model=loaded, seed=seed, spread=spread, init_pose=init_pose, music=music,
-                         style_strength=style_strength, seed_salt=song.name, structure=structure)
+                         style_strength=style_strength, structure=structure)
     seconds = dance.metadata.get("style_seconds")
     if seconds is not None and seconds < api.SHORT_STYLE_SECONDS and not quiet:
         console.print(f"[yellow]warning:[/] style {escape(label)} has only {seconds:.0f} s of distinct moves: a long song "
