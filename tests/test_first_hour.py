@@ -187,7 +187,7 @@ def test_styles_prints_short_whole_folders_below_the_table(tmp_path, monkeypatch
     monkeypatch.setenv("CHOREO_STYLE_DIR", str(Path.home() / ".no-such-choreo-styles"))
     r = runner.invoke(app, ["styles"])
     assert r.exit_code == 0, r.output
-    assert "yours:   ~/.no-such-choreo-styles  (none yet" in r.output
+    assert "yours:   ~/.no-such-choreo-styles/" in r.output and "  (none yet" in r.output  # its folder for this model
     rows = [line for line in r.output.splitlines() if line.startswith("│ locking")]
     assert len(rows) == 1 and "model's" in rows[0] and str(Path.home()) not in r.output
 

@@ -128,7 +128,8 @@ def test_cli_fit_sample_generate_render(tiny_model, two_style_data, song, tmp_pa
     r = runner.invoke(app, ["fit-style", str(two_style_data / "popping"), "--name", "robot", "--model", m])
     assert r.exit_code == 0, r.output
     assert r.output.startswith("wrote "), r.output  # not a terminal: no empty line where a bar was
-    assert (tmp_path / "my-styles" / "robot.json").exists()
+    fingerprint = __import__("choreo").load_model(m).fingerprint  # your styles: a folder per model
+    assert (tmp_path / "my-styles" / fingerprint / "robot.json").exists()
     r = runner.invoke(app, ["styles", "--model", m])
     assert r.exit_code == 0 and "robot" in r.output
     r = runner.invoke(app, ["sample-style", "robot", "-n", "4", "--seed", "1", "--model", m, "-o", "s.json"])
@@ -319,7 +320,7 @@ def test_cli_fit_style_of_the_current_folder_is_named_after_it(untrained, tmp_pa
     monkeypatch.chdir(tmp_path / "robot")
     r = runner.invoke(app, ["fit-style", ".", "--model", str(model), "-q"])
     assert r.exit_code == 0, r.output
-    assert (tmp_path / "styles" / "robot.json").is_file()
+    assert [p.relative_to(tmp_path / "styles").parts[1:] for p in (tmp_path / "styles").rglob("*.json")] == [("robot.json",)]
 
 
 def test_interrupted_dance_save_leaves_neither_file(tmp_path, monkeypatch):

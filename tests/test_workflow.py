@@ -101,13 +101,14 @@ def test_mix_renormalisation_is_said(song, tmp_path):
 
 # 3b. a user style that shadows a shipped one: warned, shown in `styles`, its file recorded in the dance
 def test_a_shadowing_user_style_is_warned_shown_and_recorded(shared_data, song, tmp_path):
+    import choreo
     from choreo.io_utils import sha256_file
     from choreo.styles import user_style_dir
 
     r = runner.invoke(app, ["fit-style", str(shared_data / "coach-v1" / "locking")])
     assert r.exit_code == 0, r.output
     assert "shadow the shipped style" in " ".join(r.output.split())
-    mine = user_style_dir() / "locking.json"
+    mine = user_style_dir() / choreo.load_model().fingerprint / "locking.json"  # your folder for this model
     assert mine.is_file()
     r = runner.invoke(app, ["styles"], env={"COLUMNS": "200"})
     assert r.exit_code == 0, r.output

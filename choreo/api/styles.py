@@ -4,25 +4,38 @@ from __future__ import annotations
 
 import os
 from pathlib import Path
-from typing import Iterable, Optional, Sequence, Union
+from typing import TYPE_CHECKING, Iterable, Optional, Sequence, Union
 
 import numpy as np
 
 from ..errors import ChoreoError, StyleError
 from .models import Progress, accepted_fingerprints, as_model, model_styles_dir
 
-StyleSpec = Union[str, os.PathLike, "Style", Sequence[tuple[str, float]]]  # noqa: F821
+if TYPE_CHECKING:  # pragma: no cover
+    from ..styles import Style
+
+StyleSpec = Union[str, os.PathLike, "Style", Sequence[tuple[str, float]]]
 
 MAX_SAMPLES = 100_000  # most style samples drawn in one call (1e8 would need tens of GB)
 
 
 def style_dirs(model=None) -> list[Path]:
-    """Where style names are looked up: your style folder first (your own fit wins), then the model's.
+    """Where style names are looked up, in order: your styles for this model (``<your style folder>/<its
+    fingerprint>/``, where ``choreo fit-style`` writes), your style folder itself (styles fitted before there
+    was a folder per model: still read; ``choreo styles --migrate`` moves them), then the model's shipped ones.
 
-    ``model``: a loaded model, or a model's name or path (then nothing is loaded: see :func:`model_styles_dir`)."""
-    from ..styles import user_style_dir
+    ``model``: a loaded model; or a model's name or path, then nothing is loaded (see
+    :func:`model_styles_dir`) and your folders of every model are searched, enough to tell that a name exists
+    (a loaded model reads only its own); None: your folders only."""
+    from ..styles import model_style_dir, user_model_dirs, user_style_dir
 
-    dirs = [user_style_dir()]
+    if model is None or isinstance(model, (str, os.PathLike)):
+        dirs = user_model_dirs()
+    else:
+        own = getattr(model, "fingerprint", None)
+        fingerprints = ([own] if own else []) + sorted(set(accepted_fingerprints(model)) - {own})
+        dirs = [model_style_dir(fp) for fp in fingerprints]
+    dirs.append(user_style_dir())
     if isinstance(model, (str, os.PathLike)):
         dirs.append(model_styles_dir(model))
     elif model is not None and getattr(model, "choreo_styles_dir", None) is not None:
@@ -30,12 +43,73 @@ def style_dirs(model=None) -> list[Path]:
     return dirs
 
 
+def usable_styles(model) -> list[tuple[str, Path]]:
+    """``[(name, path)]`` of the styles a loaded model can dance, as ``--style NAME`` reads them (your own
+    first), sorted by name: a style file fitted for another model, or one that cannot be read, is passed over."""
+    from ..styles import list_styles
+
+    found: dict[str, Path] = {}
+    for folder in style_dirs(model):
+        for name, path in list_styles([folder]):
+            if name not in found and _belongs(path, model):
+                found[name] = path
+    return sorted(found.items())
+
+
+def _belongs(path, model) -> bool:
+    from ..styles import Style
+
+    try:
+        return Style.load(path).model_fingerprint in accepted_fingerprints(model)
+    except ChoreoError:
+        return False
+
+
+def _resolve(text: str, model) -> Path:
+    """A style name or file -> its path, for ``model``: a bare name is looked up folder by folder (yours first)
+    and a file fitted for another model is passed over for a later one of that name (your old shared folder's
+    ``locking.json`` of another model does not hide the shipped ``locking``); when every file of that name is
+    another model's, the first is returned (and refused by the model check, with its reason)."""
+    from ..styles import resolve_style
+
+    dirs = style_dirs(model)
+    loaded = model is not None and not isinstance(model, (str, os.PathLike))
+    if not loaded or text.endswith(".json") or "/" in text or os.sep in text:
+        return resolve_style(text, dirs)
+    first = None
+    for folder in dirs:
+        try:
+            path = resolve_style(text, [folder])
+        except StyleError:
+            continue
+        if Path(path).parent != Path(folder):  # not in that folder (a file of that name in the current one)
+            continue
+        if _belongs(path, model):
+            return path
+        first = first or path
+    return first if first is not None else resolve_style(text, dirs)
+
+
+def _other_models_style(name: str, model) -> Optional[Path]:
+    """Your style file ``name`` fitted for another model (in another model's folder), if there is one."""
+    from ..styles import list_styles, user_model_dirs
+    from ..styles.store import style_key
+
+    mine = {str(d) for d in style_dirs(model)}
+    for folder in user_model_dirs():
+        if str(folder) not in mine:
+            for found, path in list_styles([folder]):
+                if style_key(found) == style_key(name):
+                    return path
+    return None
+
+
 def load_style(spec: StyleSpec, model=None):
     """A style name, a style file, a :class:`~choreo.styles.Style`, or a mix ``[(name, weight), ...]``.
 
     With ``model`` given, the style must belong to it (same fingerprint).
     """
-    from ..styles import Style, check_model, mix, parse_mix, resolve_style
+    from ..styles import Style, check_model, mix, parse_mix
 
     if isinstance(spec, Style):
         style = spec
@@ -45,7 +119,14 @@ def load_style(spec: StyleSpec, model=None):
         text = str(spec)
         if is_mix(text):  # "popping=0.7,locking=0.3"
             return load_style(parse_mix(text), model)
-        path = resolve_style(text, style_dirs(model))
+        try:
+            path = _resolve(text, model)
+        except StyleError:
+            other = None if model is None or isinstance(model, (str, os.PathLike)) else _other_models_style(text, model)
+            if other is None:
+                raise
+            raise StyleError(f"style '{text}' is fitted for another model ({other}); fit it for this one: "
+                             f"choreo fit-style CLIPS --name {text} --model {getattr(model, 'choreo_source', 'MODEL')}") from None
         style = Style.load(path)
         if model is not None:
             check_model(style, accepted_fingerprints(model), path)
@@ -61,7 +142,7 @@ def load_style(spec: StyleSpec, model=None):
 def canonical_style(spec: StyleSpec, model=None) -> StyleSpec:
     """``spec`` with each style *name* spelt as its file is ("Hip-Hop" -> "hiphop"), so file names and the
     .json say the style's own name; files, Style objects and unknown names are returned as they are."""
-    from ..styles import Style, parse_mix, resolve_style
+    from ..styles import Style, parse_mix
 
     if isinstance(spec, Style) or isinstance(spec, os.PathLike):
         return spec
@@ -73,7 +154,7 @@ def canonical_style(spec: StyleSpec, model=None) -> StyleSpec:
     if text.endswith(".json") or "/" in text or os.sep in text:
         return spec
     try:
-        path = resolve_style(text, style_dirs(model))
+        path = _resolve(text, model)
     except ChoreoError:
         return spec
     return text if Path(text) == Path(path) else path.stem
@@ -83,7 +164,7 @@ def style_sources(spec: StyleSpec, model=None) -> list[dict]:
     """The style files a spec reads: ``[{"name", "path", "sha256"}]`` (one per part of a mix; none for a
     Style object), so a dance's .json says exactly which file was used when a name is in two folders."""
     from ..io_utils import sha256_file
-    from ..styles import Style, parse_mix, resolve_style
+    from ..styles import Style, parse_mix
 
     if isinstance(spec, Style):
         return []
@@ -92,7 +173,7 @@ def style_sources(spec: StyleSpec, model=None) -> list[dict]:
     text = str(spec)
     if is_mix(text):
         return style_sources(parse_mix(text), model)
-    path = resolve_style(text, style_dirs(model))
+    path = _resolve(text, model)
     return [{"name": text, "path": str(Path(path).resolve()), "sha256": sha256_file(path)}]
 
 

@@ -21,34 +21,43 @@ _STYLE_NAME = re.compile(r"[A-Za-z0-9_][A-Za-z0-9_.-]*")
 @command("styles")
 def styles_command(
     model: ModelOpt = "default",
+    migrate: Annotated[bool, typer.Option("--migrate", help="Move your style files from the shared folder (before one folder per model) into their models' folders; nothing is overwritten.")] = False,
 ) -> None:
     """List the styles you can name with --style: those shipped with the model and your own.
 
     Prints a table: name, whose it is (yours or the model's), how many coach windows and clips it was
-    fitted on, description; then the two folders. Styles fitted for another model are not listed (a note
-    names them).
-    Your own style files live in $CHOREO_STYLE_DIR, else ~/.config/choreo/styles
-    (`choreo fit-style` writes there when no --out is given).
+    fitted on, description; then the folders. Only the styles this model can dance are listed (a note
+    names those fitted for another model).
+    Your own style files live in a folder per model, $CHOREO_STYLE_DIR/<model fingerprint>, else
+    ~/.config/choreo/styles/<model fingerprint> (`choreo fit-style` writes there when no --out is given),
+    so one name can be fitted for two models. Files from before, directly in the shared folder, are still
+    read; --migrate moves each into its model's folder.
 
     Examples:
 
       choreo styles
 
       choreo styles --model runs/mine/model.pt
+
+      choreo styles --migrate
     """
     from rich.table import Table
 
     from .. import api
-    from ..styles import Style, list_styles
+    from ..styles import Style, legacy_user_styles, list_styles, user_model_dirs, user_style_dir
 
+    if migrate:
+        return _migrate()  # no model needed
     loaded = api.load_model(model)
     table = Table(title=f"styles for model {getattr(loaded, 'choreo_source', model)}")
     for column in ("name", "from", "windows", "clips", "description"):
         table.add_column(column, overflow="fold")
     dirs = api.style_dirs(loaded)
-    whose = {str(folder): "yours" if k == 0 else "model's" for k, folder in enumerate(dirs)}  # folders listed below
-    winner = dict(list_styles(dirs))  # the folder that a bare --style NAME reads (your own first)
-    shadowed, others = [], []
+    shipped = Path(dirs[-1]) if getattr(loaded, "choreo_styles_dir", None) is not None else None
+    root = user_style_dir()
+    whose = {str(folder): "model's" if shipped is not None and Path(folder) == shipped else "yours" for folder in dirs}
+    winner = dict(api.usable_styles(loaded))  # the file that a bare --style NAME reads (your own first)
+    shadowed, others, old, listed = [], [], [], set()
     for folder in dirs:
         for name, path in list_styles([folder]):
             loses = winner.get(name) != path
@@ -59,29 +68,59 @@ def styles_command(
                 continue
             if style.model_fingerprint not in accepted_fingerprints(loaded):
                 others.append(name)  # --style NAME cannot be danced by this model: not offered (a note below)
-                if loses:
-                    shadowed.append(name)
                 continue
             description = escape(style.description or "")
+            if Path(folder) == root:
+                old.append(name)
+                description = "[dim](in the shared folder of before: `choreo styles --migrate`)[/] " + description
             if loses:
                 shadowed.append(name)
                 description = f"[dim](shadowed by yours: --style {name} reads yours)[/] " + description
                 name = f"[dim]{name}[/]"
-            elif any(n == name for n, _ in _later(dirs, folder, list_styles)):
+            elif whose[str(folder)] == "yours" and any(n == name for n, _ in _later(dirs, folder, list_styles)):
                 description = "[bold](yours; wins over the shipped one)[/] " + description
             table.add_row(name, whose[str(folder)], str(style.n_windows), str(len(style.clips)), description)
+            listed.add(path.stem)
+    mine = {str(d) for d in dirs}
+    others += [name for folder in user_model_dirs() if str(folder) not in mine for name, _ in list_styles([folder])]
+    others = sorted({n for n in others if n not in listed})  # a name fitted for both: listed, not noted
     out.print(table)
-    for k, folder in enumerate(dirs):  # whole paths, never cut or folded inside a table cell
-        what = "yours:  " if k == 0 else "model's:"
-        note = "" if Path(folder).is_dir() or k else "  (none yet: `choreo fit-style` writes there)"
+    for folder in dirs:  # whole paths, never cut or folded inside a table cell
+        if Path(folder) == root:
+            if legacy_user_styles():
+                out.print(f"shared:  {escape(short_path(folder))}  (from before one folder per model)", soft_wrap=True)
+            continue
+        what = "model's:" if whose[str(folder)] == "model's" else "yours:  "
+        note = "" if Path(folder).is_dir() or what != "yours:  " else "  (none yet: `choreo fit-style` writes there)"
+        if what == "yours:  " and folder != dirs[0]:
+            continue  # a legacy fingerprint's folder: listed only by the styles it holds
         out.print(f"{what} {escape(short_path(folder))}{note}", soft_wrap=True)
     if others:
-        console.print(f"[yellow]note:[/] not listed, fitted for another model: {', '.join(sorted(set(others)))} "
+        console.print(f"[yellow]note:[/] not listed, fitted for another model: {', '.join(others)} "
                       f"(refit with `choreo fit-style CLIPS --name NAME --model {escape(str(model))}` to dance them with this one)",
                       soft_wrap=True)
+    if old:
+        console.print(f"[yellow]note:[/] {len(old)} of your styles {'is' if len(old) == 1 else 'are'} in the shared folder of before ({escape(short_path(root))}): "
+                      "`choreo styles --migrate` moves each into its model's folder", soft_wrap=True)
     if shadowed:
         console.print(f"[yellow]note:[/] your own style(s) {', '.join(sorted(set(shadowed)))} shadow the shipped one(s) "
                       "of the same name; give the shipped file's path to use it", soft_wrap=True)
+
+
+def _migrate() -> None:
+    """`choreo styles --migrate`: each move on a line, each file left with its reason; exit 1 if any is left."""
+    from ..styles import migrate_user_styles
+
+    moved, left = migrate_user_styles()
+    for old, new in moved:
+        console.print(f"[green]moved[/] {escape(short_path(old))} -> {escape(short_path(new))}", soft_wrap=True)
+    for path, why in left:
+        why = why[len(str(path)) + 2:] if why.startswith(f"{path}: ") else why
+        console.print(f"[yellow]left[/] {escape(short_path(path))}: {escape(why)}", soft_wrap=True)
+    if not moved and not left:
+        console.print("nothing to migrate: your styles are in their models' folders")
+    if left:
+        raise typer.Exit(1)
 
 
 def _later(dirs, folder, list_styles):
@@ -93,7 +132,7 @@ def _later(dirs, folder, list_styles):
 @command("fit-style")
 def fit_style_command(
     coach: Annotated[List[Path], typer.Argument(help="Coach clips or folders of clips: dance videos (mp4, mov, webm, mkv, avi), pack .npz, BVH, OpenPose folders, .npy.", show_default=False)],
-    out_path: Annotated[Optional[Path], typer.Option("--out", "-o", help="Style file to write (default: <name>.json in your style folder).")] = None,
+    out_path: Annotated[Optional[Path], typer.Option("--out", "-o", help="Style file to write (default: <name>.json in your style folder for the model, see `choreo styles`).")] = None,
     name: Annotated[Optional[str], typer.Option("--name", "-n", help="The style's name (default: the --out file's stem, else the first input's name).")] = None,
     description: Annotated[str, typer.Option("--description", "-d", help="One line shown by `choreo styles`.")] = "",
     layout: Annotated[Optional[str], typer.Option("--layout", help="Joint order of plain .npy clips (choreo21, body25, coco17, coco18, mpi15), as in extract and render.")] = None,
@@ -120,7 +159,7 @@ def fit_style_command(
     """
     from .. import api
     from ..io_utils import check_writable
-    from ..styles import user_style_dir
+    from ..styles import model_style_dir, user_style_dir
 
     if name is not None and not name.strip():
         raise StyleError("--name is empty: give the style a name (letters, digits, '-', '_' and '.'), or leave --name out")
@@ -139,11 +178,17 @@ def fit_style_command(
 
         if layout not in LAYOUTS:
             raise StyleError(f"--layout {layout!r}: unknown layout (choose {', '.join(LAYOUTS)})")
-    out_path = out_path or user_style_dir() / f"{name}.json"
-    check_writable(out_path, force)
+    if out_path is not None:
+        check_writable(out_path, force)  # before the model loads
     loaded = api.load_model(model)
+    if out_path is None:  # your folder for this model: one name can be fitted for two models
+        out_path = model_style_dir(loaded.fingerprint) / f"{name}.json"
+        check_writable(out_path, force)
+        before = user_style_dir() / out_path.name  # the same name in the shared folder of before, for this model
+        if before.is_file() and _belongs(before, loaded):
+            check_writable(before, force)  # it would be shadowed: the same as overwriting it (it stays, with --force)
     shipped = getattr(loaded, "choreo_styles_dir", None)
-    if shipped is not None and out_path.parent.resolve() == user_style_dir().resolve() and (Path(shipped) / f"{out_path.stem}.json").is_file() and not quiet:
+    if shipped is not None and out_path.parent.resolve() in _user_dirs(loaded) and (Path(shipped) / f"{out_path.stem}.json").is_file() and not quiet:
         console.print(f"[yellow]warning:[/] your style {out_path.stem!r} will shadow the shipped style of that name: "
                       f"--style {out_path.stem} will read {out_path} (give --name to choose another name; "
                       f"the shipped one stays at {Path(shipped) / (out_path.stem + '.json')})", soft_wrap=True)
@@ -168,6 +213,23 @@ def fit_style_command(
                           f"about {180 / max(seconds, 1):.0f} times (give {api.SHORT_STYLE_SECONDS:.0f} s or more of coach clips)", soft_wrap=True)
     if failures:
         raise typer.Exit(1)
+
+
+def _belongs(path: Path, model) -> bool:
+    """Whether a style file is one this model dances (an unreadable one: no)."""
+    from ..styles import Style
+
+    try:
+        return Style.load(path).model_fingerprint in accepted_fingerprints(model)
+    except ChoreoError:
+        return False
+
+
+def _user_dirs(model) -> set:
+    from .. import api
+
+    dirs = api.style_dirs(model)
+    return {Path(d).resolve() for d in (dirs[:-1] if getattr(model, "choreo_styles_dir", None) is not None else dirs)}
 
 
 def _video_notes(style, person) -> list[str]:
@@ -269,11 +331,10 @@ def inspect_styles_command(
     from .. import api
     from ..figures import attention_figure, pca_figure, write_png
     from ..io_utils import check_writable
-    from ..styles import list_styles
 
     loaded = api.load_model(model)
     if not styles:
-        styles = sorted({name for name, _ in list_styles(api.style_dirs(loaded))})
+        styles = sorted({name for name, _ in api.usable_styles(loaded)})
         if not styles:
             raise ChoreoError("no styles found for this model (fit one with `choreo fit-style`)")
     targets = [out_dir / "style-pca.png", out_dir / "style-attention.png"]

@@ -2,15 +2,18 @@
 belongs to, the user's and the shipped folders, listing and resolving names.
 
 A style is a JSON file ``<name>.json`` (format ``choreo-style``, version ``STYLE_FORMAT_VERSION``) bound to
-the model that produced its attention weights by the model's fingerprint. Style folders: the user's
-(``user_style_dir()``) and the shipped one (``shipped_style_dir()``); a style's name in a folder is its
-file name without ``.json``.
+the model that produced its attention weights by the model's fingerprint. Style folders: the user's, one
+per model (``model_style_dir(fingerprint)``: ``<user_style_dir()>/<fingerprint>/``, so one name can be
+fitted for two models), the user's folder itself (styles fitted before there was one per model: still
+read, moved by :func:`migrate_user_styles`), and the shipped one (``shipped_style_dir()``); a style's name
+in a folder is its file name without ``.json``.
 """
 
 from __future__ import annotations
 
 import json
 import os
+import re
 from pathlib import Path
 from typing import Any, Iterable
 
@@ -264,6 +267,68 @@ def user_style_dir() -> Path:
     config = os.environ.get("XDG_CONFIG_HOME")
     base = Path(config).expanduser() if config else Path.home() / ".config"
     return base / "choreo" / "styles"
+
+
+_FINGERPRINT = re.compile(r"[0-9A-Za-z_-]{1,64}")  # what may name a model's style folder
+
+
+def model_style_dir(fingerprint: str, root: str | os.PathLike | None = None) -> Path:
+    """Your styles for the model whose style encoder has this fingerprint: ``<user_style_dir()>/<fingerprint>``
+    (``choreo fit-style`` writes there). The fingerprint, not the model's name: a model named by its registry
+    name or by its file finds the same styles, and so does another model with the same style encoder."""
+    if not isinstance(fingerprint, str) or not _FINGERPRINT.fullmatch(fingerprint):
+        raise StyleError(f"model fingerprint {fingerprint!r} cannot name a style folder")
+    return Path(root if root is not None else user_style_dir()) / fingerprint
+
+
+def user_model_dirs(root: str | os.PathLike | None = None) -> list[Path]:
+    """The per-model folders under your style folder (every model's), sorted."""
+    root = Path(root if root is not None else user_style_dir())
+    if not root.is_dir():
+        return []
+    return sorted(p for p in root.iterdir() if p.is_dir() and not p.name.startswith(".") and _FINGERPRINT.fullmatch(p.name))
+
+
+def legacy_user_styles(root: str | os.PathLike | None = None) -> list[tuple[str, Path]]:
+    """``[(name, path)]`` of the style files directly in your style folder, from before one folder per model."""
+    return list_styles([Path(root if root is not None else user_style_dir())])
+
+
+def migrate_user_styles(root: str | os.PathLike | None = None) -> tuple[list[tuple[Path, Path]], list[tuple[Path, str]]]:
+    """Move each style file directly in your style folder into its model's folder (by the fingerprint the
+    file names), under the same file name. Nothing is overwritten or lost: a file whose place is taken by
+    another file is left where it is (a byte-identical copy there: the old one is removed), as is a file
+    that cannot be read. Returns ``(moved [(old, new)], left [(path, why)])``."""
+    moved, left = [], []
+    for _, path in legacy_user_styles(root):
+        try:
+            style = Style.load(path)
+            target = model_style_dir(style.model_fingerprint, path.parent) / path.name
+        except StyleError as exc:
+            left.append((path, str(exc)))
+            continue
+        try:
+            target.parent.mkdir(parents=True, exist_ok=True)
+            if target.exists():
+                if target.read_bytes() == path.read_bytes():
+                    path.unlink()
+                    moved.append((path, target))
+                else:
+                    left.append((path, f"{target} is another file of that name: rename one of them"))
+                continue
+            try:
+                os.link(path, target)  # never replaces a file that appeared meanwhile
+            except FileExistsError:
+                left.append((path, f"{target} appeared meanwhile: run it again"))
+                continue
+            except OSError:  # no hard links here (some file systems): a rename, the target just checked absent
+                os.rename(path, target)
+            else:
+                path.unlink()
+            moved.append((path, target))
+        except OSError as exc:
+            left.append((path, f"cannot move it ({exc.strerror or exc})"))
+    return moved, left
 
 
 def shipped_style_dir() -> Path | None:
