@@ -205,7 +205,8 @@ def fit_style_command(
     else:
         seconds = style.fit_info.get("distinct_seconds")
         moves = f", {seconds:.0f} s of distinct moves" if seconds is not None else ""
-        console.print(f"[green]wrote[/] {out_path}: style {style.name!r} from {len(style.clips)} clip(s), {style.n_windows} windows{moves}")
+        console.print(f"[green]wrote[/] {escape(str(out_path))}: style {style.name!r} from {len(style.clips)} clip(s), {style.n_windows} windows{moves}",
+                      soft_wrap=True)  # one line, never broken inside the path
         for note in _video_notes(style, person):
             console.print(note, soft_wrap=True)
         if seconds is not None and seconds < api.SHORT_STYLE_SECONDS:
