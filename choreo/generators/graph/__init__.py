@@ -69,7 +69,7 @@ class GraphConfig:
     min_own_moves: int = 30  # a named style with fewer moves than this borrows the nearest other styles' moves
     halflife: float = 0.2  # s: how fast a join's offset decays (inertialisation)
     stage: float = 1.2  # torso lengths each side of centre the dancer's hips may travel
-    quiet_db: float = 18.0  # a step this many dB under the song's loud steps is danced smallest
+    quiet_db: float = 15.0  # a step this many dB under the song's loud steps is danced smallest
     hold_db: float = 30.0  # ...and one this far under, or silent, is a hold (a freeze)
     quiet_scale: float = 0.35  # the amplitude of the quietest dancing (1 = the move as recorded)
     structure: bool = True  # repeated sections of the song get the same moves
