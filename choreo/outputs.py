@@ -11,7 +11,11 @@ Three promises, kept here for every command:
   back: the old set stays whole.
 - **No strays.** Every temporary choreo makes carries its process id in its name
   (``.<name>.choreo-<pid>-<token>.part<suffix>``, ``.choreo-<pid>-<token>.stage``, ``choreo-<pid>-<token>``
-  in TMPDIR). A run sweeps the ones of its naming whose process is gone (a SIGKILL, a power cut).
+  in TMPDIR). A run sweeps the ones of its naming whose process is gone (a SIGKILL, a power cut):
+  :mod:`choreo.temporaries`.
+- **One commit at a time per folder.** Placing a set holds an advisory lock on each folder it goes to
+  (``flock`` on the folder itself: no lock file, released when the process dies), so two runs that
+  finish at the same moment cannot interleave their files into one mixed set.
 """
 
 from __future__ import annotations
@@ -19,100 +23,25 @@ from __future__ import annotations
 import contextlib
 import errno
 import os
-import re
-import secrets
 import shutil
-import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable, Iterator, Optional, Sequence
 
 from .errors import OutputError
-
-NAME_MAX = 255  # bytes of one file name on every filesystem choreo is used on (ext4, APFS, NTFS: 255)
-
-# The names of choreo's own temporaries: the pid is group 1.
-_OWN_TEMP = re.compile(r"^\..*\.choreo-(\d+)-[0-9a-z]+\.(?:part|stage|old)(?:\.[^/]*)?$|^\.choreo-(\d+)-[0-9a-z]+\.(?:stage|part)$")
-_OWN_TMPDIR = re.compile(r"^choreo-(\d+)-[0-9a-z]+$")
+from .temporaries import NAME_MAX, private_tempdir, process_alive, sweep_stale, temp_name
+from .temporaries import remove as _remove
+from .temporaries import token as _token
 
 
-def _token() -> str:
-    return secrets.token_hex(4)
+__all__ = ["NAME_MAX", "OutputSet", "atomic_file", "atomic_files", "check_name", "check_target", "private_tempdir",
+           "process_alive", "sweep_stale", "temp_name"]
 
 
 def _umask() -> int:
     mask = os.umask(0)
     os.umask(mask)
     return mask
-
-
-def temp_name(name: str, kind: str = "part") -> str:
-    """``.<stem>.choreo-<pid>-<token>.<kind><suffix>`` for a final file name: hidden, owned by this process,
-    with the final suffix kept (numpy, OpenCV and ffmpeg pick the format from it), never longer than a
-    file name may be (a long stem is shortened)."""
-    path = Path(name)
-    suffix = path.suffix if len(path.suffix) <= 16 else ""
-    stem = path.name[: len(path.name) - len(suffix)] if suffix else path.name
-    tail = f".choreo-{os.getpid()}-{_token()}.{kind}{suffix}"
-    room = NAME_MAX - len(tail.encode()) - 1
-    stem_bytes = stem.encode()[:max(room, 1)].decode("utf-8", "ignore")
-    return f".{stem_bytes}{tail}"
-
-
-def process_alive(pid: int) -> bool:
-    """Whether a process with this id runs on this machine (another user's counts as alive)."""
-    if pid <= 0:
-        return False
-    if pid == os.getpid():
-        return True
-    try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return False
-    except PermissionError:
-        return True
-    except OSError:
-        return True
-    return True
-
-
-def _remove(path: Path) -> None:
-    with contextlib.suppress(OSError):
-        if path.is_dir() and not path.is_symlink():
-            shutil.rmtree(path, ignore_errors=True)
-        else:
-            path.unlink()
-
-
-_swept: set[str] = set()
-
-
-def sweep_stale(folder: "str | os.PathLike", again: bool = False) -> list[Path]:
-    """Remove the temporaries of choreo's naming in ``folder`` whose process is gone; -> what was removed.
-
-    Only names that choreo makes are looked at, and only ones whose recorded process no longer runs: a
-    temporary of a run going on right now (here or in another terminal) is never touched. Each folder is
-    swept once per process unless ``again``."""
-    folder = Path(folder)
-    key = str(folder.resolve()) if folder.exists() else str(folder)
-    if key in _swept and not again:
-        return []
-    _swept.add(key)
-    removed = []
-    try:
-        entries = list(os.scandir(folder))
-    except OSError:
-        return []
-    for entry in entries:
-        m = _OWN_TEMP.match(entry.name) or _OWN_TMPDIR.match(entry.name)
-        if not m:
-            continue
-        pid = int(next(g for g in m.groups() if g is not None))
-        if process_alive(pid):
-            continue
-        _remove(Path(entry.path))
-        removed.append(Path(entry.path))
-    return removed
 
 
 # ------------------------------------------------------------------------------ checks before the work
@@ -280,6 +209,32 @@ def _commit(entries: Sequence[_Entry], force: bool, backup_dir: Callable[[Path],
         raise
 
 
+@contextlib.contextmanager
+def _folders_locked(finals: Sequence[Path]) -> Iterator[None]:
+    """An exclusive advisory lock (``flock``) on each folder the ``finals`` go to, in one order (no
+    deadlock), for as long as a set is being placed: another choreo placing a set there waits. A folder
+    or filesystem that takes no lock is placed unlocked (the exclusive create still refuses a clash)."""
+    try:
+        import fcntl
+    except ImportError:  # Windows: no flock
+        yield
+        return
+    fds = []
+    try:
+        for folder in sorted({os.path.realpath(f.parent if str(f.parent) else ".") for f in finals}):
+            try:
+                fd = os.open(folder, os.O_RDONLY | getattr(os, "O_DIRECTORY", 0))
+            except OSError:
+                continue
+            fds.append(fd)
+            with contextlib.suppress(OSError):
+                fcntl.flock(fd, fcntl.LOCK_EX)
+        yield
+    finally:
+        for fd in fds:
+            os.close(fd)  # closing releases the lock
+
+
 def _make_folder(folder: Path) -> None:
     try:
         folder.mkdir(parents=True, exist_ok=True)
@@ -327,7 +282,8 @@ def atomic_files(paths: Sequence["str | os.PathLike"], force: bool = False) -> I
             return backups[final.parent]
 
         try:
-            _commit([_Entry(f, t) for f, t in zip(finals, temps)], force, backup_dir)
+            with _folders_locked(finals):
+                _commit([_Entry(f, t) for f, t in zip(finals, temps)], force, backup_dir)
         finally:
             for folder in backups.values():
                 shutil.rmtree(folder, ignore_errors=True)
@@ -418,14 +374,14 @@ class OutputSet:
         missing = [e.staged for e in self._entries if not os.path.lexists(e.staged)]
         if missing:
             raise OutputError(f"{missing[0].name}: was not written")
-        force = self.force
-        if self.resume and not force:
-            if self.complete():
-                self.discard()
-                return None
-            force = True  # what is there is an incomplete set (an older run that failed): replaced
         try:
-            _commit(self._entries, force, lambda final: self._stage(final.parent))
+            with _folders_locked(self.finals):  # the check and the placing as one step among choreo runs
+                force = self.force
+                if self.resume and not force:
+                    if self.complete():
+                        return None  # another run completed it meanwhile: kept as it is
+                    force = True  # what is there is an incomplete set (an older run that failed): replaced
+                _commit(self._entries, force, lambda final: self._stage(final.parent))
         finally:
             self.discard()
         self._committed = True
@@ -452,33 +408,3 @@ class OutputSet:
                 exc.filename = None
             where = where or (self._entries[-1].final if self._entries else None)
             raise OutputError(os_error_sentence(exc, where)) from None
-
-
-# ---------------------------------------------------------------------------------- the private TMPDIR
-
-
-@contextlib.contextmanager
-def private_tempdir() -> Iterator[Optional[Path]]:
-    """Every temporary of this command (choreo's, ffmpeg's, a helper process's) in one folder of this
-    process, ``$TMPDIR/choreo-<pid>-<token>``, removed at the end; the folders of runs that were killed
-    are swept at the start."""
-    base = Path(tempfile.gettempdir())
-    sweep_stale(base)
-    try:
-        folder = base / f"choreo-{os.getpid()}-{_token()}"
-        folder.mkdir(mode=0o700)
-    except OSError:
-        yield None  # TMPDIR is not writable: the commands say so where they need it
-        return
-    saved_tempdir, saved_env = tempfile.tempdir, os.environ.get("TMPDIR")
-    tempfile.tempdir = str(folder)
-    os.environ["TMPDIR"] = str(folder)
-    try:
-        yield folder
-    finally:
-        tempfile.tempdir = saved_tempdir
-        if saved_env is None:
-            os.environ.pop("TMPDIR", None)
-        else:
-            os.environ["TMPDIR"] = saved_env
-        shutil.rmtree(folder, ignore_errors=True)

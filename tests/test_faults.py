@@ -167,6 +167,49 @@ def test_resume_keeps_a_set_another_run_completed(tmp_path):
     assert (tmp_path / "d.npy").read_text() == "theirs"
 
 
+_RACE_HELPER = textwrap.dedent("""
+    import os, sys, time
+    from pathlib import Path
+    from choreo import outputs
+    folder, who = Path(sys.argv[1]), sys.argv[2]
+    if sys.argv[3] == "unlocked":
+        import contextlib
+        outputs._folders_locked = lambda finals: contextlib.nullcontext()
+    def slow(call):
+        def slowly(*args, **kwargs):
+            result = call(*args, **kwargs)
+            time.sleep(0.15)  # A places each file slowly: B's whole commit comes in between
+            return result
+        return slowly
+    if who == "A":
+        os.link, os.replace = slow(os.link), slow(os.replace)
+    with outputs.OutputSet(resume=True) as out:  # generate --skip-existing
+        for name in ("d.npy", "d.json", "d.mp4"):
+            out.file(folder / name).write_text(who)
+        while not (folder.parent / "go").exists():
+            time.sleep(0.005)
+        time.sleep(0.1 if who == "B" else 0)
+        out.commit()
+""")
+
+
+def _race_two_resumed_sets(folder, mode):
+    env = {**os.environ, "PYTHONPATH": str(REPO)}
+    procs = [subprocess.Popen([sys.executable, "-c", _RACE_HELPER, str(folder), who, mode], env=env) for who in "AB"]
+    time.sleep(1.5)  # both staged and waiting
+    (folder.parent / "go").write_text("")
+    assert [p.wait(30) for p in procs] == [0, 0]
+    return {(folder / n).read_text() for n in ("d.npy", "d.json", "d.mp4")}
+
+
+def test_two_skip_existing_runs_committing_at_once_never_mix_their_sets(tmp_path):
+    folder = tmp_path / "out"
+    folder.mkdir()
+    written = _race_two_resumed_sets(folder, "locked")
+    assert len(written) == 1, f"one set made of both runs' files: {written}"  # one run's whole set, the other's kept out
+    assert sorted(p.name for p in folder.iterdir()) == ["d.json", "d.mp4", "d.npy"]
+
+
 def test_the_sweep_removes_only_dead_processes_temporaries(tmp_path):
     dead = subprocess.Popen([sys.executable, "-c", "pass"])
     dead.wait()
@@ -178,6 +221,29 @@ def test_the_sweep_removes_only_dead_processes_temporaries(tmp_path):
     removed = sweep_stale(tmp_path, again=True)
     assert sorted(p.name for p in removed) == sorted(names[:2])
     assert sorted(p.name for p in tmp_path.iterdir()) == sorted(names[2:])
+
+
+def test_the_sweep_removes_older_versions_pidless_temporaries_once_untouched(tmp_path):
+    from choreo.temporaries import LEGACY_QUIET_SECONDS
+
+    legacy_files = [".song.locking.k3x_9q2a.part.mp4", ".song.locking.a1b2c3d4.part.npy"]
+    legacy_folders = [".song.locking-csv.zz81ab_c.part", ".song.locking-csv.q1w2e3r4.old", "choreo-parts-ab12cd_e",
+                      "choreo-soundtrack-x9y8z7w6", "choreo-pose-abcdefgh"]
+    users = [".notes.20241201.old", "notes.abcdefgh.part", ".song.abcdefgh.old"]  # a date; not hidden; a file
+    for name in legacy_files + users:
+        (tmp_path / name).write_text("x")
+    for name in legacy_folders:
+        (tmp_path / name).mkdir()
+        (tmp_path / name / "part0.mp4").write_text("x")
+    fresh = tmp_path / ".song.waltz.m4n5b6v7.part.mp4"  # as old a naming, but written to a moment ago
+    fresh.write_text("x")
+    old = time.time() - LEGACY_QUIET_SECONDS - 60
+    for path in tmp_path.rglob("*"):
+        if path != fresh:
+            os.utime(path, (old, old))
+    removed = sweep_stale(tmp_path, again=True)
+    assert sorted(p.name for p in removed) == sorted(legacy_files + legacy_folders)
+    assert sorted(p.name for p in tmp_path.iterdir()) == sorted(users + [fresh.name])
 
 
 def test_temp_names_fit_a_file_name_and_keep_the_suffix():

@@ -17,6 +17,7 @@ import numpy as np
 
 from ..errors import OutputError
 from ..media import usable_cores
+from ..temporaries import TemporaryFolder
 from .draw import PathLike, Progress
 from .ffmpeg import ffmpeg_command, last_error, song_offset_args
 from .soundtrack import Soundtrack, _aac, probe_audio
@@ -255,7 +256,7 @@ def _encode_parts(make, out_file: Path, size, fps, total, x264, crf, music, musi
     bounds = part_bounds(total, workers)
     n_parts = len(bounds) - 1
     with contextlib.ExitStack() as stack:
-        folder = Path(stack.enter_context(tempfile.TemporaryDirectory(prefix="choreo-parts-")))
+        folder = Path(stack.enter_context(TemporaryFolder("parts")))
         if music is not None and not isinstance(music, Soundtrack):
             music = stack.enter_context(Soundtrack(music, music_offset, seconds=total / fps))
         files = [folder / f"part{k}.mp4" for k in range(n_parts)]

@@ -11,6 +11,7 @@ from typing import Optional
 
 from ..errors import AudioError
 from ..media import streams
+from ..temporaries import TemporaryFolder
 from .draw import PathLike
 from .ffmpeg import ffmpeg_command, last_error, song_offset_args
 
@@ -51,7 +52,7 @@ class Soundtrack:
     def __init__(self, music: PathLike, offset: float = 0.0, seconds: Optional[float] = None):
         self.music, self.offset = Path(music), float(offset)
         aac = _aac(probe_audio(self.music))  # not a song: AudioError now, before anything is made
-        self._dir = tempfile.TemporaryDirectory(prefix="choreo-soundtrack-")
+        self._dir = TemporaryFolder("soundtrack")
         self.path = Path(self._dir.name) / "soundtrack.m4a"
         self._errors = tempfile.TemporaryFile(dir=self._dir.name)
         seek, delay = song_offset_args(self.offset)
