@@ -372,6 +372,29 @@ def trial_full_disk() -> Optional[Outcome]:
     return o
 
 
+def trial_full_tmpdir() -> Optional[Outcome]:
+    """TMPDIR on a disk that is full (a 300-KB tmpfs): render fails in one line that says the temporary
+    folder is full and which it is (it said only "ffmpeg failed (exit code 228)"); nothing is left."""
+    o = Outcome()
+    with small_disk("300k") as disk:
+        if disk is None:
+            return None
+        with Sandbox() as box:
+            write_dance(box.work / "d.npy", 900)
+            env_tmp = disk / "tmp"
+            env_tmp.mkdir()
+            code, _, err = run(["render", "d.npy", "-o", "v.mp4", "--no-music"], box.work, env_tmp)
+            o.tracebacks += tracebacks(err)
+            if code != 1 or "temporary folder" not in err or str(env_tmp) not in err.replace("\n", ""):
+                o.failures.append(f"render with a full TMPDIR: exit {code}, {err.strip()[-300:]!r}")
+            if ".stage" in err or "v.mp4" not in err:
+                o.failures.append(f"the message names a staged file, not v.mp4: {err.strip()[-300:]!r}")
+            if (box.work / "v.mp4").exists():
+                o.lost.append("v.mp4 written although the render failed")
+            o.strays += strays(box.work, env_tmp)
+    return o
+
+
 # ------------------------------------------------------------------------------------------- caches
 
 
@@ -443,6 +466,7 @@ def classes(n: int) -> dict[str, Callable[[], list]]:
         "hostile inputs (9 kinds + batch)": lambda: [trial_hostile() for _ in range(n)],
         "escapes in a file name": lambda: [trial_escape() for _ in range(n)],
         "full disk (1-MB tmpfs, root)": lambda: [trial_full_disk() for _ in range(n)],
+        "full TMPDIR (300-KB tmpfs, root)": lambda: [trial_full_tmpdir() for _ in range(n)],
         "corrupt caches (4 kinds + .task)": lambda: [trial_corrupt_cache() for _ in range(n)],
     }
 

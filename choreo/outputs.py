@@ -28,7 +28,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable, Iterator, Optional, Sequence
 
-from .errors import OutputError
+from .errors import ChoreoError, OutputError
 from .temporaries import NAME_MAX, private_tempdir, process_alive, sweep_stale, temp_name
 from .temporaries import remove as _remove
 from .temporaries import token as _token
@@ -396,7 +396,16 @@ class OutputSet:
         return self
 
     def __exit__(self, kind, exc, tb) -> None:
+        stages = list(self._stages.values())
         self.discard()
+        if isinstance(exc, ChoreoError):  # a writer's message names its staged file: name the output instead
+            text = original = str(exc)
+            for entry in sorted(self._entries, key=lambda e: -len(str(e.staged))):
+                text = text.replace(str(entry.staged), str(entry.final))
+            for stage in stages:
+                text = text.replace(str(stage), str(stage.parent))
+            if text != original:
+                raise type(exc)(text) from None
         if isinstance(exc, OSError) and not isinstance(exc, _Conflict):  # writing a staged output failed
             from .messages import os_error_sentence
 

@@ -81,6 +81,28 @@ def test_a_full_disk_fails_in_one_line_and_keeps_the_old_output(bench):
     _clean(outcome)
 
 
+def test_a_full_tmpdir_says_which_folder_is_full(bench):
+    if os.geteuid() != 0:
+        pytest.skip("a full TMPDIR is a 300-KB tmpfs, which only root can mount")
+    outcome = bench.trial_full_tmpdir()
+    if outcome is None:
+        pytest.skip("tmpfs cannot be mounted here")
+    _clean(outcome)
+
+
+def test_ffmpeg_exit_codes_are_said_in_words(tmp_path, monkeypatch):
+    import tempfile
+
+    from choreo.video.ffmpeg import last_error
+
+    monkeypatch.setattr(tempfile, "tempdir", str(tmp_path))
+    with tempfile.TemporaryFile() as errors:  # a full TMPDIR swallowed ffmpeg's message: nothing in it
+        assert last_error(errors, 228, [tmp_path]).startswith(f"exit code 228: no space left on the disk of the temporary folder {tmp_path}")
+        assert last_error(errors, 1) == "exit code 1"
+        errors.write(b"[out#0/mp4 @ 0x55ec35fac5c0] Error closing file: No space left on device\n")
+        assert last_error(errors, 228, [tmp_path]).startswith(f"Error closing file: no space left on the disk of the temporary folder {tmp_path}")
+
+
 def test_corrupt_cache_entries_are_removed_and_made_again(bench):
     _clean(bench.trial_corrupt_cache())
 

@@ -192,8 +192,8 @@ def _converter(colour: str, i420: bool) -> Callable[[np.ndarray], object]:
     return lambda frame: cv2.cvtColor(frame, cv2.COLOR_BGR2YUV_I420).data
 
 
-def _ffmpeg_failed(name: str, errors, code: int) -> OutputError:
-    return OutputError(f"{name}: ffmpeg failed ({last_error(errors, code)})")
+def _ffmpeg_failed(name: str, errors, code: int, cmd: list) -> OutputError:
+    return OutputError(f"{name}: ffmpeg failed ({last_error(errors, code, [Path(cmd[-1]).parent])})")
 
 
 class _Encoder:
@@ -224,7 +224,7 @@ class _Encoder:
                 raise
             code = proc.wait()
             if code != 0:
-                raise _ffmpeg_failed(self.name, errors, code)
+                raise _ffmpeg_failed(self.name, errors, code, self.cmd)
 
     def kill(self) -> None:
         self.killed = True
@@ -322,4 +322,4 @@ def _encode_parts(make, out_file: Path, size, fps, total, x264, crf, music, musi
         with tempfile.TemporaryFile() as errors:
             code = subprocess.run(cmd, stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=errors).returncode
             if code != 0:
-                raise _ffmpeg_failed(name, errors, code)
+                raise _ffmpeg_failed(name, errors, code, cmd)

@@ -71,7 +71,7 @@ class Soundtrack:
                 raise AudioError(f"{self.music}: the soundtrack was closed")
             code = self._proc.wait()
             if code != 0:
-                raise AudioError(f"{self.music}: cannot encode the soundtrack ({last_error(self._errors, code)})")
+                raise AudioError(f"{self.music}: cannot encode the soundtrack ({last_error(self._errors, code, [self._dir.path])})")
             self._done = self.path
         return self._done
 
