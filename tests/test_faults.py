@@ -368,6 +368,59 @@ def test_a_truncated_ogg_is_reported(tmp_path):
         load_audio(tmp_path / "cut.ogg")
 
 
+def _humanoid_bvh(path, value="0", frames=40):
+    """A small humanoid BVH (the joint names choreo maps), every motion value ``value``."""
+    def chain(names, offsets):
+        head, tail = [], []
+        for name, off in zip(names, offsets):
+            head += [f"JOINT {name}", "{", f"OFFSET {off}", "CHANNELS 3 Zrotation Xrotation Yrotation"]
+            tail.append("}")
+        return head + ["End Site", "{", "OFFSET 0 -5 0", "}"] + tail
+    lines = ["HIERARCHY", "ROOT Hips", "{", "OFFSET 0 0 0", "CHANNELS 6 Xposition Yposition Zposition Zrotation Xrotation Yrotation"]
+    for side, x in (("Left", 10), ("Right", -10)):
+        lines += chain([f"{side}UpLeg", f"{side}Leg", f"{side}Foot"], [f"{x} 0 0", "0 -40 0", "0 -40 0"])
+    lines += ["JOINT Spine", "{", "OFFSET 0 20 0", "CHANNELS 3 Zrotation Xrotation Yrotation",
+              "JOINT Neck", "{", "OFFSET 0 30 0", "CHANNELS 3 Zrotation Xrotation Yrotation"]
+    lines += chain(["Head"], ["0 10 0"])
+    for side, x in (("Left", 15), ("Right", -15)):
+        lines += chain([f"{side}Arm", f"{side}ForeArm", f"{side}Hand"], [f"{x} 0 0", f"{x * 2} 0 0", f"{x * 2} 0 0"])
+    lines += ["}", "}", "}", "MOTION", f"Frames: {frames}", "Frame Time: 0.033333"]
+    channels = 6 + 3 * (3 + 3 + 1 + 1 + 1 + 3 + 3)
+    lines += [" ".join([str(value)] * channels)] * frames
+    path.write_text("\n".join(lines) + "\n")
+    return path
+
+
+@pytest.mark.parametrize("value, message", [
+    ("1e308", "coordinates up to 1e\\+306, out of range for a dancer"),  # was "no frame has both the neck and the hips"
+    ("1e200", "out of range for a dancer"),
+    ("inf", "line 105: not a finite number: 'inf'"),  # was "every coordinate is NaN or infinite"
+    ("nan", "line 105: not a finite number: 'nan'"),
+])
+def test_a_bvh_of_huge_or_infinite_values_says_so(tmp_path, value, message):
+    from choreo.errors import MotionError
+    from choreo.motion_io import read_motion
+
+    assert read_motion(_humanoid_bvh(tmp_path / "ok.bvh", "0")).poses.shape[1:] == (21, 2)
+    with pytest.raises(MotionError, match=message):
+        read_motion(_humanoid_bvh(tmp_path / "bad.bvh", value))
+
+
+def test_infinite_coordinates_are_not_called_nan(tmp_path):
+    from choreo.errors import MotionError
+    from choreo.motion_io import read_motion
+
+    poses = np.random.default_rng(0).random((60, 21, 2)).astype(np.float32)
+    poses[3, 4, 0] = np.inf
+    np.save(tmp_path / "inf.npy", poses)
+    with pytest.raises(MotionError, match="1 coordinate is infinite"):
+        read_motion(tmp_path / "inf.npy", layout="choreo21")
+    poses[:] = np.nan
+    np.save(tmp_path / "nan.npy", poses)
+    with pytest.raises(MotionError, match="every coordinate is NaN \\(missing\\)"):
+        read_motion(tmp_path / "nan.npy", layout="choreo21")
+
+
 def test_every_oserror_is_a_plain_sentence_naming_the_file():
     import errno
 

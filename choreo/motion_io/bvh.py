@@ -166,6 +166,10 @@ def parse_bvh(path: PathLike) -> tuple[list[BvhJoint], np.ndarray, float]:
                 bad = next(w for w in words if not _is_float(w))
                 raise err(n, f"not a number: {bad!r}") from None
     motion = motion.reshape(n_frames, n_channels)
+    if not np.isfinite(motion).all():  # "inf" and "nan" are numbers to float(): not to a BVH
+        row = int(np.flatnonzero(~np.isfinite(motion).all(axis=1))[0])
+        bad = next(w for w in rows[row][1].split() if not np.isfinite(float(w)))
+        raise err(rows[row][0], f"not a finite number: {bad!r}")
     return joints, motion, frame_time
 
 
@@ -315,7 +319,11 @@ def _read_bvh(path: Path, fps: Optional[float]) -> Motion:
     if len(motion) == 0:
         raise MotionError(f"{path}: the BVH has no frames")
     names = bvh_joint_map(joints)
-    positions = bvh_forward_kinematics(joints, motion) * _bvh_unit_scale(joints, names)
+    with np.errstate(over="ignore", invalid="ignore"):  # overflow is checked just below, in words
+        positions = bvh_forward_kinematics(joints, motion) * _bvh_unit_scale(joints, names)
+    if not np.isfinite(positions).all():
+        raise MotionError(f"{path}: motion values out of range (up to {np.abs(motion).max():.3g}): the joint positions "
+                          "overflow (a corrupt file?)")
     vocab = sorted(names, key=lambda n: names[n])
     kp = positions[:, [names[n] for n in vocab]]
     clip_fps = fps or 1.0 / frame_time

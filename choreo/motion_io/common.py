@@ -24,6 +24,7 @@ MOTION_SUFFIX = ".motion.npz"
 MOTION_FORMAT_VERSION = 1
 MAX_GAP_SECONDS = 0.5  # gaps up to this long are interpolated linearly
 MAX_MISSING_FRACTION = 0.5  # a clip with more frames than this lacking core joints is rejected
+MAX_COORDINATE = 1e6  # metres or pixels: real clips stay below 1e4 (the coach clips: 1490 px); beyond, corrupt
 LAYOUT_NAMES = ("choreo21", "body25", "coco17", "coco18", "mpi15")
 _COUNT_TO_LAYOUT = {21: "choreo21", 25: "body25", 17: "coco17", 18: "coco18", 15: "mpi15"}
 
@@ -72,8 +73,15 @@ def _finish(
         raise MotionError(f"{path}: expected keypoints of shape (T, J, 2|3), got {kp.shape}")
     if len(kp) == 0:
         raise MotionError(f"{path}: the clip has no frames")
+    infinite = int(np.isinf(kp).sum())
+    if infinite:  # NaN is a missing point; an infinity is no point at all
+        raise MotionError(f"{path}: {infinite:,} coordinate{'s are' if infinite > 1 else ' is'} infinite (a corrupt file?)")
     if not np.isfinite(kp).any():
-        raise MotionError(f"{path}: every coordinate is NaN or infinite: no pose to read")
+        raise MotionError(f"{path}: every coordinate is NaN (missing): no pose to read")
+    largest = float(np.nanmax(np.abs(kp)))
+    if largest > MAX_COORDINATE:
+        raise MotionError(f"{path}: coordinates up to {largest:.3g}, out of range for a dancer (more than {MAX_COORDINATE:.0e} "
+                          "metres or pixels: a corrupt file?)")
     if not np.isfinite(fps) or fps <= 0:
         raise MotionError(f"{path}: invalid frame rate {fps} (pass --fps)")
     try:
