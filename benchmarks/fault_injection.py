@@ -234,6 +234,39 @@ def trial_sigkill(delay: float) -> Outcome:
     return o
 
 
+_SLOW_EXIT = ("import atexit, sys, time; atexit.register(time.sleep, 20); sys.argv[0] = 'choreo'; "
+              "from choreo.cli import app; app(prog_name='choreo')")
+
+
+def trial_signal_while_exiting(sig: int) -> Outcome:
+    """A signal after the command said what it wrote, while Python exits (an atexit callback as slow as
+    torch's can be): one line and the end by the signal, no traceback; the output is whole."""
+    o = Outcome()
+    with Sandbox() as box:
+        write_dance(box.work / "d.npy", 60)
+        proc = subprocess.Popen([sys.executable, "-c", _SLOW_EXIT, "export", "d.npy", "--format", "csv", "-o", "out"],
+                                cwd=box.work, env=_env(box.tmp), stdin=subprocess.DEVNULL, stdout=subprocess.PIPE,
+                                stderr=subprocess.PIPE, text=True, errors="replace")
+        written = proc.stdout.readline().strip()  # the path, printed once the export is in place
+        time.sleep(0.5)  # the command is over: the interpreter is in its atexit callbacks
+        proc.send_signal(sig)
+        try:
+            _, err = proc.communicate(timeout=15)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            _, err = proc.communicate()
+            o.failures.append(f"{signal.Signals(sig).name} while exiting: still running after 15 s")
+        o.tracebacks += tracebacks(err)
+        if "while exiting" not in err:
+            o.failures.append(f"{signal.Signals(sig).name} while exiting: said {err.strip()[-200:]!r}")
+        if proc.returncode not in (-sig, 128 + sig):
+            o.failures.append(f"{signal.Signals(sig).name} while exiting: exit code {proc.returncode}")
+        if not written.endswith("d-csv") or not (box.work / "out" / "d-csv" / "d.csv").is_file():
+            o.lost.append(f"the export said {written!r}")
+        o.strays += strays(box.work, box.tmp)
+    return o
+
+
 # ----------------------------------------------------------------------------------- hostile inputs
 
 
@@ -462,6 +495,7 @@ def classes(n: int) -> dict[str, Callable[[], list]]:
         "race: two exports, one folder": lambda: [trial_race("export") for _ in range(n)],
         "race: two batches, same dances": lambda: [trial_skip_existing_race() for _ in range(n)],
         "signal mid-render (INT/TERM/HUP)": lambda: [trial_signal(sigs[k % 3], delays[k % len(delays)]) for k in range(n)],
+        "signal while exiting (INT/TERM/HUP)": lambda: [trial_signal_while_exiting(sigs[k % 3]) for k in range(n)],
         "SIGKILL mid-render, then a run": lambda: [trial_sigkill(delays[k % len(delays)]) for k in range(n)],
         "hostile inputs (9 kinds + batch)": lambda: [trial_hostile() for _ in range(n)],
         "escapes in a file name": lambda: [trial_escape() for _ in range(n)],

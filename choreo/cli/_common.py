@@ -99,7 +99,40 @@ class _Group(_PlainHelp, TyperGroup):
             return super().invoke(ctx)
 
 
-app = typer.Typer(
+def _signal_while_exiting(signum, frame) -> None:
+    """Ctrl-C, SIGTERM or SIGHUP once the command is over, while Python and its libraries shut down (torch's
+    and multiprocessing's atexit work): one line, then the end by that signal, instead of a KeyboardInterrupt
+    traceback from an atexit callback, or a silent death."""
+    import sys
+
+    with contextlib.suppress(Exception):
+        sys.stdout.flush()
+    with contextlib.suppress(Exception):
+        sys.stderr.write(f"choreo: {_SIGNAL_WORDS.get(signum, 'terminated')} while exiting; the command had "
+                         "already finished (what it said it wrote is whole)\n")
+        sys.stderr.flush()
+    with contextlib.suppress(OSError, ValueError):
+        signal.signal(signum, signal.SIG_DFL)
+        os.kill(os.getpid(), signum)
+    os._exit(128 + signum)
+
+
+class _App(typer.Typer):
+    """The ``choreo`` program (``app()``, as its console script and ``python -m choreo.cli`` call it): once
+    the command is over, an ending signal during the interpreter's exit is :func:`_signal_while_exiting`.
+    (A test's CliRunner runs the command, not this, and keeps its process's handlers.)"""
+
+    def __call__(self, *args, **kwargs):
+        try:
+            return super().__call__(*args, **kwargs)
+        finally:
+            if threading.current_thread() is threading.main_thread():
+                for sig in _ENDING_SIGNALS:
+                    if signal.getsignal(sig) is not signal.SIG_IGN:
+                        signal.signal(sig, _signal_while_exiting)
+
+
+app = _App(
     cls=_Group,
     name="choreo",
     help="Music-to-dance choreography: give it a song and a dance style, get a new 2D skeleton dance.\n\n"
