@@ -92,3 +92,31 @@ def check_frames(n_frames: int, where: object = None, error: type = MotionError,
         raise error(f"{prefix}would be {n_frames:,} frames at 30 fps ({n_frames / 108000:,.1f} hours), more than the "
                     f"{max_frames:,} a clip may have (is its frame rate right?)")
     return n_frames
+
+
+def file_version(path: "str | os.PathLike") -> Optional[tuple]:
+    """What says "the same bytes" without reading them: (device, inode, size, mtime in ns); None if the
+    file cannot be looked at. A file truncated, rewritten or replaced meanwhile has another version."""
+    try:
+        st = os.stat(path)
+    except OSError:
+        return None
+    return (st.st_dev, st.st_ino, st.st_size, st.st_mtime_ns)
+
+
+def check_unchanged(path: "str | os.PathLike", version: Optional[tuple], error: type = ChoreoError,
+                    what: str = "read") -> None:
+    """Refuse, in one line, an input whose :func:`file_version` is no longer ``version`` (it changed while
+    it was being read: a song still being downloaded or cut, a clip being rewritten)."""
+    if version is None:
+        return
+    now = file_version(path)
+    if now == version:
+        return
+    if now is None:
+        change = "it is gone"
+    elif now[2] != version[2]:
+        change = f"{_mb(version[2])} when the reading began, {_mb(now[2])} now"
+    else:
+        change = "it was rewritten"
+    raise error(f"{path}: changed while it was {what} ({change}); run again once the file is complete")

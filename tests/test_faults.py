@@ -426,6 +426,52 @@ def test_infinite_coordinates_are_not_called_nan(tmp_path):
         read_motion(tmp_path / "nan.npy", layout="choreo21")
 
 
+def _tone(path, seconds=4.0, sr=22050):
+    import soundfile as sf
+
+    t = np.arange(int(sr * seconds)) / sr
+    sf.write(path, (0.3 * np.sin(2 * np.pi * 440 * t)).astype(np.float32), sr)
+    return path
+
+
+def test_a_song_cut_while_it_is_decoded_is_refused(tmp_path, monkeypatch):
+    from choreo.audio import decode
+    from choreo.errors import AudioError
+
+    song = _tone(tmp_path / "song.wav")
+    real = decode._read_soundfile
+
+    def read_then_cut(path, sr):
+        result = real(path, sr)
+        with open(path, "r+b") as f:  # another program cuts the file while choreo is still reading it
+            f.truncate(path.stat().st_size // 3)
+        return result
+
+    monkeypatch.setattr(decode, "_read_soundfile", read_then_cut)
+    with pytest.raises(AudioError, match="song.wav: changed while it was read .*run again once the file is complete"):
+        decode.load_audio(song)
+
+
+def test_a_soundtrack_of_another_version_of_the_song_is_refused(tmp_path):
+    from choreo.errors import AudioError
+    from choreo.inputs import file_version
+    from choreo.video import Soundtrack
+
+    song = _tone(tmp_path / "song.wav")
+    with Soundtrack(song) as track:  # the song as generate's music read it: the same file, so it is used
+        track.expect(file_version(song))
+        assert track.wait().is_file()
+    read_as = file_version(song)
+    _tone(song, seconds=1.0)  # cut after its music was read, before its sound was encoded
+    with Soundtrack(song) as track, pytest.raises(AudioError, match="changed while it was read"):
+        track.expect(read_as)
+        track.wait()
+    with Soundtrack(song) as track, pytest.raises(AudioError, match="changed while it was read"):
+        with open(song, "ab") as f:  # grows while ffmpeg encodes it
+            f.write(b"\0" * 4096)
+        track.wait()
+
+
 def test_every_oserror_is_a_plain_sentence_naming_the_file():
     import errno
 

@@ -314,6 +314,9 @@ def load_audio(path: str | os.PathLike, sr: int = SAMPLE_RATE) -> np.ndarray:
     from ..inputs import check_file
 
     check_file(path, AudioError, what="song")  # a FIFO or /dev/zero is refused before it is opened (it would hang)
+    from ..inputs import check_unchanged, file_version
+
+    version = file_version(path)  # a song cut or rewritten while it is decoded is refused, not half-danced
     try:
         size = path.stat().st_size
         with open(path, "rb"):
@@ -343,6 +346,7 @@ def load_audio(path: str | os.PathLike, sr: int = SAMPLE_RATE) -> np.ndarray:
             reason = getattr(exc, "reason", str(exc))
             what = "not an audio file" if attempts == [f"libsndfile: {UNRECOGNISED}"] else "not a readable audio file"
             raise AudioError(f"{path}: {what} ({'; '.join(attempts)}; ffmpeg: {reason})") from None
+    check_unchanged(path, version, AudioError)
     audio, frames_in, sr_in = result
     if frames_for_duration(frames_in, sr_in) < 1 or frames_in * FPS < sr_in:
         raise AudioError(

@@ -402,7 +402,10 @@ def add_harmony(music: MusicFeatures, audio: np.ndarray, sr: int = SAMPLE_RATE,
 def extract_music(path: str | os.PathLike, progress: Optional[ProgressCallback] = None, harmony: bool = True) -> MusicFeatures:
     """:func:`load_audio` + :func:`music_features`: the features of an audio file (AudioError if unusable).
     ``harmony=False``: without the chroma and pitch channels (see :func:`music_features`)."""
+    from ..inputs import check_unchanged, file_version
+
     path = Path(path)
+    version = file_version(path)
     audio = load_audio(path)
     try:
         from . import numba_cache
@@ -417,4 +420,6 @@ def extract_music(path: str | os.PathLike, progress: Optional[ProgressCallback] 
         music.source_sha256 = sha256_file(path)
     except OSError:
         pass
+    check_unchanged(path, version, AudioError)  # the features, the sha256 and a soundtrack: of one version
+    music.source_version = version
     return music

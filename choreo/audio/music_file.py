@@ -49,6 +49,7 @@ class MusicFeatures:
     source: Optional[str] = None  # the song file the features came from (absolute path), when known
     source_sha256: Optional[str] = None  # that file's sha256 when it was read
     harmony: bool = True  # False: read without the chroma and pitch channels (they are 0; see add_harmony)
+    source_version: Optional[tuple] = None  # choreo.inputs.file_version of the song as read (not saved)
 
     def source_song(self) -> tuple[Optional[Path], str]:
         """The song these features came from, if it is still there unchanged -> (path, "") ; else

@@ -354,6 +354,8 @@ def _one_dance(api, bar, task, where, song, music, spec, npy, mp4, png, loaded, 
             console.print(f"[yellow]warning:[/] {escape(npy.name)} stands still for {still:.0%} of the song "
                           "(try another --seed, a higher --spread, or another model)")
         if mp4 is not None:
+            if soundtrack is not None:  # its sound and its music from one version of the song, or an error
+                soundtrack.expect(getattr(music, "source_version", None))
             soundtrack = soundtrack or song
             if song.name.endswith(api.MUSIC_SUFFIX):
                 soundtrack, why = music.source_song() if hasattr(music, "source_song") else (None, "")

@@ -51,6 +51,10 @@ class Soundtrack:
 
     def __init__(self, music: PathLike, offset: float = 0.0, seconds: Optional[float] = None):
         self.music, self.offset = Path(music), float(offset)
+        from ..inputs import file_version
+
+        self.version = file_version(self.music)  # the song as this track encodes it (checked in wait())
+        self._expected: Optional[tuple] = None
         aac = _aac(probe_audio(self.music))  # not a song: AudioError now, before anything is made
         self._dir = TemporaryFolder("soundtrack")
         self.path = Path(self._dir.name) / "soundtrack.m4a"
@@ -72,8 +76,19 @@ class Soundtrack:
             code = self._proc.wait()
             if code != 0:
                 raise AudioError(f"{self.music}: cannot encode the soundtrack ({last_error(self._errors, code, [self._dir.path])})")
+            from ..inputs import check_unchanged
+
+            check_unchanged(self.music, self.version, AudioError)  # cut or rewritten while ffmpeg read it
+            if self._expected is not None and self._expected != self.version:
+                raise AudioError(f"{self.music}: changed while it was read (its music was read from one version of the "
+                                 "file, its sound from another); run again once the file is complete")
             self._done = self.path
         return self._done
+
+    def expect(self, version: Optional[tuple]) -> None:
+        """The :func:`~choreo.inputs.file_version` the song had when its music was read: the track must be of
+        the same file (a song cut between the two reads gave a 600-s video with 11 s of sound)."""
+        self._expected = version
 
     def close(self) -> None:
         if self._proc is not None and self._proc.poll() is None:
