@@ -349,6 +349,18 @@ def test_special_files_are_refused_before_they_are_opened(tmp_path):
         check_file(tmp_path)
 
 
+def test_a_fifo_or_device_named_like_a_video_is_refused_not_opened(tmp_path):
+    os.mkfifo(tmp_path / "pipe.mp4")
+    (tmp_path / "zero.mp4").symlink_to("/dev/zero")
+    code = ("import sys\nfrom choreo.motion_io import read_motion\nfor f in sys.argv[1:]:\n"
+            "    try: read_motion(f)\n    except Exception as e: print(type(e).__name__, e)")
+    result = subprocess.run([sys.executable, "-c", code, str(tmp_path / "pipe.mp4"), str(tmp_path / "zero.mp4")],
+                            env={**os.environ, "PYTHONPATH": str(REPO)}, capture_output=True, text=True, timeout=60)
+    assert result.stdout.splitlines() == [  # it waited on the FIFO forever (fit-style, extract through the API)
+        f"MotionError {tmp_path / 'pipe.mp4'}: is a named pipe (FIFO), not a video; give a regular file",
+        f"MotionError {tmp_path / 'zero.mp4'}: is a device, not a video; give a regular file"]
+
+
 def test_a_fifo_song_is_refused_not_waited_for(tmp_path):
     from choreo.audio.decode import load_audio
     from choreo.errors import AudioError

@@ -138,6 +138,9 @@ def probe(path: os.PathLike | str) -> VideoInfo:
         raise MotionError(f"{path}: a folder, not a video")
     if path.suffix.lower() in IMAGE_SUFFIXES:
         raise MotionError(f"{path}: a still image, not a video (a dance needs moving frames)")
+    from ..inputs import check_file
+
+    check_file(path, MotionError, what="video")  # the input gate: a FIFO or device named .mp4 is never opened
     streams = _streams(path)
     if not streams.video and streams.audio_codec:
         raise MotionError(f"{path}: no video stream (sound only): a song, not a dance video")
