@@ -558,3 +558,23 @@ def test_an_empty_style_name_is_refused():
 
     result = CliRunner().invoke(app, ["fit-style", "nothing.npz", "--name", ""])
     assert result.exit_code == 1 and "--name is empty" in result.output
+    result = CliRunner().invoke(app, ["fit-style", "nothing.npz", "--name", "  "])
+    assert result.exit_code == 1 and "--name is empty" in result.output
+
+
+@pytest.mark.parametrize("args, said", [
+    (["extract", "", "-o", "x"], 'an argument is empty ("")'),  # it was the current folder: every clip under it
+    (["generate", "--render", "", "--style", "locking"], 'an argument is empty ("")'),
+    (["generate", "s.wav", "--style", "locking", "-o", ""], "-o is empty"),  # the current folder, silently
+    (["render", "d.npy", "--output=", "--no-music"], "--output is empty"),
+    (["generate", "s.wav", "--model", ""], "--model is empty"),
+])
+def test_an_empty_value_is_refused_not_replaced(tmp_path, monkeypatch, args, said):
+    from typer.testing import CliRunner
+
+    from choreo.cli import app
+
+    monkeypatch.chdir(tmp_path)
+    result = CliRunner().invoke(app, args)
+    assert result.exit_code == 1 and said in result.output and "Traceback" not in result.output
+    assert list(tmp_path.iterdir()) == []

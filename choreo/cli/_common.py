@@ -77,8 +77,24 @@ class _PlainHelp:
         return pieces
 
 
+def _refuse_empty(args: list, flags: frozenset = frozenset()) -> None:
+    """An empty value (``--name ""``, ``-o ""``, a song ``""``) is refused in one line: click makes an
+    empty path the current folder (``extract ""`` read every clip under it) and an empty name was quietly
+    replaced by a default; neither is what the user meant."""
+    for k, arg in enumerate(args):
+        if arg == "--":
+            return
+        if arg == "" or (arg.startswith("--") and arg.endswith("=")):
+            before = args[k - 1] if k else ""
+            option = arg[:-1] if arg else (before if before.startswith("-") and before not in flags else None)
+            what = f"{option} is empty" if option else 'an argument is empty ("")'
+            raise fail(f"{what}: give a value{', or leave ' + option + ' out' if option else ''}")
+
+
 class _Command(_PlainHelp, TyperCommand):
-    pass
+    def parse_args(self, ctx, args):
+        _refuse_empty(list(args), frozenset(o for p in self.params if getattr(p, "is_flag", False) for o in p.opts + p.secondary_opts))
+        return super().parse_args(ctx, args)
 
 
 class _Group(_PlainHelp, TyperGroup):
