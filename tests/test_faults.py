@@ -511,6 +511,22 @@ def test_the_console_strips_control_characters():
     assert "\x1b" not in text and "\x07" not in text and "[bold]x" in text
 
 
+def test_no_raw_warning_reaches_stderr_from_choreo_or_a_python_it_starts(monkeypatch, capfd):
+    import warnings
+
+    from choreo.cli._common import _no_raw_warnings
+
+    monkeypatch.delenv("CHOREO_DEBUG", raising=False)
+    monkeypatch.delenv("PYTHONWARNINGS", raising=False)
+    with _no_raw_warnings():
+        warnings.warn("overflow encountered in cast", RuntimeWarning)
+        np.array([1e300]).astype(np.float32)  # numpy's own RuntimeWarning
+        helper = subprocess.run([sys.executable, "-c", "import warnings; warnings.warn('from a helper')"],
+                                capture_output=True, text=True)  # a spawned helper or multiprocessing's tracker
+    assert helper.stderr == "" and "Warning" not in capfd.readouterr().err
+    assert "PYTHONWARNINGS" not in os.environ
+
+
 # ------------------------------------------------------------------------------------------ styles
 
 

@@ -142,6 +142,10 @@ class _App(typer.Typer):
         try:
             return super().__call__(*args, **kwargs)
         finally:
+            if not os.environ.get("CHOREO_DEBUG"):  # nor one while the interpreter shuts down (a ResourceWarning)
+                import warnings
+
+                warnings.simplefilter("ignore")
             if threading.current_thread() is threading.main_thread():
                 for sig in _ENDING_SIGNALS:
                     if signal.getsignal(sig) is not signal.SIG_IGN:
@@ -285,9 +289,17 @@ def _no_raw_warnings() -> Iterator[None]:
     if os.environ.get("CHOREO_DEBUG"):
         yield
         return
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        yield
+    saved = os.environ.get("PYTHONWARNINGS")
+    os.environ["PYTHONWARNINGS"] = "ignore"  # a Python started meanwhile (a spawned helper, multiprocessing's tracker)
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            yield
+    finally:
+        if saved is None:
+            os.environ.pop("PYTHONWARNINGS", None)
+        else:
+            os.environ["PYTHONWARNINGS"] = saved
 
 
 @contextlib.contextmanager
