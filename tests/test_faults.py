@@ -446,6 +446,23 @@ def _tone(path, seconds=4.0, sr=22050):
     return path
 
 
+def test_a_small_song_that_would_expand_to_hours_is_refused_at_once(tmp_path, monkeypatch):
+    import soundfile as sf
+
+    from choreo.audio import decode
+    from choreo.errors import AudioError
+
+    with sf.SoundFile(tmp_path / "silence.flac", "w", 8000, 1, format="FLAC", subtype="PCM_16") as f:
+        f.write(np.zeros(8000 * 60 * 11, np.int16))  # 11 minutes of digital silence in 15 KB
+    began = time.perf_counter()
+    with pytest.raises(AudioError, match=r"silence.flac: 15 KB for 11 minutes or more of sound \(23 bytes a second"):
+        decode.load_audio(tmp_path / "silence.flac")  # a 1-MB one of 2 hours took 1 GB and 113 s
+    assert time.perf_counter() - began < 10
+    monkeypatch.setattr(decode, "MAX_SONG_SECONDS", 3.0)
+    with pytest.raises(AudioError, match="longer than the 0 minutes a song may have"):
+        decode.load_audio(_tone(tmp_path / "tone.wav", seconds=4.0))
+
+
 def test_a_song_cut_while_it_is_decoded_is_refused(tmp_path, monkeypatch):
     from choreo.audio import decode
     from choreo.errors import AudioError

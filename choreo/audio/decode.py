@@ -30,6 +30,21 @@ SOUNDFILE_SUFFIXES = frozenset(
     {".wav", ".wave", ".flac", ".ogg", ".oga", ".mp3", ".aif", ".aiff", ".aifc", ".au", ".snd", ".caf", ".w64", ".rf64"}
 )
 _READ_BLOCK = 1 << 16  # frames per decoded block
+MAX_SONG_SECONDS = 3 * 3600.0  # as inputs.MAX_FRAMES: far above any song to dance to (2 hours took 1 GB)
+# A long "song" of fewer bytes than the lowest bitrate any real recording has (8 kb/s) is silence, or made to
+# expand: a 1-MB FLAC of digital silence decodes to 2 hours (1 GB and 2 minutes of work).
+MIN_BYTES_PER_SECOND, SPARSE_AFTER_SECONDS = 1000, 600.0
+
+
+def _check_length(path: Path, seconds: float, size: int) -> None:
+    """Refuse, while or before decoding, a song longer than the cap, or long and implausibly small."""
+    if seconds > MAX_SONG_SECONDS:
+        raise AudioError(f"{path}: {seconds / 60:,.0f} minutes or more of sound, longer than the "
+                         f"{MAX_SONG_SECONDS / 60:.0f} minutes a song may have (cut it into parts)")
+    if seconds > SPARSE_AFTER_SECONDS and size / seconds < MIN_BYTES_PER_SECOND:
+        amount = f"{size / 1e6:,.1f} MB" if size >= 1e6 else f"{size / 1e3:,.0f} KB"
+        raise AudioError(f"{path}: {amount} for {seconds / 60:,.0f} minutes or more of sound ({size / seconds:,.0f} "
+                         "bytes a second, less than any real recording): silence, or not a song")
 
 
 class _Resampler:
@@ -121,6 +136,9 @@ def _read_soundfile(path: Path, sr: int) -> tuple[np.ndarray, int, int]:
             if sr_in <= 0:
                 raise AudioError(f"{path}: invalid sample rate {sr_in} in the header (corrupt file)")
             _check_wav_header(path, handle)
+            size = path.stat().st_size
+            if declared > 0:
+                _check_length(path, declared / sr_in, size)
             resampler = _Resampler(sr_in, sr, declared)
             try:
                 # Not handle.blocks(): it pads a short read (a truncated file) with the previous block's samples.
@@ -131,6 +149,7 @@ def _read_soundfile(path: Path, sr: int) -> tuple[np.ndarray, int, int]:
                     if not np.isfinite(block).all():
                         raise AudioError(f"{path}: contains NaN or infinite samples (corrupt file)")
                     resampler.feed(block)
+                    _check_length(path, resampler.frames_in / sr_in, size)  # a header that understates it
             except sf.LibsndfileError as exc:
                 raise AudioError(f"{path}: corrupt or truncated ({_libsndfile_reason(exc)})") from None
     read = resampler.frames_in
@@ -231,6 +250,7 @@ def _read_ffmpeg(path: Path, sr: int) -> tuple[np.ndarray, int, int]:
         ) from None
     cmd = [exe, "-nostdin", "-hide_banner", "-v", "error", "-i", str(path), "-map", "0:a:0", "-vn", "-sn", "-dn",
            "-map_metadata", "-1", "-flags", "+bitexact", "-c:a", "pcm_f32le", "-f", "wav", "-"]
+    size = path.stat().st_size
     with tempfile.TemporaryFile() as errors:
         proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=errors, stdin=subprocess.DEVNULL)
         try:
@@ -250,6 +270,7 @@ def _read_ffmpeg(path: Path, sr: int) -> tuple[np.ndarray, int, int]:
                     if not np.isfinite(block).all():
                         raise AudioError(f"{path}: contains NaN or infinite samples (corrupt file)")
                     resampler.feed(block)
+                    _check_length(path, resampler.frames_in / sr_in, size)
         finally:
             proc.stdout.close()
             code = proc.wait()
