@@ -234,6 +234,27 @@ def trial_sigkill(delay: float) -> Outcome:
     return o
 
 
+def trial_signal_while_starting(sig: int, delay: float) -> Outcome:
+    """A signal while the program still imports its libraries: one line and the end by the signal, never a
+    KeyboardInterrupt traceback from inside numpy's import (on a busy machine start-up takes a second). The
+    first ~0.15 s on this machine are the interpreter's own start (site, runpy), before any of choreo runs:
+    a signal then is Python's, so the trials begin at 0.25 s."""
+    o = Outcome()
+    with Sandbox() as box:
+        write_dance(box.work / "d.npy", 60)
+        proc = choreo(["render", "d.npy", "-o", "v.mp4", "--no-music"], box.work, box.tmp)
+        time.sleep(delay)
+        proc.send_signal(sig)
+        _, err = proc.communicate(timeout=60)
+        o.tracebacks += tracebacks(err)
+        if proc.returncode not in (-sig, 128 + sig, 0):
+            o.failures.append(f"{signal.Signals(sig).name} at {delay} s of start-up: exit code {proc.returncode}")
+        if proc.returncode != 0 and len(err.strip().splitlines()) != 1:
+            o.failures.append(f"{signal.Signals(sig).name} at {delay} s of start-up: said {err.strip()[-300:]!r}")
+        o.strays += strays(box.work, box.tmp)
+    return o
+
+
 _SLOW_EXIT = ("import atexit, sys, time; atexit.register(time.sleep, 20); sys.argv[0] = 'choreo'; "
               "from choreo.cli import app; app(prog_name='choreo')")
 
@@ -495,6 +516,8 @@ def classes(n: int) -> dict[str, Callable[[], list]]:
         "race: two exports, one folder": lambda: [trial_race("export") for _ in range(n)],
         "race: two batches, same dances": lambda: [trial_skip_existing_race() for _ in range(n)],
         "signal mid-render (INT/TERM/HUP)": lambda: [trial_signal(sigs[k % 3], delays[k % len(delays)]) for k in range(n)],
+        "signal while starting (INT/TERM/HUP)": lambda: [trial_signal_while_starting(sigs[k % 3], 0.25 + 0.15 * (k % 4))
+                                                         for k in range(n)],
         "signal while exiting (INT/TERM/HUP)": lambda: [trial_signal_while_exiting(sigs[k % 3]) for k in range(n)],
         "SIGKILL mid-render, then a run": lambda: [trial_sigkill(delays[k % len(delays)]) for k in range(n)],
         "hostile inputs (9 kinds + batch)": lambda: [trial_hostile() for _ in range(n)],

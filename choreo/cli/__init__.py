@@ -6,7 +6,29 @@ Each submodule registers its commands on the shared typer ``app``.
 from __future__ import annotations
 
 import os
+import signal
+import sys
 from typing import Annotated
+
+
+def _signal_while_starting(signum, frame) -> None:
+    """Ctrl-C, SIGTERM or SIGHUP while the program is still importing its libraries (a second or more on a
+    busy machine): one line and the end by that signal, not a KeyboardInterrupt traceback from numpy's
+    import. The command's own handlers take over once it runs."""
+    with __import__("contextlib").suppress(Exception):
+        sys.stderr.write("choreo: interrupted while starting; nothing was written\n")
+        sys.stderr.flush()
+    signal.signal(signum, signal.SIG_DFL)
+    os.kill(os.getpid(), signum)
+    os._exit(128 + signum)
+
+
+# Only as the program (the `choreo` script, or `python -m choreo.cli`, whose argv[0] is "-m" meanwhile), never
+# when a test or a user's code imports the package.
+if sys.argv and (sys.argv[0] == "-m" or os.path.basename(sys.argv[0]) == "choreo"):
+    for _name in ("SIGINT", "SIGTERM", "SIGHUP"):
+        if hasattr(signal, _name) and signal.getsignal(getattr(signal, _name)) is not signal.SIG_IGN:
+            signal.signal(getattr(signal, _name), _signal_while_starting)
 
 # One thread per math-library pool (OpenMP, OpenBLAS, MKL, hence torch too), unless the environment says
 # otherwise: the commands spread their own work over the cores (the video's parts, ffmpeg, a second process
@@ -41,5 +63,7 @@ def main(
 
 # Registering the commands (the order of `choreo --help` is _common.COMMAND_ORDER, not this one).
 from . import extract, render, train, styles, models, generate, evaluate, export, live  # noqa: E402, F401, I001
+
+_REGISTERED = (extract, render, train, styles, models, generate, evaluate, export, live)
 
 __all__ = ["app"]
