@@ -506,6 +506,24 @@ def test_a_soundtrack_of_another_version_of_the_song_is_refused(tmp_path):
         track.wait()
 
 
+def test_a_truncated_video_is_measured_against_what_it_states_not_one_part(tmp_path):
+    import imageio_ffmpeg
+
+    from choreo.errors import MotionError
+    from choreo.pose.video import frames, probe
+
+    whole = tmp_path / "whole.mp4"
+    subprocess.run([imageio_ffmpeg.get_ffmpeg_exe(), "-v", "error", "-f", "lavfi", "-i", "testsrc=size=160x120:rate=30",
+                    "-t", "8", "-c:v", "libx264", "-g", "15", "-pix_fmt", "yuv420p", "-movflags", "+faststart", str(whole)],
+                   check=True)
+    cut = tmp_path / "cut.mp4"
+    cut.write_bytes(whole.read_bytes()[: whole.stat().st_size * 2 // 5])  # the header still says 8 s
+    info = probe(cut)
+    with pytest.raises(MotionError, match=r"cut.mp4: truncated or damaged video: it decodes to \d\.\d s of the 8.0 s it states"):
+        for _ in frames(info, 0, 4 * 30 + 15):  # the first worker's part, to 4.5 s (it said "of the 4.5 s it states")
+            pass
+
+
 def test_every_oserror_is_a_plain_sentence_naming_the_file():
     import errno
 

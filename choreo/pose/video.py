@@ -205,13 +205,14 @@ def frames(info: VideoInfo, first: int = 0, stop: Optional[int] = None, every: i
         reached = index / info.fps  # frames 0 .. index-1 were decoded: the video ran to here
     finally:
         cap.release()
-    expected = info.duration if info.duration else (info.n_frames / info.fps if info.n_frames else None)
-    if stop is not None:
+    stated = info.duration if info.duration else (info.n_frames / info.fps if info.n_frames else None)
+    expected = stated
+    if stop is not None:  # this read (a worker's part, or --end) ends there
         expected = min(expected, stop / info.fps) if expected else stop / info.fps
     if expected and reached < expected - max(TRUNCATED_SECONDS, 0.05 * expected):
-        raise MotionError(
-            f"{info.path}: truncated or damaged video: it decodes to {reached:.1f} s of the {expected:.1f} s it states"
-        )
+        # what the video states, not where this read was to stop (one worker's part: half of it)
+        of = f"the {stated:.1f} s it states" if stated else f"the {expected:.1f} s asked for"
+        raise MotionError(f"{info.path}: truncated or damaged video: it decodes to {reached:.1f} s of {of}")
 
 
 SOURCE_TAG = "choreo-source-sha256="
