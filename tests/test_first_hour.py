@@ -225,4 +225,4 @@ def test_a_dance_of_infinities_is_not_called_nan(no_torch, tmp_path):
     np.save(tmp_path / "inf.npy", np.full((30, 21, 2), np.inf, np.float32))
     for command in (["render", "inf.npy"], ["export", "inf.npy", "--format", "csv"]):
         r = no_torch(*command)
-        assert r.returncode == 1 and len(r.stderr.splitlines()) == 1 and "NaN or infinite" in r.stderr, r
+        assert r.returncode == 1 and len(r.stderr.splitlines()) == 1 and "infinite" in r.stderr, r  # render: "are infinite"
