@@ -291,6 +291,29 @@ def trial_signal_while_exiting(sig: int) -> Outcome:
 # ----------------------------------------------------------------------------------- hostile inputs
 
 
+def humanoid_bvh(path, value="0", frames=40):
+    """A small humanoid BVH (the joint names choreo maps), every motion value ``value``."""
+    def chain(names, offsets):
+        head, tail = [], []
+        for name, off in zip(names, offsets):
+            head += [f"JOINT {name}", "{", f"OFFSET {off}", "CHANNELS 3 Zrotation Xrotation Yrotation"]
+            tail.append("}")
+        return head + ["End Site", "{", "OFFSET 0 -5 0", "}"] + tail
+    lines = ["HIERARCHY", "ROOT Hips", "{", "OFFSET 0 0 0", "CHANNELS 6 Xposition Yposition Zposition Zrotation Xrotation Yrotation"]
+    for side, x in (("Left", 10), ("Right", -10)):
+        lines += chain([f"{side}UpLeg", f"{side}Leg", f"{side}Foot"], [f"{x} 0 0", "0 -40 0", "0 -40 0"])
+    lines += ["JOINT Spine", "{", "OFFSET 0 20 0", "CHANNELS 3 Zrotation Xrotation Yrotation",
+              "JOINT Neck", "{", "OFFSET 0 30 0", "CHANNELS 3 Zrotation Xrotation Yrotation"]
+    lines += chain(["Head"], ["0 10 0"])
+    for side, x in (("Left", 15), ("Right", -15)):
+        lines += chain([f"{side}Arm", f"{side}ForeArm", f"{side}Hand"], [f"{x} 0 0", f"{x * 2} 0 0", f"{x * 2} 0 0"])
+    lines += ["}", "}", "}", "MOTION", f"Frames: {frames}", "Frame Time: 0.033333"]
+    channels = 6 + 3 * (3 + 3 + 1 + 1 + 1 + 3 + 3)
+    lines += [" ".join([str(value)] * channels)] * frames
+    path.write_text("\n".join(lines) + "\n")
+    return path
+
+
 def _hostile_inputs(folder: Path) -> dict[str, Path]:
     """Hostile files, made here (never committed): name -> path."""
     import numpy as np
@@ -319,6 +342,16 @@ def _hostile_inputs(folder: Path) -> dict[str, Path]:
     files["text named .npy"] = folder / "text.npy"
     (folder / "empty.npz").mkdir()
     files["folder named like a clip"] = folder / "empty.npz"
+    humanoid_bvh(folder / "huge.bvh", "1e308")
+    files["BVH of 1e308 values"] = folder / "huge.bvh"
+    import soundfile as sf
+
+    with sf.SoundFile(folder / "silence.flac", "w", 8000, 1, format="FLAC", subtype="PCM_16") as f:
+        for _ in range(30):
+            f.write(np.zeros(8000 * 60, np.int16))
+    files["FLAC of 30 min of silence (40 KB)"] = folder / "silence.flac"
+    os.mkfifo(folder / "pipe.mp4")
+    files["FIFO video"] = folder / "pipe.mp4"
     long_name = folder / ("x" * 245 + ".npy")
     write_dance(long_name, 30)
     files["output name > 255 bytes"] = long_name
@@ -520,7 +553,7 @@ def classes(n: int) -> dict[str, Callable[[], list]]:
                                                          for k in range(n)],
         "signal while exiting (INT/TERM/HUP)": lambda: [trial_signal_while_exiting(sigs[k % 3]) for k in range(n)],
         "SIGKILL mid-render, then a run": lambda: [trial_sigkill(delays[k % len(delays)]) for k in range(n)],
-        "hostile inputs (9 kinds + batch)": lambda: [trial_hostile() for _ in range(n)],
+        "hostile inputs (12 kinds + batch)": lambda: [trial_hostile() for _ in range(n)],
         "escapes in a file name": lambda: [trial_escape() for _ in range(n)],
         "full disk (1-MB tmpfs, root)": lambda: [trial_full_disk() for _ in range(n)],
         "full TMPDIR (300-KB tmpfs, root)": lambda: [trial_full_tmpdir() for _ in range(n)],
