@@ -98,7 +98,7 @@ def import_mediapipe():
     os.environ.setdefault("TF_CPP_MIN_LOG_LEVEL", "2")
     try:
         import mediapipe  # noqa: F401
-        from mediapipe.python.solutions import pose  # noqa: F401
+        __import__("mediapipe.python.solutions.pose")  # the part the pose models need is there too
     except ImportError as exc:
         raise ChoreoError(f"reading poses from a video needs MediaPipe ({exc.name or exc}): {INSTALL_HINT}") from None
     return mediapipe
