@@ -234,7 +234,84 @@ def trial_sigkill(delay: float) -> Outcome:
     return o
 
 
+def trial_signal_while_starting(sig: int, delay: float) -> Outcome:
+    """A signal while the program still imports its libraries: one line and the end by the signal, never a
+    KeyboardInterrupt traceback from inside numpy's import (on a busy machine start-up takes a second). The
+    first ~0.15 s on this machine are the interpreter's own start (site, runpy), before any of choreo runs:
+    a signal then is Python's, so the trials begin at 0.25 s."""
+    o = Outcome()
+    with Sandbox() as box:
+        write_dance(box.work / "d.npy", 60)
+        proc = choreo(["render", "d.npy", "-o", "v.mp4", "--no-music"], box.work, box.tmp)
+        time.sleep(delay)
+        proc.send_signal(sig)
+        _, err = proc.communicate(timeout=60)
+        o.tracebacks += tracebacks(err)
+        if proc.returncode not in (-sig, 128 + sig, 0):
+            o.failures.append(f"{signal.Signals(sig).name} at {delay} s of start-up: exit code {proc.returncode}")
+        if proc.returncode != 0 and len(err.strip().splitlines()) != 1:
+            o.failures.append(f"{signal.Signals(sig).name} at {delay} s of start-up: said {err.strip()[-300:]!r}")
+        o.strays += strays(box.work, box.tmp)
+    return o
+
+
+_SLOW_EXIT = ("import atexit, sys, time; atexit.register(time.sleep, 20); sys.argv[0] = 'choreo'; "
+              "from choreo.cli import app; app(prog_name='choreo')")
+
+
+def trial_signal_while_exiting(sig: int) -> Outcome:
+    """A signal after the command said what it wrote, while Python exits (an atexit callback as slow as
+    torch's can be): one line and the end by the signal, no traceback; the output is whole."""
+    o = Outcome()
+    with Sandbox() as box:
+        write_dance(box.work / "d.npy", 60)
+        proc = subprocess.Popen([sys.executable, "-c", _SLOW_EXIT, "export", "d.npy", "--format", "csv", "-o", "out"],
+                                cwd=box.work, env=_env(box.tmp), stdin=subprocess.DEVNULL, stdout=subprocess.PIPE,
+                                stderr=subprocess.PIPE, text=True, errors="replace")
+        written = proc.stdout.readline().strip()  # the path, printed once the export is in place
+        time.sleep(0.5)  # the command is over: the interpreter is in its atexit callbacks
+        proc.send_signal(sig)
+        try:
+            _, err = proc.communicate(timeout=15)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            _, err = proc.communicate()
+            o.failures.append(f"{signal.Signals(sig).name} while exiting: still running after 15 s")
+        o.tracebacks += tracebacks(err)
+        if "while exiting" not in err:
+            o.failures.append(f"{signal.Signals(sig).name} while exiting: said {err.strip()[-200:]!r}")
+        if proc.returncode not in (-sig, 128 + sig):
+            o.failures.append(f"{signal.Signals(sig).name} while exiting: exit code {proc.returncode}")
+        if not written.endswith("d-csv") or not (box.work / "out" / "d-csv" / "d.csv").is_file():
+            o.lost.append(f"the export said {written!r}")
+        o.strays += strays(box.work, box.tmp)
+    return o
+
+
 # ----------------------------------------------------------------------------------- hostile inputs
+
+
+def humanoid_bvh(path, value="0", frames=40):
+    """A small humanoid BVH (the joint names choreo maps), every motion value ``value``."""
+    def chain(names, offsets):
+        head, tail = [], []
+        for name, off in zip(names, offsets):
+            head += [f"JOINT {name}", "{", f"OFFSET {off}", "CHANNELS 3 Zrotation Xrotation Yrotation"]
+            tail.append("}")
+        return head + ["End Site", "{", "OFFSET 0 -5 0", "}"] + tail
+    lines = ["HIERARCHY", "ROOT Hips", "{", "OFFSET 0 0 0", "CHANNELS 6 Xposition Yposition Zposition Zrotation Xrotation Yrotation"]
+    for side, x in (("Left", 10), ("Right", -10)):
+        lines += chain([f"{side}UpLeg", f"{side}Leg", f"{side}Foot"], [f"{x} 0 0", "0 -40 0", "0 -40 0"])
+    lines += ["JOINT Spine", "{", "OFFSET 0 20 0", "CHANNELS 3 Zrotation Xrotation Yrotation",
+              "JOINT Neck", "{", "OFFSET 0 30 0", "CHANNELS 3 Zrotation Xrotation Yrotation"]
+    lines += chain(["Head"], ["0 10 0"])
+    for side, x in (("Left", 15), ("Right", -15)):
+        lines += chain([f"{side}Arm", f"{side}ForeArm", f"{side}Hand"], [f"{x} 0 0", f"{x * 2} 0 0", f"{x * 2} 0 0"])
+    lines += ["}", "}", "}", "MOTION", f"Frames: {frames}", "Frame Time: 0.033333"]
+    channels = 6 + 3 * (3 + 3 + 1 + 1 + 1 + 3 + 3)
+    lines += [" ".join([str(value)] * channels)] * frames
+    path.write_text("\n".join(lines) + "\n")
+    return path
 
 
 def _hostile_inputs(folder: Path) -> dict[str, Path]:
@@ -265,6 +342,16 @@ def _hostile_inputs(folder: Path) -> dict[str, Path]:
     files["text named .npy"] = folder / "text.npy"
     (folder / "empty.npz").mkdir()
     files["folder named like a clip"] = folder / "empty.npz"
+    humanoid_bvh(folder / "huge.bvh", "1e308")
+    files["BVH of 1e308 values"] = folder / "huge.bvh"
+    import soundfile as sf
+
+    with sf.SoundFile(folder / "silence.flac", "w", 8000, 1, format="FLAC", subtype="PCM_16") as f:
+        for _ in range(30):
+            f.write(np.zeros(8000 * 60, np.int16))
+    files["FLAC of 30 min of silence (40 KB)"] = folder / "silence.flac"
+    os.mkfifo(folder / "pipe.mp4")
+    files["FIFO video"] = folder / "pipe.mp4"
     long_name = folder / ("x" * 245 + ".npy")
     write_dance(long_name, 30)
     files["output name > 255 bytes"] = long_name
@@ -372,6 +459,29 @@ def trial_full_disk() -> Optional[Outcome]:
     return o
 
 
+def trial_full_tmpdir() -> Optional[Outcome]:
+    """TMPDIR on a disk that is full (a 300-KB tmpfs): render fails in one line that says the temporary
+    folder is full and which it is (it said only "ffmpeg failed (exit code 228)"); nothing is left."""
+    o = Outcome()
+    with small_disk("300k") as disk:
+        if disk is None:
+            return None
+        with Sandbox() as box:
+            write_dance(box.work / "d.npy", 900)
+            env_tmp = disk / "tmp"
+            env_tmp.mkdir()
+            code, _, err = run(["render", "d.npy", "-o", "v.mp4", "--no-music"], box.work, env_tmp)
+            o.tracebacks += tracebacks(err)
+            if code != 1 or "temporary folder" not in err or str(env_tmp) not in err.replace("\n", ""):
+                o.failures.append(f"render with a full TMPDIR: exit {code}, {err.strip()[-300:]!r}")
+            if ".stage" in err or "v.mp4" not in err:
+                o.failures.append(f"the message names a staged file, not v.mp4: {err.strip()[-300:]!r}")
+            if (box.work / "v.mp4").exists():
+                o.lost.append("v.mp4 written although the render failed")
+            o.strays += strays(box.work, env_tmp)
+    return o
+
+
 # ------------------------------------------------------------------------------------------- caches
 
 
@@ -439,10 +549,14 @@ def classes(n: int) -> dict[str, Callable[[], list]]:
         "race: two exports, one folder": lambda: [trial_race("export") for _ in range(n)],
         "race: two batches, same dances": lambda: [trial_skip_existing_race() for _ in range(n)],
         "signal mid-render (INT/TERM/HUP)": lambda: [trial_signal(sigs[k % 3], delays[k % len(delays)]) for k in range(n)],
+        "signal while starting (INT/TERM/HUP)": lambda: [trial_signal_while_starting(sigs[k % 3], 0.25 + 0.15 * (k % 4))
+                                                         for k in range(n)],
+        "signal while exiting (INT/TERM/HUP)": lambda: [trial_signal_while_exiting(sigs[k % 3]) for k in range(n)],
         "SIGKILL mid-render, then a run": lambda: [trial_sigkill(delays[k % len(delays)]) for k in range(n)],
-        "hostile inputs (9 kinds + batch)": lambda: [trial_hostile() for _ in range(n)],
+        "hostile inputs (12 kinds + batch)": lambda: [trial_hostile() for _ in range(n)],
         "escapes in a file name": lambda: [trial_escape() for _ in range(n)],
         "full disk (1-MB tmpfs, root)": lambda: [trial_full_disk() for _ in range(n)],
+        "full TMPDIR (300-KB tmpfs, root)": lambda: [trial_full_tmpdir() for _ in range(n)],
         "corrupt caches (4 kinds + .task)": lambda: [trial_corrupt_cache() for _ in range(n)],
     }
 

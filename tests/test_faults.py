@@ -1,4 +1,5 @@
-"""Fault injection (issue 21): races, signals, kills, full disks, hostile files and corrupt files.
+"""Fault injection (issue 21): races, signals, kills, full disks, hostile files and corrupt caches (the
+inputs one by one: tests/test_faults_inputs.py).
 
 Every hostile input is generated here (never committed). The command-line trials are those of
 ``benchmarks/fault_injection.py``, one trial per class; the rest test the machinery directly
@@ -8,7 +9,6 @@ Every hostile input is generated here (never committed). The command-line trials
 from __future__ import annotations
 
 import importlib.util
-import json
 import os
 import signal
 import subprocess
@@ -17,10 +17,9 @@ import textwrap
 import time
 from pathlib import Path
 
-import numpy as np
 import pytest
 
-from choreo.errors import ChoreoError, OutputError, StyleError
+from choreo.errors import OutputError
 from choreo.outputs import OutputSet, atomic_file, private_tempdir, sweep_stale, temp_name
 
 REPO = Path(__file__).resolve().parents[1]
@@ -60,6 +59,16 @@ def test_a_signal_mid_render_leaves_the_whole_set_or_nothing(bench, sig, delay):
     _clean(bench.trial_signal(sig, delay))
 
 
+@pytest.mark.parametrize("sig, delay", [(signal.SIGINT, 0.25), (signal.SIGTERM, 0.4), (signal.SIGHUP, 0.6)])
+def test_a_signal_while_starting_is_one_line_not_a_traceback(bench, sig, delay):
+    _clean(bench.trial_signal_while_starting(sig, delay))
+
+
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
+def test_a_signal_while_exiting_after_wrote_is_one_line_not_a_traceback(bench, sig):
+    _clean(bench.trial_signal_while_exiting(sig))
+
+
 def test_sigkill_leftovers_are_swept_by_the_next_run(bench):
     _clean(bench.trial_sigkill(1.0))
 
@@ -79,6 +88,28 @@ def test_a_full_disk_fails_in_one_line_and_keeps_the_old_output(bench):
     if outcome is None:
         pytest.skip("tmpfs cannot be mounted here")
     _clean(outcome)
+
+
+def test_a_full_tmpdir_says_which_folder_is_full(bench):
+    if os.geteuid() != 0:
+        pytest.skip("a full TMPDIR is a 300-KB tmpfs, which only root can mount")
+    outcome = bench.trial_full_tmpdir()
+    if outcome is None:
+        pytest.skip("tmpfs cannot be mounted here")
+    _clean(outcome)
+
+
+def test_ffmpeg_exit_codes_are_said_in_words(tmp_path, monkeypatch):
+    import tempfile
+
+    from choreo.video.ffmpeg import last_error
+
+    monkeypatch.setattr(tempfile, "tempdir", str(tmp_path))
+    with tempfile.TemporaryFile() as errors:  # a full TMPDIR swallowed ffmpeg's message: nothing in it
+        assert last_error(errors, 228, [tmp_path]).startswith(f"exit code 228: no space left on the disk of the temporary folder {tmp_path}")
+        assert last_error(errors, 1) == "exit code 1"
+        errors.write(b"[out#0/mp4 @ 0x55ec35fac5c0] Error closing file: No space left on device\n")
+        assert last_error(errors, 228, [tmp_path]).startswith(f"Error closing file: no space left on the disk of the temporary folder {tmp_path}")
 
 
 def test_corrupt_cache_entries_are_removed_and_made_again(bench):
@@ -167,6 +198,49 @@ def test_resume_keeps_a_set_another_run_completed(tmp_path):
     assert (tmp_path / "d.npy").read_text() == "theirs"
 
 
+_RACE_HELPER = textwrap.dedent("""
+    import os, sys, time
+    from pathlib import Path
+    from choreo import outputs
+    folder, who = Path(sys.argv[1]), sys.argv[2]
+    if sys.argv[3] == "unlocked":
+        import contextlib
+        outputs._folders_locked = lambda finals: contextlib.nullcontext()
+    def slow(call):
+        def slowly(*args, **kwargs):
+            result = call(*args, **kwargs)
+            time.sleep(0.15)  # A places each file slowly: B's whole commit comes in between
+            return result
+        return slowly
+    if who == "A":
+        os.link, os.replace = slow(os.link), slow(os.replace)
+    with outputs.OutputSet(resume=True) as out:  # generate --skip-existing
+        for name in ("d.npy", "d.json", "d.mp4"):
+            out.file(folder / name).write_text(who)
+        while not (folder.parent / "go").exists():
+            time.sleep(0.005)
+        time.sleep(0.1 if who == "B" else 0)
+        out.commit()
+""")
+
+
+def _race_two_resumed_sets(folder, mode):
+    env = {**os.environ, "PYTHONPATH": str(REPO)}
+    procs = [subprocess.Popen([sys.executable, "-c", _RACE_HELPER, str(folder), who, mode], env=env) for who in "AB"]
+    time.sleep(1.5)  # both staged and waiting
+    (folder.parent / "go").write_text("")
+    assert [p.wait(30) for p in procs] == [0, 0]
+    return {(folder / n).read_text() for n in ("d.npy", "d.json", "d.mp4")}
+
+
+def test_two_skip_existing_runs_committing_at_once_never_mix_their_sets(tmp_path):
+    folder = tmp_path / "out"
+    folder.mkdir()
+    written = _race_two_resumed_sets(folder, "locked")
+    assert len(written) == 1, f"one set made of both runs' files: {written}"  # one run's whole set, the other's kept out
+    assert sorted(p.name for p in folder.iterdir()) == ["d.json", "d.mp4", "d.npy"]
+
+
 def test_the_sweep_removes_only_dead_processes_temporaries(tmp_path):
     dead = subprocess.Popen([sys.executable, "-c", "pass"])
     dead.wait()
@@ -178,6 +252,29 @@ def test_the_sweep_removes_only_dead_processes_temporaries(tmp_path):
     removed = sweep_stale(tmp_path, again=True)
     assert sorted(p.name for p in removed) == sorted(names[:2])
     assert sorted(p.name for p in tmp_path.iterdir()) == sorted(names[2:])
+
+
+def test_the_sweep_removes_older_versions_pidless_temporaries_once_untouched(tmp_path):
+    from choreo.temporaries import LEGACY_QUIET_SECONDS
+
+    legacy_files = [".song.locking.k3x_9q2a.part.mp4", ".song.locking.a1b2c3d4.part.npy"]
+    legacy_folders = [".song.locking-csv.zz81ab_c.part", ".song.locking-csv.q1w2e3r4.old", "choreo-parts-ab12cd_e",
+                      "choreo-soundtrack-x9y8z7w6", "choreo-pose-abcdefgh"]
+    users = [".notes.20241201.old", "notes.abcdefgh.part", ".song.abcdefgh.old"]  # a date; not hidden; a file
+    for name in legacy_files + users:
+        (tmp_path / name).write_text("x")
+    for name in legacy_folders:
+        (tmp_path / name).mkdir()
+        (tmp_path / name / "part0.mp4").write_text("x")
+    fresh = tmp_path / ".song.waltz.m4n5b6v7.part.mp4"  # as old a naming, but written to a moment ago
+    fresh.write_text("x")
+    old = time.time() - LEGACY_QUIET_SECONDS - 60
+    for path in tmp_path.rglob("*"):
+        if path != fresh:
+            os.utime(path, (old, old))
+    removed = sweep_stale(tmp_path, again=True)
+    assert sorted(p.name for p in removed) == sorted(legacy_files + legacy_folders)
+    assert sorted(p.name for p in tmp_path.iterdir()) == sorted(users + [fresh.name])
 
 
 def test_temp_names_fit_a_file_name_and_keep_the_suffix():
@@ -232,125 +329,3 @@ def test_a_signal_at_each_point_of_a_set_leaves_nothing(tmp_path, point, sig):
     proc.send_signal(sig)
     assert proc.wait(20) == 3
     assert list(folder.iterdir()) == []
-
-
-# --------------------------------------------------------------------------- inputs and messages
-
-
-def test_the_frame_cap_refuses_a_clip_that_would_expand():
-    from choreo.skeleton import resample
-
-    with pytest.raises(ChoreoError, match="frames at 30 fps"):
-        resample(np.zeros((300, 21, 2), np.float32), 0.001, 30.0)
-
-
-def test_special_files_are_refused_before_they_are_opened(tmp_path):
-    from choreo.inputs import check_file
-
-    os.mkfifo(tmp_path / "pipe.wav")
-    with pytest.raises(ChoreoError, match="named pipe"):
-        check_file(tmp_path / "pipe.wav")
-    with pytest.raises(ChoreoError, match="a device"):
-        check_file("/dev/zero")
-    with pytest.raises(ChoreoError, match="a folder"):
-        check_file(tmp_path)
-
-
-def test_a_fifo_song_is_refused_not_waited_for(tmp_path):
-    from choreo.audio.decode import load_audio
-    from choreo.errors import AudioError
-
-    os.mkfifo(tmp_path / "song.wav")
-    with pytest.raises(AudioError, match="named pipe"):
-        load_audio(tmp_path / "song.wav")
-
-
-def test_a_truncated_ogg_is_reported(tmp_path):
-    import soundfile as sf
-
-    from choreo.audio.decode import load_audio
-    from choreo.errors import AudioError
-
-    t = np.arange(22050 * 6) / 22050
-    sf.write(tmp_path / "s.ogg", (0.3 * np.sin(2 * np.pi * 440 * t)).astype(np.float32), 22050, format="OGG", subtype="VORBIS")
-    assert len(load_audio(tmp_path / "s.ogg")) > 0
-    data = (tmp_path / "s.ogg").read_bytes()
-    (tmp_path / "cut.ogg").write_bytes(data[: len(data) // 2])
-    with pytest.raises(AudioError, match="truncated|no audio"):
-        load_audio(tmp_path / "cut.ogg")
-
-
-def test_every_oserror_is_a_plain_sentence_naming_the_file():
-    import errno
-
-    from choreo.messages import describe_failure
-
-    assert describe_failure(OSError(errno.ENOSPC, "No space left on device"), "out/a.npy") == "out/a.npy: no space left on the disk"
-    assert describe_failure(OSError(errno.ENAMETOOLONG, "x", "a" * 10), "in.npy") == "in.npy: " + "a" * 10 + ": file name too long"
-    assert "no space left" in describe_failure(OSError("756000 requested and 524256 written"), "a.npy")
-    assert describe_failure(RecursionError(), "deep.bvh").startswith("deep.bvh: nested too deeply")
-    assert describe_failure(ValueError("slice step cannot be zero"), "m.pt").startswith("m.pt: unexpected ValueError")
-
-
-def test_the_console_strips_control_characters():
-    from choreo.cli._common import _SafeConsole, escape
-
-    console = _SafeConsole(file=__import__("io").StringIO(), force_terminal=False, width=200)
-    console.print(f"style {escape(chr(27) + ']0;pwned' + chr(7) + '[bold]x')}")
-    from rich.table import Table
-
-    table = Table()
-    table.add_column("description")
-    table.add_row("\x1b[2Jclear")
-    console.print(table)
-    text = console.file.getvalue()
-    assert "\x1b" not in text and "\x07" not in text and "[bold]x" in text
-
-
-# ------------------------------------------------------------------------------------------ styles
-
-
-def _shipped_style() -> dict:
-    path = next((REPO / "models" / "styles").rglob("*.json"))
-    return json.loads(path.read_text())
-
-
-def test_a_style_file_names_no_path_and_a_path_in_it_is_never_read(tmp_path):
-    from choreo.styles import Style
-
-    data = _shipped_style()
-    assert all(set(c) <= {"name", "sha256"} for c in data.get("clips", []))  # no local paths in a shared file
-    data["clips"] = [{"name": "x", "sha256": "0" * 64, "path": "/dev/zero"}, {"name": "y", "sha256": "0" * 64, "path": "/usr"}]
-    (tmp_path / "s.json").write_text(json.dumps(data))
-    began = time.perf_counter()
-    style = Style.load(tmp_path / "s.json")
-    assert time.perf_counter() - began < 5
-    style.save(tmp_path / "t.json")
-    assert "/dev/zero" not in (tmp_path / "t.json").read_text()
-
-
-def test_a_deeply_nested_style_file_is_one_line(tmp_path):
-    from choreo.styles import Style
-
-    (tmp_path / "deep.json").write_text("[" * 100000 + "]" * 100000)
-    with pytest.raises(StyleError, match="deep.json: malformed style file"):
-        Style.load(tmp_path / "deep.json")
-
-
-def test_a_mean_embedding_of_the_wrong_size_is_refused_for_the_model(tmp_path):
-    from choreo import api
-
-    data = json.loads(next(api.model_styles_dir("default").glob("*.json")).read_text())
-    data["mean_embedding"] = [1.0, 2.0, 3.0]
-    (tmp_path / "three.json").write_text(json.dumps(data))
-    with pytest.raises(StyleError, match="three.json: malformed style file: 'mean_embedding' has 3 values, this model's style embeddings have 128"):
-        api.load_style(tmp_path / "three.json", api.load_model("default"))
-
-
-def test_an_empty_style_name_is_refused():
-    from typer.testing import CliRunner
-
-    from choreo.cli import app
-
-    result = CliRunner().invoke(app, ["fit-style", "nothing.npz", "--name", ""])
-    assert result.exit_code == 1 and "--name is empty" in result.output

@@ -77,8 +77,24 @@ class _PlainHelp:
         return pieces
 
 
+def _refuse_empty(args: list, flags: frozenset = frozenset()) -> None:
+    """An empty value (``--name ""``, ``-o ""``, a song ``""``) is refused in one line: click makes an
+    empty path the current folder (``extract ""`` read every clip under it) and an empty name was quietly
+    replaced by a default; neither is what the user meant."""
+    for k, arg in enumerate(args):
+        if arg == "--":
+            return
+        if arg == "" or (arg.startswith("--") and arg.endswith("=")):
+            before = args[k - 1] if k else ""
+            option = arg[:-1] if arg else (before if before.startswith("-") and before not in flags else None)
+            what = f"{option} is empty" if option else 'an argument is empty ("")'
+            raise fail(f"{what}: give a value{', or leave ' + option + ' out' if option else ''}")
+
+
 class _Command(_PlainHelp, TyperCommand):
-    pass
+    def parse_args(self, ctx, args):
+        _refuse_empty(list(args), frozenset(o for p in self.params if getattr(p, "is_flag", False) for o in p.opts + p.secondary_opts))
+        return super().parse_args(ctx, args)
 
 
 class _Group(_PlainHelp, TyperGroup):
@@ -99,7 +115,44 @@ class _Group(_PlainHelp, TyperGroup):
             return super().invoke(ctx)
 
 
-app = typer.Typer(
+def _signal_while_exiting(signum, frame) -> None:
+    """Ctrl-C, SIGTERM or SIGHUP once the command is over, while Python and its libraries shut down (torch's
+    and multiprocessing's atexit work): one line, then the end by that signal, instead of a KeyboardInterrupt
+    traceback from an atexit callback, or a silent death."""
+    import sys
+
+    with contextlib.suppress(Exception):
+        sys.stdout.flush()
+    with contextlib.suppress(Exception):
+        sys.stderr.write(f"choreo: {_SIGNAL_WORDS.get(signum, 'terminated')} while exiting; the command had "
+                         "already finished (what it said it wrote is whole)\n")
+        sys.stderr.flush()
+    with contextlib.suppress(OSError, ValueError):
+        signal.signal(signum, signal.SIG_DFL)
+        os.kill(os.getpid(), signum)
+    os._exit(128 + signum)
+
+
+class _App(typer.Typer):
+    """The ``choreo`` program (``app()``, as its console script and ``python -m choreo.cli`` call it): once
+    the command is over, an ending signal during the interpreter's exit is :func:`_signal_while_exiting`.
+    (A test's CliRunner runs the command, not this, and keeps its process's handlers.)"""
+
+    def __call__(self, *args, **kwargs):
+        try:
+            return super().__call__(*args, **kwargs)
+        finally:
+            if not os.environ.get("CHOREO_DEBUG"):  # nor one while the interpreter shuts down (a ResourceWarning)
+                import warnings
+
+                warnings.simplefilter("ignore")
+            if threading.current_thread() is threading.main_thread():
+                for sig in _ENDING_SIGNALS:
+                    if signal.getsignal(sig) is not signal.SIG_IGN:
+                        signal.signal(sig, _signal_while_exiting)
+
+
+app = _App(
     cls=_Group,
     name="choreo",
     help="Music-to-dance choreography: give it a song and a dance style, get a new 2D skeleton dance.\n\n"
@@ -236,9 +289,17 @@ def _no_raw_warnings() -> Iterator[None]:
     if os.environ.get("CHOREO_DEBUG"):
         yield
         return
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        yield
+    saved = os.environ.get("PYTHONWARNINGS")
+    os.environ["PYTHONWARNINGS"] = "ignore"  # a Python started meanwhile (a spawned helper, multiprocessing's tracker)
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            yield
+    finally:
+        if saved is None:
+            os.environ.pop("PYTHONWARNINGS", None)
+        else:
+            os.environ["PYTHONWARNINGS"] = saved
 
 
 @contextlib.contextmanager

@@ -138,6 +138,9 @@ def probe(path: os.PathLike | str) -> VideoInfo:
         raise MotionError(f"{path}: a folder, not a video")
     if path.suffix.lower() in IMAGE_SUFFIXES:
         raise MotionError(f"{path}: a still image, not a video (a dance needs moving frames)")
+    from ..inputs import check_file
+
+    check_file(path, MotionError, what="video")  # the input gate: a FIFO or device named .mp4 is never opened
     streams = _streams(path)
     if not streams.video and streams.audio_codec:
         raise MotionError(f"{path}: no video stream (sound only): a song, not a dance video")
@@ -202,13 +205,14 @@ def frames(info: VideoInfo, first: int = 0, stop: Optional[int] = None, every: i
         reached = index / info.fps  # frames 0 .. index-1 were decoded: the video ran to here
     finally:
         cap.release()
-    expected = info.duration if info.duration else (info.n_frames / info.fps if info.n_frames else None)
-    if stop is not None:
+    stated = info.duration if info.duration else (info.n_frames / info.fps if info.n_frames else None)
+    expected = stated
+    if stop is not None:  # this read (a worker's part, or --end) ends there
         expected = min(expected, stop / info.fps) if expected else stop / info.fps
     if expected and reached < expected - max(TRUNCATED_SECONDS, 0.05 * expected):
-        raise MotionError(
-            f"{info.path}: truncated or damaged video: it decodes to {reached:.1f} s of the {expected:.1f} s it states"
-        )
+        # what the video states, not where this read was to stop (one worker's part: half of it)
+        of = f"the {stated:.1f} s it states" if stated else f"the {expected:.1f} s asked for"
+        raise MotionError(f"{info.path}: truncated or damaged video: it decodes to {reached:.1f} s of {of}")
 
 
 SOURCE_TAG = "choreo-source-sha256="

@@ -17,6 +17,7 @@ import numpy as np
 
 from ..errors import OutputError
 from ..media import usable_cores
+from ..temporaries import TemporaryFolder
 from .draw import PathLike, Progress
 from .ffmpeg import ffmpeg_command, last_error, song_offset_args
 from .soundtrack import Soundtrack, _aac, probe_audio
@@ -191,8 +192,8 @@ def _converter(colour: str, i420: bool) -> Callable[[np.ndarray], object]:
     return lambda frame: cv2.cvtColor(frame, cv2.COLOR_BGR2YUV_I420).data
 
 
-def _ffmpeg_failed(name: str, errors, code: int) -> OutputError:
-    return OutputError(f"{name}: ffmpeg failed ({last_error(errors, code)})")
+def _ffmpeg_failed(name: str, errors, code: int, cmd: list) -> OutputError:
+    return OutputError(f"{name}: ffmpeg failed ({last_error(errors, code, [Path(cmd[-1]).parent])})")
 
 
 class _Encoder:
@@ -223,7 +224,7 @@ class _Encoder:
                 raise
             code = proc.wait()
             if code != 0:
-                raise _ffmpeg_failed(self.name, errors, code)
+                raise _ffmpeg_failed(self.name, errors, code, self.cmd)
 
     def kill(self) -> None:
         self.killed = True
@@ -255,7 +256,7 @@ def _encode_parts(make, out_file: Path, size, fps, total, x264, crf, music, musi
     bounds = part_bounds(total, workers)
     n_parts = len(bounds) - 1
     with contextlib.ExitStack() as stack:
-        folder = Path(stack.enter_context(tempfile.TemporaryDirectory(prefix="choreo-parts-")))
+        folder = Path(stack.enter_context(TemporaryFolder("parts")))
         if music is not None and not isinstance(music, Soundtrack):
             music = stack.enter_context(Soundtrack(music, music_offset, seconds=total / fps))
         files = [folder / f"part{k}.mp4" for k in range(n_parts)]
@@ -321,4 +322,4 @@ def _encode_parts(make, out_file: Path, size, fps, total, x264, crf, music, musi
         with tempfile.TemporaryFile() as errors:
             code = subprocess.run(cmd, stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=errors).returncode
             if code != 0:
-                raise _ffmpeg_failed(name, errors, code)
+                raise _ffmpeg_failed(name, errors, code, cmd)
