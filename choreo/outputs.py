@@ -316,9 +316,9 @@ class OutputSet:
     _committed: bool = False
 
     def _stage(self, parent: Path) -> Path:
-        key = parent.resolve() if parent.exists() else parent.absolute()
+        _make_folder(parent)  # made first, so that one folder has one key however its path is written ("../out")
+        key = parent.resolve()
         if key not in self._stages:
-            _make_folder(parent)
             sweep_stale(parent)
             stage = parent / f".choreo-{os.getpid()}-{_token()}.stage"
             try:

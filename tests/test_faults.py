@@ -329,3 +329,19 @@ def test_a_signal_at_each_point_of_a_set_leaves_nothing(tmp_path, point, sig):
     proc.send_signal(sig)
     assert proc.wait(20) == 3
     assert list(folder.iterdir()) == []
+
+
+def test_one_set_in_a_new_folder_named_through_dotdot(tmp_path, monkeypatch):
+    """`generate -o ../out` with ../out not there yet: the dance's files are staged and placed together
+    (the first file's folder was keyed before it existed, the second's after: one dance in two stages)."""
+    from choreo.outputs import OutputSet
+
+    (tmp_path / "here").mkdir()
+    monkeypatch.chdir(tmp_path / "here")
+    outputs = OutputSet()
+    npy, meta = outputs.file("../out/a.npy"), outputs.file("../out/a.json")
+    assert npy.parent == meta.parent
+    npy.write_bytes(b"poses")
+    meta.write_text("{}")
+    outputs.commit()
+    assert sorted(p.name for p in (tmp_path / "out").iterdir()) == ["a.json", "a.npy"]
