@@ -12,6 +12,13 @@ frame (s from the stream's start); locked = the share of frames locked after 5 s
 while locked against the offline tempo; evidence = whether the offline tempo is a peak of the offline
 tracker's mean tempogram ("prior": the tempogram is flat there and its log-normal prior around 120 BPM chose
 it, so the offline beats follow no periodicity of the music); ms/frame = the tracker's time per frame.
+Two bounds, not the tracker: stream F = the offline tracker run on the stream alone (the first minute, the
+held-out piece) against the same reference (what the stream itself says of the whole song's beats; the whole
+songs are their own reference); DP F = the offline tracker's dynamic programme run causally on the stream's
+offline envelope, with the reference's tempo and the envelope's whole-stream deviation (both unknown to a
+causal tracker), its phase from the back-link of the best cumulative score of the last period, the beats
+projected from it (what following the offline tracker's forward pass live reaches even given those two; its
+local score looks about 4 envelope frames ahead).
 
 Songs: ``music/*.ogg`` and the soundtracks of ``video/*.mp4`` (whole); the songs of the coach pack
 (``coach-v1/*/*.mp3``: the first 60 s of each, against the whole song's offline beats); the held-out music
@@ -69,11 +76,39 @@ def track(audio: np.ndarray) -> dict:
             "ms_per_frame": 1000.0 * seconds / max(1, len(frames))}  # fmt: skip
 
 
-def score(name: str, run: dict, reference: np.ndarray, offline_tempo: float, end: float, evidence=True) -> dict:
-    """The table row of one song: ``reference`` (s, stream time) is scored between SKIP and ``end``."""
+def causal_dp(envelope: np.ndarray, rate: float, tempo: float) -> np.ndarray:
+    """Beats (s) of the offline dynamic programme run causally (see the module doc: DP F)."""
+    from choreo.audio import beats as dp
+
+    period, n = int(round(rate * 60.0 / tempo)), len(envelope)
+    if period < 2 or n <= period or not np.any(envelope):
+        return np.zeros(0)
+    x = np.asarray(envelope, dtype=np.float64)
+    x = x / (x.std(ddof=1) + np.finfo(np.float64).tiny)
+    local, link, cum = np.empty(n), np.empty(n, dtype=np.int32), np.empty(n)
+    dp._local_score(x, np.array([float(period)]), local)
+    dp._track_dp(local, np.array([float(period)]), dp._TIGHTNESS32, link, cum)
+    beats: list[int] = []
+    for j in range(period, n):  # at frame j: the newest best beat of the last period, and its back-link
+        tail = j - period + 1 + int(np.argmax(cum[j - period + 1 : j + 1]))
+        anchor = int(link[tail]) if link[tail] >= 0 else tail
+        if j > anchor and (j - anchor) % period == 0 and (not beats or j - beats[-1] > period // 2):
+            beats.append(j)
+    return np.asarray(beats, dtype=np.float64) / rate
+
+
+def score(name: str, run: dict, reference: np.ndarray, offline_tempo: float, end: float, evidence=True,
+          stream: tuple | None = None) -> dict:
+    """The table row of one song: ``reference`` (s, stream time) is scored between SKIP and ``end``;
+    ``stream``: the offline beats, envelope and its rate of the stream alone (for the bounds)."""
     frames, beats, predicted = run["frames"], run["beats"], run["predicted"]
     keep = lambda t: t[(t > SKIP) & (t < end)]  # noqa: E731
     ref = keep(reference)
+    bounds = {"stream_F": float("nan"), "dp_F": float("nan")}
+    if stream is not None:
+        own, envelope, rate = stream
+        bounds = {"stream_F": f_measure(keep(own), ref),
+                  "dp_F": f_measure(keep(causal_dp(envelope, rate, offline_tempo)), ref) if offline_tempo > 0 else 0.0}
     locked = [f for f in frames if f.locked and f.time > SKIP]
     lock = next((f.time for f in frames if f.locked), float("nan"))
     return {
@@ -82,13 +117,14 @@ def score(name: str, run: dict, reference: np.ndarray, offline_tempo: float, end
         "pred_F": f_measure(keep(predicted), ref), "lock_s": lock,
         "locked": len(locked) / max(1, sum(f.time > SKIP for f in frames)),
         "tempo": float(np.median([f.tempo for f in locked])) if locked else 0.0, "offline_tempo": offline_tempo,
-        "ms_per_frame": run["ms_per_frame"], "evidence": evidence,
+        "ms_per_frame": run["ms_per_frame"], "evidence": evidence, **bounds,
     }  # fmt: skip
 
 
-def offline(audio: np.ndarray) -> tuple[np.ndarray, float, bool]:
-    """The offline beats and tempo, and whether that tempo has evidence: a peak of the offline tracker's mean
-    tempogram within a lag of it (False: the tempogram is flat there and the prior chose it)."""
+def offline(audio: np.ndarray) -> tuple[np.ndarray, float, bool, tuple]:
+    """The offline beats and tempo, whether that tempo has evidence: a peak of the offline tracker's mean
+    tempogram within a lag of it (False: the tempogram is flat there and the prior chose it), and (the
+    beats, the offline onset envelope, its rate) for :func:`score`'s bounds."""
     from choreo.audio import features
 
     captured, original = {}, features._track_beats
@@ -111,7 +147,8 @@ def offline(audio: np.ndarray) -> tuple[np.ndarray, float, bool]:
         mean = librosa.feature.tempogram(onset_envelope=envelope, sr=rate, hop_length=1, win_length=win).mean(1)
         lag = int(round(60.0 * rate / music.tempo))  # a peak within a lag of it, 0.03 above its surroundings
         evidence = bool(mean[lag - 1 : lag + 2].max() - mean[max(1, lag - 4) : lag + 5].min() > 0.03)
-    return music.beat_times, music.tempo, evidence
+    stream = (music.beat_times, captured.get("envelope", np.zeros(0)), captured.get("rate", 60))
+    return music.beat_times, music.tempo, evidence, stream
 
 
 def real_songs(data: Path, quick: bool, log) -> tuple[list, list, list]:
@@ -123,8 +160,8 @@ def real_songs(data: Path, quick: bool, log) -> tuple[list, list, list]:
         except Exception as exc:  # noqa: BLE001 - a bad file is reported, the others go on
             log(f"skipped {path.name}: {exc}")
             continue
-        ref, tempo, evidence = offline(audio)
-        recordings.append(score(path.stem, track(audio), ref, tempo, len(audio) / SR, evidence))
+        ref, tempo, evidence, whole = offline(audio)
+        recordings.append(score(path.stem, track(audio), ref, tempo, len(audio) / SR, evidence, whole))
         log(f"{path.stem}: F {recordings[-1]['F']:.2f}")
     manifest = json.loads((data / "coach-v1" / "manifest.json").read_text())
     clips = [c for c in manifest["clips"] if c.get("audio")]
@@ -137,16 +174,17 @@ def real_songs(data: Path, quick: bool, log) -> tuple[list, list, list]:
         except Exception as exc:  # noqa: BLE001 - e.g. a truncated mp3: reported, the others go on
             log(f"skipped {rel}: {exc}")
             continue
-        ref, tempo, evidence = offline(audio)
+        ref, tempo, evidence, _ = offline(audio)
         first = audio[: int(COACH_SECONDS * SR)]
-        coach.append(score(Path(rel).stem, track(first), ref, tempo, len(first) / SR, evidence))
+        coach.append(score(Path(rel).stem, track(first), ref, tempo, len(first) / SR, evidence, offline(first)[3]))
         for clip in (c for c in clips if c["audio"] == rel):  # the held-out music: the clip's last 20 %
             start = clip["audio_offset_s"] + 0.8 * clip["seconds"]
             stop = min(len(audio) / SR, clip["audio_offset_s"] + clip["seconds"])
             if stop - start < SKIP + 3.0:
                 continue
             piece = audio[int(round(start * SR)) : int(round(stop * SR))]
-            held.append(score(clip["id"], track(piece), ref - start, tempo, len(piece) / SR, evidence))
+            alone = offline(piece)[3]
+            held.append(score(clip["id"], track(piece), ref - start, tempo, len(piece) / SR, evidence, alone))
         log(f"{rel}: F {coach[-1]['F']:.2f}")
     return recordings, coach, held
 
@@ -158,8 +196,8 @@ def synthetic() -> list:
     songs += [("example_song 120", synth.example_song(30.0, 120.0, SR), 120.0)]
     for name, audio, bpm in songs:
         run = track(audio)
-        ref, tempo, evidence = offline(audio)
-        rows.append(score(name + " vs offline", run, ref, tempo, 30.0, evidence))
+        ref, tempo, evidence, whole = offline(audio)
+        rows.append(score(name + " vs offline", run, ref, tempo, 30.0, evidence, whole))
         rows.append(score(name + " vs true grid", run, 60.0 / bpm * np.arange(int(30 * bpm / 60) + 1), bpm, 30.0))
     return rows
 
@@ -197,12 +235,14 @@ def block_latency() -> tuple[float, float, float]:
 
 def table(title: str, rows: list) -> None:
     print(f"\n### {title}\n")
-    print("| song | s | F | F 2x/.5x | pred F | lock (s) | locked | tempo | offline tempo | evidence | ms/frame |")
-    print("|---|---|---|---|---|---|---|---|---|---|---|")
+    print("| song | s | F | F 2x/.5x | pred F | lock (s) | locked | tempo | offline tempo | evidence | ms/frame "
+          "| stream F | DP F |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|---|---|")
     for r in rows:
         print(f"| {r['song']} | {r['seconds']:.0f} | {r['F']:.2f} | {r['F_metrical']:.2f} | {r['pred_F']:.2f} | "
               f"{r['lock_s']:.1f} | {r['locked']:.2f} | {r['tempo']:.1f} | {r['offline_tempo']:.1f} | "
-              f"{'yes' if r['evidence'] else 'prior'} | {r['ms_per_frame']:.2f} |")  # fmt: skip
+              f"{'yes' if r['evidence'] else 'prior'} | {r['ms_per_frame']:.2f} | {r['stream_F']:.2f} | "
+              f"{r['dp_F']:.2f} |")  # fmt: skip
     if rows:
         print(summary(rows, f"**mean of {len(rows)}**"))
         some = [r for r in rows if r["evidence"]]
@@ -215,7 +255,8 @@ def summary(rows: list, label: str) -> str:
     return (f"| {label} | | **{f.mean():.2f}** | {np.mean([r['F_metrical'] for r in rows]):.2f} | "
             f"{np.mean([r['pred_F'] for r in rows]):.2f} | {np.nanmedian([r['lock_s'] for r in rows]):.1f} (median) | "
             f"{np.mean([r['locked'] for r in rows]):.2f} | F >= 0.8: {(f >= 0.8).sum()} of {len(f)} | | | "
-            f"{np.mean([r['ms_per_frame'] for r in rows]):.2f} |")  # fmt: skip
+            f"{np.mean([r['ms_per_frame'] for r in rows]):.2f} | {np.nanmean([r['stream_F'] for r in rows]):.2f} | "
+            f"{np.nanmean([r['dp_F'] for r in rows]):.2f} |")  # fmt: skip
 
 
 def main() -> None:
@@ -234,8 +275,8 @@ def main() -> None:
         table(f"Coach-pack songs, first {COACH_SECONDS:g} s" + (" (every 4th)" if args.quick else ""), coach)
         table("Held-out music (last 20 % of each clip with audio, a stream starting there)", held)
         print("\n### All real songs\n")
-        print("| set | | F | F 2x/.5x | pred F | lock (s) | locked | | | | ms/frame |")
-        print("|---|---|---|---|---|---|---|---|---|---|---|")
+        print("| set | | F | F 2x/.5x | pred F | lock (s) | locked | | | | ms/frame | stream F | DP F |")
+        print("|---|---|---|---|---|---|---|---|---|---|---|---|---|")
         for label, rows in (("whole songs and first minutes", recordings + coach), ("held-out", held)):
             print(summary(rows, label))
             print(summary([r for r in rows if r["evidence"]], label + ", offline tempo with evidence"))
