@@ -169,8 +169,8 @@ def test_planted_feet_hold_and_the_dancer_travels_inside_the_stage(tiny_graph, p
     for side, ankle in enumerate((J["RAnkle"], J["LAnkle"])):
         edges = np.flatnonzero(np.diff(np.concatenate([[0], contacts[:, side].astype(np.int8), [0]])))
         for a, b in zip(edges[::2], edges[1::2]):
-            if b - a >= 14:  # inside the run (past the 5-frame fade-in and out), the ankle stays put
-                inner = poses[a + 5 : b - 5, ankle]
+            if b - a >= 20:  # inside the run (past lock_feet's 8-frame fade in and out), the ankle stays put
+                inner = poses[a + 8 : b - 8, ankle]
                 drift.append(np.abs(inner - inner[0]).max())
     assert len(drift) > 5 and np.median(drift) < 0.02
     hip = poses[:, J["MidHip"], 0]

@@ -44,7 +44,7 @@ class Counts:
     tempi: tuple[int, ...] = TEMPI
     tempo_kinds: tuple[str, ...] = ("click", "drums")
     tempo_seconds: float = 25.0
-    tempo_seeds: int = 2
+    tempo_seeds: int = 6
     classifier_hop_s: float = 2.0  # hop of the classifier's training windows (train split)
     novelty_train_hop_s: float = 1 / 3  # hop of the training windows the novelty compares with
     figure_windows: int = 150  # real windows per style in Fig. 3 / Fig. 4 (subsampled)

@@ -60,6 +60,10 @@ class GraphConfig:
     cut_frames: int = 3  # an exit may move this many frames from its beat
     energy_weight: float = 2.0  # score per unit of |music energy rank - move energy rank|
     successor_penalty: float = 1.0  # score taken from the join that simply plays the source clip on
+    repeat_penalty: float = 1.5  # score taken from a move handing over to itself or its mirror (a loop of one move)
+    loop_window: int = 8  # steps: a move danced more than loop_allowed times within this many steps (a loop) ...
+    loop_allowed: int = 2
+    loop_penalty: float = 3.0  # ... scores this much less for every further time (0: off)
     tempo_range: tuple[float, float] = (0.7, 1.45)  # accepted move duration / song step duration
     snap_fraction: float = 0.3  # a cut point moves to the dancer's nearest slow-down within this share of a beat
     velocity_weight: float = 1.5  # weight of the velocity (torso/s / 10) next to the pose in a transition's cost
@@ -148,13 +152,14 @@ class GraphGenerator(Moves, Dance, UsesStyleEncoder, BankFamily):
         return cls(config, encoder, bank, transitions, cut_points)
 
     # ------------------------------------------------------------------------------------ scores
-    def join_weights(self, src: np.ndarray, cost: np.ndarray, on: np.ndarray, n: int) -> np.ndarray:
+    def join_weights(self, src: np.ndarray, dst: np.ndarray, cost: np.ndarray, on: np.ndarray, n: int) -> np.ndarray:
         """The log-weight of every edge (:meth:`_edges`) among ``n`` candidate moves: its transition cost
-        (over the median kept cost), less for simply playing the clip on; normalised per source state
+        (over the median kept cost), less for simply playing the clip on and for a move handing over to
+        itself (one move looped reads as a GIF, not a dancer); normalised per source state
         (p(next move | this move)) so that a move with many easy hand-overs is no hub."""
         config = self.config
         scale = max(float(np.median(cost[~on])) if (~on).any() else 0.05, 1e-3)
-        weight = -config.transition_weight * cost / scale - config.successor_penalty * on
+        weight = -config.transition_weight * cost / scale - config.successor_penalty * on - config.repeat_penalty * (src % n == dst % n)
         if config.normalize_joins:
             by_src = np.argsort(src, kind="stable")
             sources, first = np.unique(src[by_src], return_index=True)
@@ -162,6 +167,11 @@ class GraphGenerator(Moves, Dance, UsesStyleEncoder, BankFamily):
             out_mass[sources] = np.logaddexp.reduceat(weight[by_src], first)
             weight = weight - out_mass[src]
         return weight
+
+    def variety(self, moves: np.ndarray) -> "plan.Variety | None":
+        """How a plan over the candidate ``moves`` keeps from looping (None: ``loop_penalty`` 0)."""
+        c = self.config
+        return plan.Variety(np.concatenate([moves, moves]), c.loop_window, c.loop_allowed, c.loop_penalty) if c.loop_penalty > 0 else None
 
     def step_scores(self, moves: np.ndarray, base: np.ndarray, seconds: float, energy: float | None) -> np.ndarray:
         """The score of every state (the candidate ``moves``, then their mirrors) for a step of ``seconds``:
@@ -331,11 +341,12 @@ class GraphGenerator(Moves, Dance, UsesStyleEncoder, BankFamily):
         moves = self._candidates(style_score, strength, rng)
         n = len(moves)
         src, dst, cost, offset, on = self._edges(moves)
-        weight = self.join_weights(src, cost, on, n)
+        weight = self.join_weights(src, dst, cost, on, n)
         base = style_score[moves] + config.accent_weight * self.move_accent[moves]
         unary = np.stack([self.step_scores(moves, base, t1 - t0, energy_rank[t] if has_audio else None)
                           for t, (t0, t1) in enumerate(zip(step_starts, step_ends))]) if len(spans) else np.empty((0, 2 * n))
-        path, hard = plan.sample_path(unary, src, dst, weight, rng)
+        variety = self.variety(moves)
+        path, hard = plan.sample_path(unary, src, dst, weight, rng, variety=variety)
         repeats = plan.repeated_sections(timbre) if structure and has_audio else {}
         if repeats:
             fixed = {}
@@ -343,7 +354,7 @@ class GraphGenerator(Moves, Dance, UsesStyleEncoder, BankFamily):
                 s = path[earlier]
                 fixed[earlier] = np.array([s])
                 fixed[later] = np.array([s, (s + n) % (2 * n)])
-            path, hard = plan.sample_path(unary, src, dst, weight, rng, fixed)
+            path, hard = plan.sample_path(unary, src, dst, weight, rng, fixed, variety=variety)
         if progress is not None:
             progress(total // 2, total)
         out, made, detail = self._dance(spans, step_knots, moves, path, hard, (src, dst, cost, offset, on), init_pose, level,

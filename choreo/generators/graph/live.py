@@ -69,7 +69,7 @@ class LivePlanner:
         style_score = graph.style_scores(np.asarray(embedding, np.float32), float(strength))
         moves = graph._candidates(style_score, float(strength), self.rng)
         src, dst, cost, offset, on = graph._edges(moves)
-        weight = graph.join_weights(src, cost, on, len(moves))
+        weight = graph.join_weights(src, dst, cost, on, len(moves))
         if self.state is not None:  # the current move among the new candidates, or a cut at the next step
             flip = self.state >= len(self.moves)
             where = np.flatnonzero(moves == self.move) if same_bank else []
@@ -77,6 +77,7 @@ class LivePlanner:
         self.graph, self.moves = graph, moves
         self.edges = (src, dst, weight, on, offset)
         self.base_score = style_score[moves] + config.accent_weight * graph.move_accent[moves]
+        self.variety = graph.variety(moves)
 
     # ------------------------------------------------------------------------------------ planning
     def due(self, frame: int) -> bool:
@@ -93,6 +94,9 @@ class LivePlanner:
         b = max(a + 1, int(round(knots[-1] * FPS)))
         n = len(self.moves)
         u = graph.step_scores(self.moves, self.base_score, knots[-1] - knots[0], energy if locked else min(energy, 0.25))
+        if self.variety is not None:  # the moves of the last steps danced: no loop of two or three moves
+            recent = [s["move"] for s in self.step_log[-(self.variety.window - 1):] if s["kind"] != "hold"]
+            u = u - self.variety.penalty_by_moves(np.arange(len(u)), np.array(recent, np.int64))
         if level < -config.hold_db:  # near-silence: a hold, eased to a stop from the way the dancer was moving
             self._hold(a, b)
             piece, moved, feet = self._held(a, b)
@@ -125,7 +129,7 @@ class LivePlanner:
             state = plan._draw(u, self.rng)
         else:
             unary = np.tile(u, (self.horizon, 1))
-            path, hard = plan.sample_path(unary, src, dst, weight, self.rng, fixed={0: np.array([self.state])})
+            path, hard = plan.sample_path(unary, src, dst, weight, self.rng, fixed={0: np.array([self.state])}, variety=self.variety)
             state = int(path[1])
             if not hard[1]:
                 lo, hi = np.searchsorted(dst, state, "left"), np.searchsorted(dst, state, "right")

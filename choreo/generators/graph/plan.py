@@ -124,13 +124,15 @@ def _logsumexp_by(values: np.ndarray, groups_start: np.ndarray) -> np.ndarray:
 
 
 def sample_path(unary: np.ndarray, src: np.ndarray, dst: np.ndarray, weight: np.ndarray, rng: np.random.Generator,
-                fixed: dict[int, np.ndarray] | None = None) -> tuple[np.ndarray, np.ndarray]:
+                fixed: dict[int, np.ndarray] | None = None, variety: "Variety | None" = None) -> tuple[np.ndarray, np.ndarray]:
     """A path of states through T steps: (states (T,), hard (T,) bool) drawn from the chain whose log score is
     ``sum_t unary[t, s_t] + sum_t weight[edge s_{t-1} -> s_t]`` (edges ``src -> dst``, sorted by dst).
 
     Forward filtering, backward sampling. Where no edge leads on (every path died), the step restarts from
     its unary scores and is marked ``hard`` (a join without a transition). ``fixed``: step -> the states
-    allowed there (every other state gets -inf)."""
+    allowed there (every other state gets -inf). ``variety``: while sampling backwards, a state whose move
+    the steps already drawn after it dance often (:class:`Variety`) is less likely: short loops of two or
+    three moves (a clip's few beats played on and joined back to their start) are broken up."""
     steps, n = unary.shape
     fixed = fixed or {}
     alpha = np.empty((steps, n))
@@ -169,8 +171,34 @@ def sample_path(unary: np.ndarray, src: np.ndarray, dst: np.ndarray, weight: np.
         lo = np.searchsorted(dst, s, "left")
         hi = np.searchsorted(dst, s, "right")
         logits = alpha[t - 1][src[lo:hi]] + weight[lo:hi]
+        if variety is not None and hi > lo:
+            logits = logits - variety.penalty(src[lo:hi], states[t : t + variety.window])
         states[t - 1] = src[lo:hi][_draw(logits, rng)] if hi > lo and np.isfinite(logits).any() else _draw(alpha[t - 1], rng)
     return states, hard
+
+
+class Variety:
+    """How a plan keeps from looping: a state whose move (``move_of[state]``: plain and mirrored alike)
+    already appears ``allowed`` times among ``window`` neighbouring steps scores ``penalty`` less for every
+    further time. A dancer repeats a move, or a pair of moves, once or twice; not for a whole song."""
+
+    def __init__(self, move_of: np.ndarray, window: int = 8, allowed: int = 2, penalty: float = 3.0):
+        self.move_of, self.window, self.allowed, self.penalty_per = np.asarray(move_of), int(window), int(allowed), float(penalty)
+
+    def penalty(self, states: np.ndarray, neighbours: np.ndarray) -> np.ndarray:
+        """The score taken from each of ``states`` next to the steps ``neighbours`` (their states)."""
+        return self.penalty_by_moves(states, self.move_of[np.asarray(neighbours, np.int64)])
+
+    def penalty_by_moves(self, states: np.ndarray, danced: np.ndarray) -> np.ndarray:
+        """The same, next to steps that danced the moves ``danced`` (a live dance's last steps)."""
+        if not len(danced):
+            return np.zeros(len(states))
+        moves, counts = np.unique(np.asarray(danced), return_counts=True)
+        over = np.zeros(len(states))
+        position = np.searchsorted(moves, self.move_of[states])
+        found = (position < len(moves)) & (moves[np.minimum(position, len(moves) - 1)] == self.move_of[states])
+        over[found] = np.maximum(counts[position[found]] + 1 - self.allowed, 0)
+        return self.penalty_per * over
 
 
 def _draw(logits: np.ndarray, rng: np.random.Generator) -> int:
@@ -181,13 +209,17 @@ def _draw(logits: np.ndarray, rng: np.random.Generator) -> int:
     return int(rng.choice(len(p), p=p / p.sum()))
 
 
-def repeated_sections(step_features: np.ndarray, min_steps: int = 4, threshold: float = 0.9, min_lag: int = 8) -> dict[int, int]:
+def repeated_sections(step_features: np.ndarray, min_steps: int = 4, threshold: float = 0.9, min_lag: int = 8,
+                      window: int = 24, per_window: int = 2) -> dict[int, int]:
     """Later step -> the earlier step it repeats, for runs of at least ``min_steps`` steps whose music
     (per-step feature vectors (S, F)) matches an earlier run at least ``min_lag`` steps before with a
     cosine similarity above ``threshold`` all along (after removing the song's mean). A choreographer's
-    chorus: the same section of music, the same moves. The longest runs are taken first; a step is never
-    both a copy and copied from, and steps whose music does not differ from the song's mean (a steady
-    click) match nothing."""
+    chorus: the same section of music, the same moves, however often it comes back. The longest runs are
+    taken first; a copy names the step first danced (a copy of a copy, the original), and a step first
+    danced is never a copy. No step's moves are danced more than ``per_window`` times within ``window``
+    steps: music built of one loop (every bar alike) is danced as a phrase and its repeat, then anew,
+    never as one phrase looped for the whole song. Steps whose music does not differ from the song's mean
+    (a steady click) match nothing."""
     s = len(step_features)
     if s < min_lag + min_steps:
         return {}
@@ -203,12 +235,24 @@ def repeated_sections(step_features: np.ndarray, min_steps: int = 4, threshold: 
         edges = np.flatnonzero(np.diff(np.concatenate([[0], diagonal.astype(np.int8), [0]])))
         runs += [(b - a, lag, a) for a, b in zip(edges[::2], edges[1::2]) if b - a >= min_steps]
     copy: dict[int, int] = {}
-    source: set[int] = set()
+    danced: dict[int, list[int]] = {}  # original step -> the steps that dance its moves (itself included)
     for length, lag, a in sorted(runs, key=lambda r: (-r[0], r[1], r[2])):
         steps = range(a, a + length)
-        if any(i + lag in copy or i + lag in source or i in copy for i in steps):
+        if any(i + lag in copy or i + lag in danced for i in steps):
             continue
+        allowed = []
         for i in steps:
-            copy[i + lag] = i
-            source.add(i)
+            root = copy.get(i, i)
+            near = sum(abs(k - (i + lag)) <= window for k in danced.get(root, [root]))
+            allowed.append(near < per_window and i + lag not in copy)
+            if allowed[-1]:  # taken at once: a run longer than its lag overlaps itself
+                copy[i + lag] = root
+                danced.setdefault(root, [root]).append(i + lag)
+        # only whole runs of at least min_steps stay copies: a lone step copied is no repeated section
+        edges = np.flatnonzero(np.diff(np.concatenate([[0], np.asarray(allowed, np.int8), [0]])))
+        for b0, b1 in zip(edges[::2], edges[1::2]):
+            if b1 - b0 < min_steps:
+                for i in range(a + b0, a + b1):
+                    root = copy.pop(i + lag)
+                    danced[root].remove(i + lag)
     return copy
