@@ -11,7 +11,7 @@ beats (the moments it slows down), so that clips without music teach timing as w
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, fields
 
 import numpy as np
 import torch
@@ -162,10 +162,28 @@ class ClipBank:
             "hop": int(self.hop),
         }
 
+    def check(self, source: str) -> "ClipBank":
+        """Refuse a bank whose layout is damaged (a tampered or half-written checkpoint), naming the file."""
+        n = self.n_clips
+        problem = None
+        if self.window < 1 or self.hop < 1:
+            problem = f"window {self.window} and hop {self.hop} frames (both must be >= 1)"
+        elif len(self.starts) != n + 1 or n == 0 or self.starts[0] != 0 or self.starts[-1] != len(self.poses) or (np.diff(self.starts) < 0).any():
+            problem = f"clip starts that do not cut its {len(self.poses)} poses into its {n} clips"
+        elif not (len(self.style_of) == len(self.beats) == len(self.window_embeddings) == n):
+            problem = f"{n} clips but {len(self.style_of)} styles, {len(self.beats)} beat grids and {len(self.window_embeddings)} embeddings"
+        elif ((self.style_of < 0) | (self.style_of >= len(self.styles))).any():
+            problem = f"a clip of a style outside its {len(self.styles)} styles"
+        elif self.poses.ndim != 3 or self.poses.shape[1:] != (NUM_JOINTS, 2):
+            problem = f"poses of shape {self.poses.shape}, expected (N, {NUM_JOINTS}, 2)"
+        if problem:
+            raise ModelError(f"{source}: damaged model file: its motion bank has {problem}")
+        return self
+
     @classmethod
     def from_state(cls, state: dict, source: str) -> "ClipBank":
         try:
-            return cls(
+            bank = cls(
                 poses=state["poses"].float().numpy(),
                 starts=state["starts"].numpy().astype(np.int64),
                 style_of=state["style_of"].numpy().astype(np.int64),
@@ -180,8 +198,31 @@ class ClipBank:
                 sources=[dict(s) for s in state["sources"]] if "sources" in state else None,
                 skeleton=state["skeleton"].numpy().astype(np.float64) if "skeleton" in state else None,
             )
-        except (KeyError, AttributeError, TypeError) as exc:
+        except (KeyError, AttributeError, TypeError, ValueError) as exc:
             raise ModelError(f"{source}: the motion bank in this file is incomplete ({exc})") from None
+        return bank.check(source)
+
+
+# Config fields of the bank families that are counts or steps (a 0 there is "slice step cannot be zero" later).
+COUNTS = frozenset({"step_beats", "bank_hop", "move_beats", "states", "transitions_per_beat"})
+
+
+def _check_config(config, source: str) -> None:
+    """Every number of a bank family's config finite and of its field's type, every count >= 1."""
+    for field in fields(config):
+        value, default = getattr(config, field.name), field.default
+        items = value if isinstance(value, tuple) else (value,)
+        if isinstance(default, bool):
+            ok = isinstance(value, bool)
+        elif isinstance(default, (int, float, tuple)):
+            number = int if isinstance(default, int) or field.name in COUNTS else (int, float)
+            ok = len(items) > 0 and all(isinstance(v, number) and not isinstance(v, bool) and np.isfinite(v) for v in items)
+            ok = ok and (field.name not in COUNTS or min(items) >= 1)
+        else:
+            ok = True
+        if not ok:
+            need = "true or false" if isinstance(default, bool) else "a whole number >= 1" if field.name in COUNTS else "a finite number"
+            raise ModelError(f"{source}: damaged model file: its config's {field.name} is {value!r} (expected {need})")
 
 
 class BankFamily:
@@ -218,6 +259,7 @@ class BankFamily:
             config = cls.config_class(**values)
         except TypeError as exc:
             raise ModelError(f"{source}: bad {cls.family} config ({exc})") from None
+        _check_config(config, source)
         return config, StyleEncoder.from_payload(payload["encoder"], source), ClipBank.from_state(payload["state"], source)
 
     @classmethod

@@ -129,9 +129,44 @@ def generator_from_payload(payload, source: str):
     family = family_of(payload)
     if family not in FAMILIES:
         raise ModelError(f"{source}: unknown generator family {family!r} (known: {', '.join(sorted(FAMILIES))})")
+    check_finite(payload, source)
     generator = FAMILIES[family].from_payload(payload, source)
     generator.extra = dict(payload.get("extra") or {})
     return generator
+
+
+# Tensors in which +inf is a value, not damage: the motion graph's "no transition here" (graph/plan.py).
+MAY_HOLD_INFINITY = frozenset({"transitions.cost"})
+
+
+def _tensors(value, name: str = ""):
+    """(name, tensor) of every tensor in a checkpoint's nested dicts and lists ("state.poses", "state.beats[3]")."""
+    if isinstance(value, torch.Tensor):
+        yield name, value
+    elif isinstance(value, dict):
+        for key, item in value.items():
+            yield from _tensors(item, f"{name}.{key}" if name else str(key))
+    elif isinstance(value, (list, tuple)):
+        for i, item in enumerate(value):
+            yield from _tensors(item, f"{name}[{i}]")
+
+
+def check_finite(payload: dict, source: str) -> None:
+    """Refuse a checkpoint with a NaN or an infinity in its weights, its style encoder or its motion bank,
+    naming the file: such a model would fail later, far from its cause ("Probabilities contain NaN", a style
+    "of another model", a song blamed for a bad init pose). About 15 ms for the default model."""
+    for name, tensor in _tensors(payload):
+        if not tensor.is_floating_point():
+            continue
+        if name in MAY_HOLD_INFINITY:
+            damaged = bool(tensor.isnan().any() or (tensor == float("-inf")).any())
+        else:  # a float64 sum is finite exactly when every value is (no float16/32 values can overflow it)
+            damaged = not bool(torch.isfinite(tensor.sum(dtype=torch.float64)))
+        if damaged:
+            nan = int(tensor.isnan().sum())
+            inf = int((tensor == float("-inf")).sum() if name in MAY_HOLD_INFINITY else tensor.isinf().sum())
+            what = " and ".join(f"{n} {kind}" for n, kind in ((nan, "NaN"), (inf, "infinite")) if n)
+            raise ModelError(f"{source}: damaged model file: {name} holds {what} value(s) (use an intact copy or train it again)")
 
 
 def load_generator(path: str | Path, map_location: str = "cpu"):
