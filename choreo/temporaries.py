@@ -44,12 +44,12 @@ def token() -> str:
     return secrets.token_hex(4)
 
 
-def temp_name(name: str, kind: str = "part") -> str:
+def temp_name(name: str, kind: str = "part", keep_suffix: bool = True) -> str:
     """``.<stem>.choreo-<pid>-<token>.<kind><suffix>`` for a final file name: hidden, owned by this process,
     with the final suffix kept (numpy, OpenCV and ffmpeg pick the format from it), never longer than a
-    file name may be (a long stem is shortened)."""
+    file name may be (a long stem is shortened). ``keep_suffix`` False (a folder): the whole name is the stem."""
     path = Path(name)
-    suffix = path.suffix if len(path.suffix) <= 16 else ""
+    suffix = path.suffix if keep_suffix and len(path.suffix) <= 16 else ""
     stem = path.name[: len(path.name) - len(suffix)] if suffix else path.name
     tail = f".choreo-{os.getpid()}-{token()}.{kind}{suffix}"
     room = NAME_MAX - len(tail.encode()) - 1

@@ -416,7 +416,6 @@ def test_the_dwpose_look_is_mimicmotions_drawing_pixel_for_pixel():
 
 
 def test_the_dwpose_look_swaps_red_and_blue_thins_the_sticks_and_dims_by_confidence():
-    size = (512, 768)
     nose = np.full((18, 2), np.nan)
     nose[0] = (200.3, 300.6)
     openpose = E.draw_openpose(np.zeros((768, 512, 3), np.uint8), nose, bgr=False)
@@ -730,3 +729,38 @@ def test_a_missing_dance_is_one_line_and_the_batch_goes_on(tmp_path):
     assert result.exit_code == 1
     assert (tmp_path / "out" / "song.locking-csv" / "song.locking.csv").is_file()
     assert "nosuch.npy: no such dance file" in result.output
+
+
+# ------------------------------------------------------------------ temporaries (issue 21 item 8)
+
+
+def test_a_killed_exports_temporary_is_named_for_its_process_and_swept_by_the_next(tmp_path):
+    """kill -9 in the middle of an export (the Python API, which writes beside the final folder) leaves its
+    ``.part`` folder; it carries the dead process's id, so the next export there removes it."""
+    npy = save_dance(tmp_path / "in", T=20)
+    out = tmp_path / "out"
+    script = ("import os, signal, sys\n"
+              "from choreo.export import export_dance\n"
+              "def progress(done, total):\n"
+              "    if done >= 3:\n"
+              "        os.kill(os.getpid(), signal.SIGKILL)\n"
+              "export_dance(sys.argv[1], 'openpose-json', sys.argv[2], progress=progress)\n")
+    killed = subprocess.run([sys.executable, "-c", script, str(npy), str(out)], capture_output=True, text=True, timeout=120,
+                            env={**os.environ, "OMP_NUM_THREADS": "1"})
+    assert killed.returncode == -9, killed.stderr
+    (left,) = list(out.iterdir())
+    assert left.name.startswith(".song.locking-openpose-json.choreo-") and left.name.endswith(".part") and any(left.iterdir())
+    result = E.export_dance(npy, "openpose-json", out)
+    assert sorted(p.name for p in out.iterdir()) == ["song.locking-openpose-json"] and result.files == 20
+
+
+def test_force_over_a_linked_export_folder_replaces_its_target_and_keeps_the_link(tmp_path):
+    npy = save_dance(tmp_path / "in", T=10)
+    out = tmp_path / "out"
+    target = E.export_dance(npy, "csv", tmp_path / "elsewhere").folder
+    (target / "choreo" / "export.json").write_text("{}")
+    out.mkdir()
+    (out / target.name).symlink_to(target)
+    E.export_dance(npy, "csv", out, force=True)
+    assert [p.name for p in out.iterdir()] == [target.name] and (out / target.name).is_symlink()  # no .old link left
+    assert [p.name for p in target.parent.iterdir()] == [target.name] and E.read_provenance(target)["frames"] == 10

@@ -6,11 +6,11 @@ from __future__ import annotations
 import contextlib
 import os
 import shutil
-import tempfile
 from pathlib import Path
 from typing import Iterator
 
 from ..errors import OutputError
+from ..temporaries import remove, sweep_stale, temp_name
 from .source import PathLike
 
 
@@ -39,33 +39,33 @@ def check_folder_writable(folder: PathLike, force: bool = False) -> Path:
 @contextlib.contextmanager
 def atomic_folder(folder: PathLike, force: bool = False) -> Iterator[Path]:
     """Yield a temp folder beside ``folder``; on success it is renamed onto ``folder`` (an old one is
-    replaced only with ``force``). A failure or interruption leaves neither the folder nor the temp."""
+    replaced only with ``force``). A failure or interruption leaves neither the folder nor the temp.
+
+    The temp ``.<name>.choreo-<pid>-<token>.part`` (and the old folder's ``....old`` while it is replaced)
+    carry this process's id (choreo/temporaries.py): a run killed with SIGKILL leaves one, and the next
+    run in that folder sweeps it."""
     folder = check_folder_writable(folder, force)
+    if folder.is_symlink() and folder.is_dir():  # replace the folder the link points to; the link stays (as OutputSet)
+        folder = folder.resolve()
     try:
         folder.parent.mkdir(parents=True, exist_ok=True)
-        tmp = Path(tempfile.mkdtemp(prefix=f".{folder.name}.", suffix=".part", dir=folder.parent))
+        sweep_stale(folder.parent)
+        tmp = folder.parent / temp_name(folder.name, "part", keep_suffix=False)
+        tmp.mkdir()  # the umask's mode, as the final folder would get
     except OSError as exc:
         raise OutputError(f"{folder.parent}: cannot create the output folder ({exc.strerror or exc})") from None
     try:
-        os.chmod(tmp, 0o777 & ~_umask())
         yield tmp
         old = None
         if folder.exists():
-            old = Path(tempfile.mkdtemp(prefix=f".{folder.name}.", suffix=".old", dir=folder.parent))
-            os.rmdir(old)
+            old = folder.parent / temp_name(folder.name, "old", keep_suffix=False)
             os.replace(folder, old)
         os.replace(tmp, folder)
         if old is not None:
-            shutil.rmtree(old, ignore_errors=True)
+            remove(old)
     except BaseException:
         shutil.rmtree(tmp, ignore_errors=True)
         raise
-
-
-def _umask() -> int:
-    mask = os.umask(0)
-    os.umask(mask)
-    return mask
 
 
 def frame_name(stem: str, t: int, ext: str) -> str:
