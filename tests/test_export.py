@@ -6,6 +6,7 @@ import csv
 import json
 import math
 import os
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -18,6 +19,7 @@ from typer.testing import CliRunner
 from choreo import export as E
 from choreo import skeleton
 from choreo.cli import app
+from choreo.errors import MotionError
 from choreo.export import openpose_json
 from choreo.motion_io import read_motion
 
@@ -764,3 +766,46 @@ def test_force_over_a_linked_export_folder_replaces_its_target_and_keeps_the_lin
     E.export_dance(npy, "csv", out, force=True)
     assert [p.name for p in out.iterdir()] == [target.name] and (out / target.name).is_symlink()  # no .old link left
     assert [p.name for p in target.parent.iterdir()] == [target.name] and E.read_provenance(target)["frames"] == 10
+
+
+# ------------------------------------------------------------------ values no export can write (issue 21 item 11)
+
+
+def _bad_dance(folder, kind):
+    npy = save_dance(folder, T=30)
+    poses = np.load(npy).astype(np.float64)
+    if kind == "inf":
+        poses[4:6, :2] = np.inf
+    elif kind == "-inf and NaN":
+        poses[3, 5, 0], poses[7] = -np.inf, np.nan
+    elif kind == "1e30":
+        poses[2, 4, 1] = 1e30
+    elif kind == "1e40 float64":  # inf once cast to float32: still called out of range, not infinite
+        poses[2, 4, 1] = -1e40
+    elif kind == "travel":
+        meta = json.loads(npy.with_suffix(".json").read_text())
+        meta["root_trajectory"] = [[0.0, 0.0]] * 29 + [[1e30, 0.0]]
+        npy.with_suffix(".json").write_text(json.dumps(meta))
+    np.save(npy, poses if kind == "1e40 float64" else poses.astype(np.float32))
+    return npy
+
+
+@pytest.mark.parametrize("kind, said", [
+    ("inf", "8 coordinates are infinite"),
+    ("-inf and NaN", "1 coordinate is infinite"),
+    ("1e30", "coordinates up to 1e+30, out of range for a dancer"),
+    ("1e40 float64", "coordinates up to 1e+40, out of range"),
+    ("travel", "'root_trajectory' values up to 1e+30, out of range"),
+])
+def test_infinite_or_huge_coordinates_are_refused_in_one_line_as_render_does(tmp_path, kind, said):
+    npy = _bad_dance(tmp_path / "in", kind)
+    result = runner.invoke(app, ["export", str(npy), "--format", "csv", "-o", str(tmp_path / "out")])
+    lines = result.output.strip().splitlines()
+    assert result.exit_code == 1 and len(lines) == 1 and said in lines[0], result.output
+    assert lines[0].startswith(f"error: {npy}: ") and (kind != "travel" or f"{npy.with_suffix('.json')}: " in lines[0])
+    assert not (tmp_path / "out").exists() or not any((tmp_path / "out").iterdir())
+    if kind in ("inf", "1e30"):  # the same words as render's
+        rendered = runner.invoke(app, ["render", str(npy), "-o", str(tmp_path / "x.mp4")])
+        assert rendered.exit_code == 1 and said in rendered.output, rendered.output
+    with pytest.raises(MotionError, match=re.escape(said)):
+        E.export_dance(npy, "openpose-json", tmp_path / "api")

@@ -84,7 +84,9 @@ def load_dance(path: PathLike) -> DanceSource:
             root = np.asarray(data["norm_root_trajectory"], dtype=np.float64)
             scale = float(data["norm_scale"])
             if root.shape == (T, 2) and scale > 0:
-                travel = ((root - root[0]) / scale).astype(np.float32)
+                travel = (root - root[0]) / scale
+                check_coordinates(travel, path, "floor travel value")
+                travel = travel.astype(np.float32)
         fps = float(data["fps"]) if "fps" in data else 30.0
         return DanceSource(poses, fps, name[: -len(".motion.npz")], path, None, conf, est, travel)
     if path.suffix.lower() != ".npy":
@@ -109,21 +111,42 @@ def load_dance(path: PathLike) -> DanceSource:
         if "estimated" in meta:
             est = _flags(meta["estimated"], str(sidecar))
         if "root_trajectory" in meta:
-            travel = np.asarray(meta["root_trajectory"], dtype=np.float32)
+            try:
+                travel = np.asarray(meta["root_trajectory"], dtype=np.float64)
+            except (TypeError, ValueError):
+                travel = np.empty(0)
             if travel.shape != (len(poses), 2):
-                raise MotionError(f"{sidecar}: 'root_trajectory' must be ({len(poses)}, 2), got {travel.shape}")
+                raise MotionError(f"{sidecar}: 'root_trajectory' must be ({len(poses)}, 2) numbers, got {travel.shape}")
+            check_coordinates(travel, sidecar, "'root_trajectory' value")
+            travel = travel.astype(np.float32)
     return DanceSource(poses, fps, path.stem, path, meta, None, est, travel)
 
 
 def _check_dance(array, path: Path) -> np.ndarray:
     a = np.asarray(array)
-    if not np.issubdtype(a.dtype, np.number) or a.ndim != 3 or a.shape[1:] != (skeleton.NUM_JOINTS, 2):
+    if not np.issubdtype(a.dtype, np.number) or np.issubdtype(a.dtype, np.complexfloating) or a.ndim != 3 or a.shape[1:] != (skeleton.NUM_JOINTS, 2):
         raise MotionError(
             f"{path}: not a dance: array of shape {a.shape} and type {a.dtype}, expected (frames, 21, 2) numbers"
         )
     if len(a) == 0:
         raise MotionError(f"{path}: the dance has no frames")
-    a = a.astype(np.float32)
-    if not np.isfinite(a).any():
-        raise MotionError(f"{path}: every joint of the dance is NaN or infinite")
-    return a
+    check_coordinates(a, path)
+    if np.isnan(a).all():
+        raise MotionError(f"{path}: every joint of the dance is NaN (missing): nothing to export")
+    return a.astype(np.float32)
+
+
+def check_coordinates(values, where, what: str = "coordinate") -> None:
+    """Refuse infinite or out-of-range values (NaN is a missing point) in the words ``render`` uses
+    (choreo/motion_io/common.py, with its :data:`MAX_COORDINATE`): exported, they would be blank fields,
+    zeros or a figure off the picture. Checked before any cast (1e40 in a float64 file is inf in float32)."""
+    from ..motion_io.common import MAX_COORDINATE
+
+    a = np.asarray(values, dtype=np.float64)
+    infinite = int(np.isinf(a).sum())
+    if infinite:
+        raise MotionError(f"{where}: {infinite:,} {what}{'s are' if infinite > 1 else ' is'} infinite (a corrupt file?)")
+    largest = float(np.nanmax(np.abs(a))) if not np.isnan(a).all() else 0.0
+    if largest > MAX_COORDINATE:
+        raise MotionError(f"{where}: {what}s up to {largest:.3g}, out of range for a dancer (more than {MAX_COORDINATE:.0e} "
+                          "torso lengths: a corrupt file?)")
