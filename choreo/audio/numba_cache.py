@@ -98,8 +98,11 @@ def mark_warm() -> None:
             pass
 
 
-FIRST_RUN_NOTE = ("the first run compiles librosa's numba kernels into {folder} (30-50 s on a 2-core CPU, once for this "
-                  "install); later runs load them")
+# Measured on this project's 2-core machine at load 2.5-6.8, five times, with an empty cache and then warm:
+#     NUMBA_CACHE_DIR=$(mktemp -d) /usr/bin/time choreo generate examples/song.wav --style waltz -o x.npy --force
+# cold 42-106 s wall (33-34 s user in the two timed), warm 6-20 s (5 s user): about 30 s of CPU, 35-100 s of waiting.
+FIRST_RUN_NOTE = ("the first run compiles librosa's numba kernels into {folder}, once for this install (about 30 s of CPU: "
+                  "35-100 s on a busy 2-core machine); later runs load them")
 
 
 def first_run_note() -> Optional[str]:
@@ -142,5 +145,5 @@ def healing(fn, *args, **kwargs):
             raise
     from ..cache_entry import note
 
-    note(f"numba's cache in {cache_dir()} was corrupt: removed; its kernels are compiled again (30-50 s, once)")
+    note(f"numba's cache in {cache_dir()} was corrupt: removed; its kernels are compiled again (about 30 s of CPU, once)")
     return fn(*args, **kwargs)
