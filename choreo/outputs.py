@@ -13,6 +13,9 @@ Three promises, kept here for every command:
   (``.<name>.choreo-<pid>-<token>.part<suffix>``, ``.choreo-<pid>-<token>.stage``, ``choreo-<pid>-<token>``
   in TMPDIR). A run sweeps the ones of its naming whose process is gone (a SIGKILL, a power cut):
   :mod:`choreo.temporaries`.
+- **One maker per output while resuming.** ``generate --skip-existing`` claims each dance before it is
+  made (:func:`claim`: a ``flock`` on ``.<name>.choreo-claim`` beside it, removed when released, released
+  by the kernel when a run dies), so two runs resuming one batch share the work instead of both making it.
 - **One commit at a time per folder.** Placing a set holds an advisory lock on each folder it goes to
   (``flock`` on the folder itself: no lock file, released when the process dies), so two runs that
   finish at the same moment cannot interleave their files into one mixed set.
@@ -29,12 +32,12 @@ from pathlib import Path
 from typing import Callable, Iterator, Optional, Sequence
 
 from .errors import ChoreoError, OutputError
-from .temporaries import NAME_MAX, private_tempdir, process_alive, sweep_stale, temp_name
+from .temporaries import NAME_MAX, claim_name, held, private_tempdir, process_alive, sweep_stale, temp_name
 from .temporaries import remove as _remove
 from .temporaries import token as _token
 
 
-__all__ = ["NAME_MAX", "OutputSet", "atomic_file", "atomic_files", "check_name", "check_target", "private_tempdir",
+__all__ = ["NAME_MAX", "OutputSet", "atomic_file", "atomic_files", "check_name", "claim", "check_target", "private_tempdir",
            "process_alive", "sweep_stale", "temp_name"]
 
 
@@ -233,6 +236,36 @@ def _folders_locked(finals: Sequence[Path]) -> Iterator[None]:
     finally:
         for fd in fds:
             os.close(fd)  # closing releases the lock
+
+
+@contextlib.contextmanager
+def claim(final: "str | os.PathLike") -> Iterator[bool]:
+    """Claim making ``final`` (and the set it leads): yields True when this run holds the claim, False when
+    another live run does (then leave it to that run). Where no claim can be made (a read-only folder, no
+    ``flock``), yields True: the set's exclusive create still keeps two makers from both placing it."""
+    final = Path(final)
+    path = final.parent / claim_name(final.name)
+    with contextlib.suppress(OSError):
+        final.parent.mkdir(parents=True, exist_ok=True)  # where the set goes anyway: two runs into a new -o share it
+    while True:
+        try:
+            fd = os.open(path, os.O_RDWR | os.O_CREAT, 0o666 & ~_umask())
+        except OSError:
+            yield True
+            return
+        mine = held(fd, path)
+        if mine:
+            break
+        os.close(fd)
+        if mine is False:  # held by another run
+            yield False
+            return
+    try:
+        yield True
+    finally:
+        with contextlib.suppress(OSError):
+            os.unlink(path)  # while it is still locked: a run that opened it meanwhile sees it gone
+        os.close(fd)
 
 
 def _make_folder(folder: Path) -> None:

@@ -8,7 +8,9 @@ Every temporary choreo makes carries its process id in its name:
 - in TMPDIR: ``choreo-<pid>-<token>`` and ``choreo-<pid>-<token>-<purpose>`` (a command's private
   TMPDIR, the parts of a video, a soundtrack, MediaPipe's model copy).
 
-A run sweeps the ones of this naming whose process is gone (a SIGKILL, a power cut). Older choreo
+A run sweeps the ones of this naming whose process is gone (a SIGKILL, a power cut). A claim on making an
+output, ``.<name>.choreo-claim`` (``choreo generate --skip-existing``: :func:`choreo.outputs.claim`), has
+no pid: it is an advisory lock (``flock``), held while its run lives; one nobody holds is swept. Older choreo
 versions named their temporaries without a pid (``.<stem>.<8 random>.part<suffix>``, the same with
 ``.part`` / ``.old`` for folders, ``choreo-parts-*``, ``choreo-soundtrack-*``, ``choreo-pose-*`` in
 TMPDIR); nothing can say whether a process still owns one, so those are swept once nothing in them
@@ -37,6 +39,7 @@ _OWN_TMPDIR = re.compile(r"^choreo-(\d+)-[0-9a-z]+(?:-[a-z]+)?$")
 # digits here, so that a user's ``.notes.20241201.old`` is not taken for one); ``.old`` was only a folder.
 _LEGACY_PART = re.compile(r"^\..+\.(?!\d{8}\.)[a-z0-9_]{8}\.part(?:\.[A-Za-z0-9]{1,8})?$")
 _LEGACY_OLD = re.compile(r"^\..+\.(?!\d{8}\.)[a-z0-9_]{8}\.old$")
+_CLAIM = re.compile(r"^\..+\.choreo-claim$")
 _LEGACY_TMPDIR = re.compile(r"^choreo-(?:parts|soundtrack|pose)-[a-z0-9_]{8}$")
 
 
@@ -55,6 +58,51 @@ def temp_name(name: str, kind: str = "part", keep_suffix: bool = True) -> str:
     room = NAME_MAX - len(tail.encode()) - 1
     stem_bytes = stem.encode()[:max(room, 1)].decode("utf-8", "ignore")
     return f".{stem_bytes}{tail}"
+
+
+def claim_name(name: str) -> str:
+    """``.<name>.choreo-claim``: the claim on making the output ``name`` (a long name is shortened)."""
+    tail = ".choreo-claim"
+    room = NAME_MAX - len(tail.encode()) - 1
+    return f".{name.encode()[:room].decode('utf-8', 'ignore')}{tail}"
+
+
+def held(fd: int, path: "str | os.PathLike") -> "bool | None":
+    """Take the claim lock on the open file ``fd`` (of ``path``) without waiting: True when it is ours (or
+    cannot be taken at all: no ``flock`` here), False when another process holds it, None when ``path`` no
+    longer names that file (its holder removed it between our open and our lock: open it again)."""
+    import errno
+
+    try:
+        import fcntl
+    except ImportError:  # Windows
+        return True
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except OSError as exc:
+        return False if exc.errno in (errno.EAGAIN, errno.EWOULDBLOCK, errno.EACCES) else True
+    try:
+        mine, there = os.fstat(fd), os.stat(path, follow_symlinks=False)
+    except OSError:
+        return None
+    return True if (mine.st_dev, mine.st_ino) == (there.st_dev, there.st_ino) else None
+
+
+def _unclaimed(path: str) -> bool:
+    """Whether the claim file ``path`` is held by no process (then it is removed here, under its lock)."""
+    try:
+        fd = os.open(path, os.O_RDWR)
+    except OSError:
+        return False
+    try:
+        if held(fd, path) is not True:
+            return False
+        os.unlink(path)
+        return True
+    except OSError:
+        return False
+    finally:
+        os.close(fd)
 
 
 def process_alive(pid: int) -> bool:
@@ -129,6 +177,10 @@ def sweep_stale(folder: "str | os.PathLike", again: bool = False) -> list[Path]:
         return []
     now = time.time()
     for entry in entries:
+        if _CLAIM.match(entry.name):
+            if _unclaimed(entry.path):
+                removed.append(Path(entry.path))
+            continue
         m = _OWN_TEMP.match(entry.name) or _OWN_TMPDIR.match(entry.name)
         if m:
             if process_alive(int(next(g for g in m.groups() if g is not None))):

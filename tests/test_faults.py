@@ -345,3 +345,73 @@ def test_one_set_in_a_new_folder_named_through_dotdot(tmp_path, monkeypatch):
     meta.write_text("{}")
     outputs.commit()
     assert sorted(p.name for p in (tmp_path / "out").iterdir()) == ["a.json", "a.npy"]
+
+
+# ------------------------------------------------------------------ two resuming runs share the work (issue 21)
+
+_COUNTING_CHOREO = """
+import os, sys
+from choreo import api
+made = api.generate
+def counted(song, *args, **kwargs):  # one line per dance this process makes
+    fd = os.open(sys.argv[1], os.O_WRONLY | os.O_APPEND | os.O_CREAT)
+    os.write(fd, f"{os.getpid()} {os.path.basename(str(song))}\\n".encode())
+    os.close(fd)
+    return made(song, *args, **kwargs)
+api.generate = counted
+from choreo.cli import app
+app(prog_name="choreo", args=sys.argv[2:])
+"""
+
+
+def test_two_skip_existing_runs_at_once_make_each_dance_once(tmp_path):
+    """Two real ``generate --skip-existing`` processes over one batch: each dance is claimed before its song
+    is read, so together they make every dance exactly once (before, both made all of them), and every set
+    is whole; no claim file is left."""
+    import numpy as np
+    import soundfile as sf
+
+    sr, songs = 22050, []
+    for k in range(4):
+        t = np.arange(int(sr * 6.0)) / sr
+        clicks = (np.sin(2 * np.pi * (330 + 60 * k) * t) * (np.mod(t, 0.5) < 0.05)).astype(np.float32) * 0.5
+        sf.write(tmp_path / f"s{k}.wav", clicks, sr)
+        songs.append(f"s{k}.wav")
+    log = tmp_path / "made.log"
+    env = {**os.environ, "OMP_NUM_THREADS": "1", "COLUMNS": "200", "PYTHONPATH": str(REPO)}
+    args = [sys.executable, "-c", _COUNTING_CHOREO, str(log), "generate", *songs, "--style", "waltz", "--seed", "1",
+            "-o", "out", "--skip-existing"]
+    procs = [subprocess.Popen(args, cwd=tmp_path, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+             for _ in range(2)]
+    results = [(p.communicate(timeout=300), p.returncode) for p in procs]
+    assert [code for _, code in results] == [0, 0], results
+    made = log.read_text().split()[1::2]
+    assert sorted(made) == sorted(songs), (made, results)  # each dance made once, by one run or the other
+    out = tmp_path / "out"
+    assert sorted(p.name for p in out.iterdir()) == sorted(f"s{k}.waltz.{x}" for k in range(4) for x in ("json", "npy"))
+
+
+def test_a_claim_is_exclusive_released_and_a_dead_runs_claim_is_taken_over(tmp_path):
+    from choreo.outputs import claim
+
+    final = tmp_path / "out" / "s.waltz.npy"
+    holder = subprocess.Popen([sys.executable, "-c", textwrap.dedent(f"""
+        import sys, time
+        from choreo.outputs import claim
+        with claim({str(final)!r}) as mine:
+            print(mine, flush=True)
+            time.sleep(60)
+        """)], env={**os.environ, "PYTHONPATH": str(REPO)}, stdout=subprocess.PIPE, text=True)
+    try:
+        assert holder.stdout.readline().strip() == "True"
+        with claim(final) as mine:
+            assert mine is False  # a live run holds it
+        assert [p.name for p in final.parent.iterdir()] == [".s.waltz.npy.choreo-claim"]
+    finally:
+        holder.kill()  # SIGKILL: its claim file stays, but nobody holds it now
+        holder.wait()
+    with claim(final) as mine:
+        assert mine is True
+    assert list(final.parent.iterdir()) == []  # released: removed
+    (final.parent / ".s.waltz.npy.choreo-claim").write_text("")  # a killed run's leftover, held by nobody
+    assert sweep_stale(final.parent, again=True) == [final.parent / ".s.waltz.npy.choreo-claim"]

@@ -71,7 +71,7 @@ def generate_command(
     sheet: Annotated[bool, typer.Option("--sheet", help="Also write a contact sheet of 12 frames beside each dance, <song>.<style>.png, for a quick look (a flag here, as --render; `choreo render --sheet FILE.png` names its one file).")] = False,
     fast: Annotated[bool, typer.Option("--fast", help="With --render: a quick preview video (x264 ultrafast, as `render --fast`): faster, about 3-4x the file size.")] = False,
     out: Annotated[Optional[Path], typer.Option("--out", "-o", help="Output folder (default: here), or a .npy file name for one song.")] = None,
-    skip_existing: Annotated[bool, typer.Option("--skip-existing", help="Skip a song whose outputs are all there already (to resume a batch), instead of refusing.")] = False,
+    skip_existing: Annotated[bool, typer.Option("--skip-existing", help="Skip a song whose outputs are all there already (to resume a batch), instead of refusing; two runs at once share the batch (each dance is made by one of them).")] = False,
     model: ModelOpt = "default",
     force: Force = False,
     quiet: Quiet = False,
@@ -236,7 +236,7 @@ def _plan(songs, specs, out, n_songs, render, sheet, skip_existing, force, expor
                 what = "is given twice" if other.resolve() == song.resolve() else f"and {other} both would write {npy}"
                 raise OutputError(f"{song} {what}; give each song once, or use separate -o folders")
             claimed[npy.resolve()] = song
-            paths = [p for p in (npy, npy.with_suffix(".json"), mp4, png) if p is not None]
+            paths = _set_paths(npy, mp4, png)
             if skip_existing and all(p.exists() for p in paths):
                 skipped.add(npy)
                 continue
@@ -248,6 +248,32 @@ def _plan(songs, specs, out, n_songs, render, sheet, skip_existing, force, expor
 
                 check_target(export_folder(npy.parent, npy.stem, export), force or skip_existing, folder=True)
     return plan, skipped
+
+
+def _set_paths(npy, mp4, png) -> list:
+    """The files of one dance that --skip-existing looks for."""
+    return [p for p in (npy, npy.with_suffix(".json"), mp4, png) if p is not None]
+
+
+def _claimed(stack, todo, quiet) -> list:
+    """With --skip-existing, the dances of ``todo`` this run makes: each is claimed (held in ``stack``) before
+    its song is read, so that two runs resuming one batch share it; one claimed by another live run, or
+    completed by one meanwhile, is left to that run."""
+    from ..outputs import claim
+
+    mine = []
+    for job in todo:
+        _, npy, mp4, png = job
+        if not stack.enter_context(claim(npy)):
+            why = "being made by another run"
+        elif all(p.exists() for p in _set_paths(npy, mp4, png)):
+            why = "made meanwhile by another run"
+        else:
+            mine.append(job)
+            continue
+        if not quiet:
+            console.print(f"[dim]skipped[/] {escape(str(npy))} ({why})", soft_wrap=True)
+    return mine
 
 
 def _no_beats(song, model) -> str:
@@ -292,6 +318,12 @@ def _generate(api, reader, plan, skipped, specs, failures, total, seed, spread, 
                 continue
             where = f"[{n}/{len(plan)}] {song.name}" if len(plan) > 1 else song.name
             with contextlib.ExitStack() as stack:
+                if resume:  # another run resuming this batch may be at this song: each dance is made once
+                    mine = _claimed(stack, todo, quiet)
+                    bar.advance(task, len(todo) - len(mine))
+                    todo = mine
+                    if not todo:
+                        continue
                 soundtrack = None
                 if any(mp4 is not None for _, _, mp4, _ in todo) and api.is_audio_song(song):
                     # The song's AAC is encoded by ffmpeg beside its music and dance, then copied into each
