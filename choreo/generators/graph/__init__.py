@@ -169,9 +169,13 @@ class GraphGenerator(Moves, Dance, UsesStyleEncoder, BankFamily):
         return weight
 
     def variety(self, moves: np.ndarray) -> "plan.Variety | None":
-        """How a plan over the candidate ``moves`` keeps from looping (None: ``loop_penalty`` 0)."""
+        """How a plan over the candidate ``moves`` keeps from looping (None: ``loop_penalty`` 0). Moves count
+        as the same material when they look alike (:meth:`material`), plain or mirrored."""
         c = self.config
-        return plan.Variety(np.concatenate([moves, moves]), c.loop_window, c.loop_allowed, c.loop_penalty) if c.loop_penalty > 0 else None
+        if c.loop_penalty <= 0:
+            return None
+        label = moves[self.material(moves)]  # a move's material: the first candidate of its kind
+        return plan.Variety(np.concatenate([label, label]), c.loop_window, c.loop_allowed, c.loop_penalty)
 
     def step_scores(self, moves: np.ndarray, base: np.ndarray, seconds: float, energy: float | None) -> np.ndarray:
         """The score of every state (the candidate ``moves``, then their mirrors) for a step of ``seconds``:

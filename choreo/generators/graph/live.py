@@ -78,6 +78,7 @@ class LivePlanner:
         self.edges = (src, dst, weight, on, offset)
         self.base_score = style_score[moves] + config.accent_weight * graph.move_accent[moves]
         self.variety = graph.variety(moves)
+        self._material = {} if self.variety is None else dict(zip(moves.tolist(), self.variety.move_of[: len(moves)].tolist()))
 
     # ------------------------------------------------------------------------------------ planning
     def due(self, frame: int) -> bool:
@@ -96,7 +97,8 @@ class LivePlanner:
         u = graph.step_scores(self.moves, self.base_score, knots[-1] - knots[0], energy if locked else min(energy, 0.25))
         if self.variety is not None:  # the moves of the last steps danced: no loop of two or three moves
             recent = [s["move"] for s in self.step_log[-(self.variety.window - 1):] if s["kind"] != "hold"]
-            u = u - self.variety.penalty_by_moves(np.arange(len(u)), np.array(recent, np.int64))
+            danced = np.array([self._material.get(m, -1 - m) for m in recent], np.int64)  # a move of another style's set: its own
+            u = u - self.variety.penalty_by_moves(np.arange(len(u)), danced)
         if level < -config.hold_db:  # near-silence: a hold, eased to a stop from the way the dancer was moving
             self._hold(a, b)
             piece, moved, feet = self._held(a, b)

@@ -137,6 +137,29 @@ class Moves:
             out[members] = self._poses_at(int(clip), seconds[members])
         return out
 
+    def material(self, moves: np.ndarray, threshold: float = 0.15) -> np.ndarray:
+        """One label per move of ``moves``: moves whose poses at their start, a third, two thirds and end
+        differ by less than ``threshold`` (RMS, torso lengths, hips at x 0) are the same material, wherever
+        in the bank they come from (a choreography that repeats its chorus holds the same move at several
+        beats; a move of 1, 2 or 4 beats from one beat starts alike). Leader clustering in the given order."""
+        moves = np.asarray(moves, np.int64)
+        descriptor = np.empty((len(moves), 4, NUM_JOINTS, 2), np.float32)
+        clips = self.move_clip[moves]
+        for clip in np.unique(clips):
+            members = np.flatnonzero(clips == clip)
+            a, b = self.move_start[moves[members]], self.move_end[moves[members]]
+            times = a[:, None] + (b - a)[:, None] * np.array([0.0, 1 / 3, 2 / 3, 1.0])
+            descriptor[members] = self._poses_at(int(clip), times.ravel()).reshape(len(members), 4, NUM_JOINTS, 2)
+        descriptor[..., 0] -= descriptor[..., 8:9, 0]  # MidHip's x: where the dancer stands does not matter
+        flat = descriptor.reshape(len(moves), -1).astype(np.float64)
+        squared = (flat**2).sum(1)
+        distance = np.sqrt(np.maximum(squared[:, None] + squared[None, :] - 2 * flat @ flat.T, 0.0) / flat.shape[1])
+        label = np.full(len(moves), -1, np.int64)
+        for i in range(len(moves)):
+            if label[i] < 0:
+                label[(label < 0) & (distance[i] < threshold)] = i
+        return label
+
     def _poses_at(self, clip: int, seconds: np.ndarray) -> np.ndarray:
         """Linearly interpolated poses (N, 21, 2) of a bank clip at times (s)."""
         return body.frames_at(self.bank.clip(clip), seconds, np.float32)

@@ -178,9 +178,10 @@ def sample_path(unary: np.ndarray, src: np.ndarray, dst: np.ndarray, weight: np.
 
 
 class Variety:
-    """How a plan keeps from looping: a state whose move (``move_of[state]``: plain and mirrored alike)
-    already appears ``allowed`` times among ``window`` neighbouring steps scores ``penalty`` less for every
-    further time. A dancer repeats a move, or a pair of moves, once or twice; not for a whole song."""
+    """How a plan keeps from looping: a state whose material (``move_of[state]``: a move's first beat in the
+    bank, plain and mirrored alike) already appears ``allowed`` times among ``window`` neighbouring steps
+    scores ``penalty`` less for every further time. A dancer repeats a move, or a pair of moves, once or
+    twice; not for a whole song."""
 
     def __init__(self, move_of: np.ndarray, window: int = 8, allowed: int = 2, penalty: float = 3.0):
         self.move_of, self.window, self.allowed, self.penalty_per = np.asarray(move_of), int(window), int(allowed), float(penalty)
@@ -190,7 +191,7 @@ class Variety:
         return self.penalty_by_moves(states, self.move_of[np.asarray(neighbours, np.int64)])
 
     def penalty_by_moves(self, states: np.ndarray, danced: np.ndarray) -> np.ndarray:
-        """The same, next to steps that danced the moves ``danced`` (a live dance's last steps)."""
+        """The same, next to steps that danced the material ``danced`` (a live dance's last steps)."""
         if not len(danced):
             return np.zeros(len(states))
         moves, counts = np.unique(np.asarray(danced), return_counts=True)
