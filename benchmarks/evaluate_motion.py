@@ -191,6 +191,9 @@ def real_references(data: TrainingData, style: str, songs: Sequence[Song], raw: 
     out["travel_per_minute"] = (float(np.dot([t["per_minute"] for t in travel], minutes) / sum(minutes)) if minutes else float("nan"))
     out["travel_range_median"] = nanmedian([t["range"] for t in travel])
     out["loud_quiet"] = loud_quiet([(s.real, s.music.features[:, RMS]) for s in songs if s.style == style])
+    recurring = [N.recurring_steps(c.model_poses(), c.beat_times) for c in clips if c.has_beats]
+    out["recurring"] = float(np.nanmean(recurring)) if np.isfinite(recurring).any() else float("nan")
+    out["recurring_clips"] = int(np.isfinite(recurring).sum())
     return out
 
 
@@ -210,7 +213,8 @@ def generated_measures(entry, style: str, songs: Sequence[Song], seeds: Sequence
             rms_items.append((poses, song.music.features[:, RMS]))
             travel = N.hip_travel(poses)
             rows.append({"song": song.name, "seed": s, "frames": len(poses), "joins": int(len(joins)),
-                         "feet": N.planted_foot_speed(poses), "travel": travel})  # fmt: skip
+                         "feet": N.planted_foot_speed(poses), "travel": travel,
+                         "recurring": N.recurring_steps(poses, song.music.beat_times)})  # fmt: skip
     details: dict = {}
     held_names = [f"real {k}" for k in range(len(held_out))]  # the dances of one song (its seeds) in one fold
     accuracy = N.two_sample_accuracy(dances, held_out, groups=(song_of, held_names), details=details)
@@ -224,6 +228,7 @@ def generated_measures(entry, style: str, songs: Sequence[Song], seeds: Sequence
     summary["max_abs_x"] = float(max((r["travel"]["max_abs_x"] for r in rows), default=float("nan")))
     summary["in_frame_share"] = float(np.mean([r["travel"]["in_frame"] for r in rows])) if rows else float("nan")
     summary["loud_quiet"] = loud_quiet(rms_items)
+    summary["recurring"] = float(np.nanmean([r["recurring"] for r in rows])) if rows else float("nan")
     summary["dances"] = rows
     return summary, dances, song_of
 
@@ -323,16 +328,19 @@ def print_tables(results: dict) -> None:
             rows.append([style, cm(g["feet"]), cm(r["feet_raw_3d"]), cm(r["feet_model_3d"]), fmt(g["glitches"]["events"], 2),
                          fmt(r["glitches_raw"]["events"], 2), fmt(g["travel_per_minute"] * M_PER_TORSO, 2),
                          fmt(r["travel_per_minute"] * M_PER_TORSO, 2), fmt(g["max_abs_x"], 2), pct(g["in_frame_share"], 0),
-                         lq(g["loud_quiet"]), lq(r["loud_quiet"])])  # fmt: skip
+                         lq(g["loud_quiet"]), lq(r["loud_quiet"]), fmt(g.get("recurring"), 2),
+                         f"{fmt(r.get('recurring'), 2)} ({r.get('recurring_clips', 0)})"])  # fmt: skip
         print(markdown_table(["style", "planted foot cm/s", "real 3D, with travel", "real 3D, model space", "spikes/min",
                               "real", "hip travel m/min", "real", "max abs hip x (torso)", "in frame",
-                              "quiet/loud speed (songs)", "real"], rows))  # fmt: skip
+                              "quiet/loud speed (songs)", "real", "recurring steps", "real (clips)"], rows))  # fmt: skip
         print()
     print("Reading: 2-sample acc 0.5 = generated windows cannot be told from held-out real ones. Join accel ratio = mean "
           "joint acceleration within 3 frames of a join over that farther than 6 frames from any (re-centred). Bone change = "
           "95th-percentile length of torso, thighs and shins over 1 s before vs after a join. Feet: median horizontal speed of "
           "planted foot points, dance as generated (with travel), 0.5 m torso. Travel: path of the 1-s smoothed hip x. "
-          "Quiet/loud: median over dances on songs with >= 6 dB loud/quiet contrast (counted in brackets).")  # fmt: skip
+          "Quiet/loud: median over dances on songs with >= 6 dB loud/quiet contrast (counted in brackets). Recurring steps: "
+          "of the 8 two-beat steps after each, how many repeat it (RMS < 0.15 torso), mean; real: the style's whole clips "
+          "with beats (counted in brackets).")  # fmt: skip
 
 
 def main(argv: Optional[Sequence[str]] = None) -> dict:

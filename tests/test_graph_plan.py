@@ -81,3 +81,29 @@ def test_no_move_is_looped_on_its_own(model):
     assert longest <= 3, longest
     assert repeats <= 0.1 * joins, (repeats, joins)
     assert crowded <= 4, crowded
+
+
+def test_recurring_steps_counts_a_loop_and_not_a_new_dance():
+    """The loop measure of evaluate_motion: a 2-beat move looped comes back in each of the next 8 steps; a
+    dance whose every step is new comes back in none; two moves taking turns, in 4 of the next 8."""
+    from choreo.metrics.naturalness import recurring_steps
+    from choreo.skeleton import JOINT_INDEX
+
+    fps, beat = 30, 0.5  # 120 BPM: a 2-beat step is 30 frames
+    t = np.arange(40 * fps) / fps
+    step = (t // (2 * beat)).astype(int)
+    rng = np.random.default_rng(0)
+    rest = rng.normal(0, 0.5, (21, 2))
+    rest[JOINT_INDEX["Neck"]], rest[JOINT_INDEX["MidHip"]] = (0, 1), (0, 0)
+    shapes = rng.normal(0, 0.4, (step.max() + 1, 21, 2))  # every step's own way of moving
+    beats = np.arange(0, 40, beat)
+    phase = np.sin(np.pi * (t % (2 * beat)) / (2 * beat))[:, None, None]  # out and back within a step
+
+    def dance(shape_of_step):
+        poses = rest[None] + phase * shapes[shape_of_step]
+        poses[:, JOINT_INDEX["MidHip"]] = 0.0
+        return poses
+
+    assert recurring_steps(dance(np.zeros_like(step)), beats) == pytest.approx(8.0)  # one move, looped
+    assert recurring_steps(dance(step), beats) < 0.2  # a new move every step
+    assert recurring_steps(dance(step % 2), beats) == pytest.approx(4.0, abs=0.3)  # two moves taking turns

@@ -16,6 +16,7 @@ every function says which view it measures:
   (:func:`join_acceleration_ratio`, :func:`join_bone_change`), :func:`loud_quiet_speed_ratio` and
   :func:`two_sample_accuracy` (in :mod:`choreo.metrics.two_sample`, re-exported here), so that travel neither helps nor hurts and real model-space clips are a
   fair anchor.
+- RE-CENTRED too: :func:`recurring_steps` (how often a step comes back within the next 8: loops).
 - WITH TRAVEL (the poses as given): :func:`foot_contacts`, :func:`planted_foot_speed` (a travelling
   dancer's planted foot must stay put on the floor, not in the hip's frame), :func:`hip_travel` and
   :func:`spikes_per_minute` (one-frame glitches; a 1-s average does not change them).
@@ -409,4 +410,33 @@ def loud_quiet_speed_ratio(poses: np.ndarray, rms: np.ndarray, fps: float = FPS,
 
 # The two-sample test lives in its own module and reads recentred() above: imported last, so that
 # `naturalness.two_sample_accuracy` (and `M.naturalness.two_sample_accuracy`) keep working.
+# --------------------------------------------------------------------------------------------------------
+# Loops
+# --------------------------------------------------------------------------------------------------------
+
+
+def recurring_steps(poses: np.ndarray, beat_times: np.ndarray, fps: float = FPS, step_beats: int = 2, window: int = 8,
+                    threshold: float = 0.15) -> float:  # fmt: skip
+    """How often a dance comes back to a step it has just danced. RE-CENTRED (hips at x 0).
+
+    The dance is cut into steps of ``step_beats`` beats on the music's beat grid (skipped beats filled), each
+    step described by 8 poses evenly along it; for every step, the number of the next ``window`` steps whose
+    description differs from it by less than ``threshold`` torso lengths (RMS over joints and poses). The mean
+    over steps: 0 = nothing comes back, 1 = one of the next 8 steps repeats it on average. NaN for fewer than
+    ``window`` + 2 steps. A real dance's repeated basic step counts; a move looped for a verse counts 8 times.
+    """
+    p = recentred(_as_poses(poses), fps)
+    p = p - p[:, _J["MidHip"] : _J["MidHip"] + 1] * np.array([1.0, 0.0])
+    beats, _ = regular_beats(np.asarray(beat_times if beat_times is not None else [], np.float64))
+    frames = np.round(beats[::step_beats] * fps).astype(np.int64)
+    frames = frames[(frames >= 0) & (frames < len(p))]
+    if len(frames) < window + 3:
+        return float("nan")
+    steps = np.stack([p[np.linspace(a, b, 8).round().astype(np.int64)].ravel() for a, b in zip(frames[:-1], frames[1:])])
+    steps = np.nan_to_num(steps)
+    counts = [int((np.sqrt(((steps[i + 1 : i + 1 + window] - steps[i]) ** 2).mean(1)) < threshold).sum())
+              for i in range(len(steps) - window)]  # fmt: skip
+    return float(np.mean(counts))
+
+
 from .two_sample import two_sample_accuracy  # noqa: E402, F401
