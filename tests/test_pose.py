@@ -159,6 +159,29 @@ def _run(*args, cwd: Path, env_cache: Path):
     return subprocess.run([*CHOREO, *map(str, args)], cwd=cwd, capture_output=True, text=True, env=env)
 
 
+def _invoke(monkeypatch, *args, cwd: Path, env_cache: Path):
+    """`choreo ARGS` run in this process (typer's CliRunner), as `_run` runs it in a fresh one: the same
+    command and options, without the seconds each new process spends importing torch, MediaPipe and
+    matplotlib. Used where the check is the command's own words; `_run` stays where what other libraries
+    print on the process's stderr (FFmpeg, MediaPipe's C++) is part of the check. An exception escaping
+    the command (a traceback in a process) fails the test here."""
+    import traceback
+    from types import SimpleNamespace
+
+    from typer.testing import CliRunner
+
+    from choreo.cli import app
+
+    with monkeypatch.context() as m:
+        m.chdir(cwd)
+        m.setenv("CHOREO_CACHE_DIR", str(env_cache))
+        m.setenv("CHOREO_VIDEO_WORKERS", "2")  # the two-part path, always
+        result = CliRunner().invoke(app, [str(a) for a in args])
+    if result.exception is not None and not isinstance(result.exception, SystemExit):
+        raise AssertionError("".join(traceback.format_exception(result.exception)) + result.stderr)
+    return SimpleNamespace(returncode=result.exit_code, stderr=result.stderr, stdout=result.stdout)
+
+
 def _write_video(path: Path, frames: int, noise: bool = True) -> Path:
     from choreo.video import encode_h264
 
@@ -192,19 +215,22 @@ def test_bad_videos_get_one_line_and_exit_1(tmp_path):
 
 
 @needs_video
-def test_a_truncated_video_and_a_video_without_people_are_refused(tmp_path):
+def test_a_truncated_video_and_a_video_without_people_are_refused(both_dancers, cache, tmp_path, monkeypatch):
     import imageio_ffmpeg
 
     whole = tmp_path / "whole.mp4"  # moov atom first, so the cut file still opens
     subprocess.run([imageio_ffmpeg.get_ffmpeg_exe(), "-loglevel", "error", "-i", str(TWO_DANCERS), "-c", "copy",
                     "-movflags", "+faststart", str(whole)], check=True)
     data = whole.read_bytes()
-    (tmp_path / "cut.mp4").write_bytes(data[: len(data) // 2])
+    # the first eighth: it decodes to 0.3 s of the 8.1 s it states. Truncated is truncated at any length;
+    # a shorter remainder is only decoded (and refused) sooner.
+    (tmp_path / "cut.mp4").write_bytes(data[: len(data) // 8])
     _write_video(tmp_path / "wall.mp4", 45)
-    _one_line_error(_run("extract", "cut.mp4", cwd=tmp_path, env_cache=tmp_path / "cache"), "cut.mp4", "truncated")
-    _one_line_error(_run("extract", "wall.mp4", cwd=tmp_path, env_cache=tmp_path / "cache"), "wall.mp4", "no person")
-    # a batch goes on past the bad ones and names them at the end
-    result = _run("extract", "cut.mp4", str(TWO_DANCERS), "wall.mp4", "--end", "2", cwd=tmp_path, env_cache=tmp_path / "cache")
+    _one_line_error(_invoke(monkeypatch, "extract", "cut.mp4", cwd=tmp_path, env_cache=tmp_path / "cache"), "cut.mp4", "truncated")
+    _one_line_error(_invoke(monkeypatch, "extract", "wall.mp4", cwd=tmp_path, env_cache=tmp_path / "cache"), "wall.mp4", "no person")
+    # a batch goes on past the bad ones and names them at the end (the good video's poses come from the
+    # module's cache, which both_dancers filled: the batch's loop is the check, not the extraction)
+    result = _invoke(monkeypatch, "extract", "cut.mp4", str(TWO_DANCERS), "wall.mp4", cwd=tmp_path, env_cache=cache)
     assert result.returncode == 1 and "Traceback" not in result.stderr
     assert (tmp_path / "two-dancers.motion.npz").is_file()
     assert "2 of 3" in result.stderr and "cut.mp4" in result.stderr and "wall.mp4" in result.stderr
@@ -309,12 +335,12 @@ def test_a_clip_never_swaps_dancers(both_dancers):
 
 
 @needs_video
-def test_the_default_dancer_comes_from_the_cache_and_says_others_were_seen(both_dancers, cache, tmp_path):
-    result = _run("extract", TWO_DANCERS, cwd=tmp_path, env_cache=cache)
+def test_the_default_dancer_comes_from_the_cache_and_says_others_were_seen(both_dancers, cache, tmp_path, monkeypatch):
+    result = _invoke(monkeypatch, "extract", TWO_DANCERS, cwd=tmp_path, env_cache=cache)
     assert result.returncode == 0, result.stderr
     assert "2 dancers seen" in result.stderr and "--person" in result.stderr and "from the cache" in result.stderr
     assert (tmp_path / "two-dancers.motion.npz").is_file()
-    result = _run("extract", TWO_DANCERS, "--person", "3", cwd=tmp_path, env_cache=cache)
+    result = _invoke(monkeypatch, "extract", TWO_DANCERS, "--person", "3", cwd=tmp_path, env_cache=cache)
     _one_line_error(result, "--person 3", "2 dancer")
 
 
@@ -341,13 +367,13 @@ def test_fit_style_on_the_video_extracts_once_and_the_style_dances(both_dancers,
 
 
 @needs_video
-def test_render_over_draws_the_clip_on_its_video_with_its_sound(both_dancers, tmp_path):
+def test_render_over_draws_the_clip_on_its_video_with_its_sound(both_dancers, tmp_path, monkeypatch):
     import cv2
 
     from choreo.video import probe_audio
 
     out, _ = both_dancers
-    result = _run("render", out / "two-dancers.p1.motion.npz", "--over", TWO_DANCERS, "--fast", cwd=tmp_path, env_cache=tmp_path)
+    result = _invoke(monkeypatch, "render", out / "two-dancers.p1.motion.npz", "--over", TWO_DANCERS, "--fast", cwd=tmp_path, env_cache=tmp_path)
     assert result.returncode == 0, result.stderr
     video = tmp_path / "two-dancers.p1.over.mp4"
     probe_audio(video)  # has the video's sound
@@ -364,7 +390,7 @@ def test_render_over_draws_the_clip_on_its_video_with_its_sound(both_dancers, tm
     assert 0.002 < changed < 0.1  # a stick figure on the video, not a blank or a different video
     # a clip from another video size, or a clip without pixels, is refused in one line
     other = _write_video(tmp_path / "small.mp4", 10)
-    _one_line_error(_run("render", out / "two-dancers.p1.motion.npz", "--over", other, "-o", "x.mp4", cwd=tmp_path, env_cache=tmp_path),
+    _one_line_error(_invoke(monkeypatch, "render", out / "two-dancers.p1.motion.npz", "--over", other, "-o", "x.mp4", cwd=tmp_path, env_cache=tmp_path),
                     "not its source video")
 
 
@@ -397,9 +423,9 @@ def _cut(video: Path, out: Path, *args: str) -> Path:
     return out
 
 
-def test_a_song_in_an_mp4_is_still_a_song(tmp_path):
+def test_a_song_in_an_mp4_is_still_a_song(tmp_path, monkeypatch):
     song = _cut(Path(__file__).resolve().parents[1] / "examples" / "song.wav", tmp_path / "song.mp4", "-t", "6", "-c:a", "aac")
-    result = _run("extract", "song.mp4", cwd=tmp_path, env_cache=tmp_path / "cache")
+    result = _invoke(monkeypatch, "extract", "song.mp4", cwd=tmp_path, env_cache=tmp_path / "cache")
     assert result.returncode == 0, result.stderr
     assert (tmp_path / "song.music.npz").is_file() and not list(tmp_path.glob("*.motion.npz"))
     with pytest.raises(MotionError, match="no video stream"):
@@ -409,35 +435,35 @@ def test_a_song_in_an_mp4_is_still_a_song(tmp_path):
 
 
 @needs_video
-def test_start_and_end_cut_the_clip_and_its_offset_says_where(tmp_path):
+def test_start_and_end_cut_the_clip_and_its_offset_says_where(tmp_path, monkeypatch):
     from choreo.motion_io import read_motion
 
-    result = _run("extract", TWO_DANCERS, "--start", "2", "--end", "4.5", "--person", "1", cwd=tmp_path, env_cache=tmp_path / "c")
+    result = _invoke(monkeypatch, "extract", TWO_DANCERS, "--start", "2", "--end", "3.5", "--person", "1", cwd=tmp_path, env_cache=tmp_path / "c")
     assert result.returncode == 0, result.stderr
     clip = tmp_path / "two-dancers.p1.motion.npz"
     with np.load(clip) as z:
         assert abs(float(z["start_s"]) - 2.0) < 0.1 and int(z["person"]) == 1
     motion = read_motion(clip)
-    assert abs(motion.music_offset_s - 2.0) < 0.1 and 2.2 < motion.seconds < 2.6
+    assert abs(motion.music_offset_s - 2.0) < 0.1 and 1.2 < motion.seconds < 1.6  # 1.5 s asked for
     for args, needle in ((["--end", "1", "--start", "2"], "not after --start"), (["--start", "20"], "past the end"),
                          (["--person", "left"], "--person"), (["--start", "8.05"], "at least 1 s")):
-        _one_line_error(_run("extract", TWO_DANCERS, *args, "-o", "x", cwd=tmp_path, env_cache=tmp_path / "c"), needle)
+        _one_line_error(_invoke(monkeypatch, "extract", TWO_DANCERS, *args, "-o", "x", cwd=tmp_path, env_cache=tmp_path / "c"), needle)
 
 
 @needs_video
-def test_two_inputs_never_write_over_each_other(tmp_path):
+def test_two_inputs_never_write_over_each_other(tmp_path, monkeypatch):
     import os
 
     for folder, source in (("a", TWO_DANCERS), ("b", DATA / "video" / "tiktok-trio.mp4")):
         (tmp_path / folder).mkdir()
         os.symlink(source, tmp_path / folder / "dance.mp4")
     env = tmp_path / "c"
-    result = _run("extract", "a/dance.mp4", "b/dance.mp4", "--end", "1.5", "--force", "-o", "out", cwd=tmp_path, env_cache=env)
+    result = _invoke(monkeypatch, "extract", "a/dance.mp4", "b/dance.mp4", "--end", "1.5", "--force", "-o", "out", cwd=tmp_path, env_cache=env)
     assert result.returncode == 1 and "same name as a/dance.mp4" in result.stderr
     # the soundtrack beside a clip is this video's: another video's is refused, not reused or overwritten
-    result = _run("extract", "b/dance.mp4", "--person", "2", "--end", "1.5", "-o", "out", cwd=tmp_path, env_cache=env)
+    result = _invoke(monkeypatch, "extract", "b/dance.mp4", "--person", "2", "--end", "1.5", "-o", "out", cwd=tmp_path, env_cache=env)
     _one_line_error(result, "soundtrack", "from another video")
-    result = _run("extract", "a/dance.mp4", "--person", "1", "--end", "1.5", "-o", "out", cwd=tmp_path, env_cache=env)
+    result = _invoke(monkeypatch, "extract", "a/dance.mp4", "--person", "1", "--end", "1.5", "-o", "out", cwd=tmp_path, env_cache=env)
     assert result.returncode == 0, result.stderr  # the same video's soundtrack is reused
     with np.load(tmp_path / "out" / "dance.p1.motion.npz") as z:
         assert str(z["music_file"]) == "dance.soundtrack.m4a"
@@ -473,7 +499,7 @@ def test_the_cache_holds_every_dancer_so_another_person_choice_runs_no_model(tmp
     into one entry; the other dancer, --person all and the default then read it, with no model run."""
     import time
 
-    from choreo.pose import blazepose, extract, read_video
+    from choreo.pose import blazepose, read_video
 
     monkeypatch.setenv("CHOREO_CACHE_DIR", str(tmp_path / "cache"))
     END = 2.0  # seconds of the video: short, and still a clip
@@ -542,12 +568,12 @@ def test_a_pose_cache_entry_of_another_schema_or_settings_is_not_read(tmp_path, 
 
 
 @needs_video
-def test_render_over_refuses_another_video_of_the_same_size(both_dancers, tmp_path):
+def test_render_over_refuses_another_video_of_the_same_size(both_dancers, tmp_path, monkeypatch):
     other = tmp_path / "other.mp4"
     from choreo.video import encode_h264
 
     encode_h264((np.full((360, 640, 3), 90, np.uint8) for _ in range(30)), other, (640, 360), 30.0, 30)
-    result = _run("render", both_dancers[0] / "two-dancers.p1.motion.npz", "--over", other, cwd=tmp_path, env_cache=tmp_path)
+    result = _invoke(monkeypatch, "render", both_dancers[0] / "two-dancers.p1.motion.npz", "--over", other, cwd=tmp_path, env_cache=tmp_path)
     _one_line_error(result, "not its source video")
 
 
@@ -572,24 +598,6 @@ def test_the_passes_are_cut_into_contiguous_parts_and_workers_follow_free_cores(
     assert 0.0 <= extract._busy_cores(0.05) <= (os.cpu_count() or 1) + 0.5
 
 
-@needs_video
-def test_one_thread_and_two_threads_find_the_same_dancers(tmp_path, monkeypatch):
-    from choreo.pose import read_video
-
-    monkeypatch.setenv("CHOREO_CACHE_DIR", str(tmp_path))
-    results = {}
-    for n in ("1", "2"):
-        monkeypatch.setenv("CHOREO_VIDEO_WORKERS", n)
-        results[n] = read_video(TWO_DANCERS, person="all", end=3.0, use_cache=False)
-    one, two = results["1"], results["2"]
-    assert one.chosen == two.chosen == [1, 2]
-    for a, b in zip(one.landmarks, two.landmarks):
-        both = np.isfinite(a[:, 0, 0]) & np.isfinite(b[:, 0, 0])
-        assert both.mean() > 0.9
-        torso = np.median(np.linalg.norm(a[both, B["left_shoulder"]] - a[both, B["left_hip"]], axis=-1))
-        assert np.median(np.linalg.norm(a[both] - b[both], axis=-1)) < 0.05 * torso  # the same poses
-
-
 def test_a_video_clip_mostly_without_its_dancer_is_refused():
     from choreo.pose.extract import VideoPoses
     from choreo.pose.video import VideoInfo
@@ -608,15 +616,40 @@ def test_a_video_clip_mostly_without_its_dancer_is_refused():
     assert len(clip.poses) == 90 and np.isfinite(clip.poses).all() and (clip.confidence[40:45] == 0).all()
 
 
-@needs_video
-def test_the_poses_of_a_video_do_not_depend_on_how_many_cores_were_free(tmp_path, monkeypatch):
-    """A pass is always cut into the same parts (each starts its own trackers), so one worker or two give
-    the same poses: a fit-style is the same on a busy machine as on an idle one."""
+@pytest.fixture(scope="module")
+def one_and_two_workers(tmp_path_factory):
+    """The first 3 s of the video, both dancers, extracted with one worker and with two (no cache: each
+    runs the models), once for the two tests below."""
+    if not (TWO_DANCERS.is_file() and _has_mediapipe()):
+        pytest.skip("needs the two-dancers video and MediaPipe")
     from choreo.pose import read_video
 
-    video = _cut(TWO_DANCERS, tmp_path / "short.mp4", "-t", "3", "-c:v", "libx264", "-preset", "ultrafast", "-an")
-    poses = []
-    for workers in ("1", "2"):
-        monkeypatch.setenv("CHOREO_VIDEO_WORKERS", workers)
-        poses.append(np.nan_to_num(read_video(video, use_cache=False).motion().poses))
-    assert np.array_equal(poses[0], poses[1])
+    results = {}
+    with pytest.MonkeyPatch.context() as m:
+        m.setenv("CHOREO_CACHE_DIR", str(tmp_path_factory.mktemp("workers-cache")))
+        for n in ("1", "2"):
+            m.setenv("CHOREO_VIDEO_WORKERS", n)
+            results[n] = read_video(TWO_DANCERS, person="all", end=3.0, use_cache=False)
+    return results["1"], results["2"]
+
+
+@needs_video
+def test_one_thread_and_two_threads_find_the_same_dancers(one_and_two_workers):
+    one, two = one_and_two_workers
+    assert one.chosen == two.chosen == [1, 2]
+    for a, b in zip(one.landmarks, two.landmarks):
+        both = np.isfinite(a[:, 0, 0]) & np.isfinite(b[:, 0, 0])
+        assert both.mean() > 0.9
+        torso = np.median(np.linalg.norm(a[both, B["left_shoulder"]] - a[both, B["left_hip"]], axis=-1))
+        assert np.median(np.linalg.norm(a[both] - b[both], axis=-1)) < 0.05 * torso  # the same poses
+
+
+@needs_video
+def test_the_poses_of_a_video_do_not_depend_on_how_many_cores_were_free(one_and_two_workers):
+    """A pass is always cut into the same parts (each starts its own trackers), so one worker or two give
+    the same poses: a fit-style is the same on a busy machine as on an idle one. (Every dancer's clip is
+    compared, so the default dancer's is too.)"""
+    one, two = one_and_two_workers
+    for k in range(len(one.chosen)):
+        assert np.array_equal(np.nan_to_num(one.motion(k).poses), np.nan_to_num(two.motion(k).poses))
+        assert np.array_equal(one.landmarks[k], two.landmarks[k], equal_nan=True)
