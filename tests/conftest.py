@@ -51,6 +51,20 @@ def _private_cache(tmp_path_factory):
         os.environ["CHOREO_CACHE_DIR"] = previous
 
 
+@pytest.fixture(autouse=True, scope="session")
+def _no_torch_cache_in_tmpdir(tmp_path_factory):
+    # torch makes its compile cache folder, $TMPDIR/torchinductor_<user>, the first time something asks
+    # where it is (the evaluation script's metrics do): in this run's folder instead, for this process and
+    # the commands it starts, so that a run leaves nothing in $TMPDIR (issue 22 item 8).
+    previous = os.environ.get("TORCHINDUCTOR_CACHE_DIR")
+    os.environ["TORCHINDUCTOR_CACHE_DIR"] = str(tmp_path_factory.mktemp("torchinductor"))
+    yield
+    if previous is None:
+        os.environ.pop("TORCHINDUCTOR_CACHE_DIR", None)
+    else:
+        os.environ["TORCHINDUCTOR_CACHE_DIR"] = previous
+
+
 # ------------------------------------------------------------------------------ a tiny motion graph
 TWO_STYLES = {
     "popping": ["popping/motorica-popping-d01.npz", "popping/motorica-popping-d02.npz"],

@@ -251,8 +251,21 @@ def _group_alive(pgid: int) -> list[int]:
     return alive
 
 
+@pytest.fixture()
+def _chromium_tmpdir(monkeypatch):
+    """A $TMPDIR of the test's own for chromium, removed after it: chromium leaves its org.chromium.Chromium.*
+    folder (the singleton socket) in $TMPDIR. Short, beside the user's: a socket's path has at most 107 bytes."""
+    import shutil
+    import tempfile
+
+    folder = tempfile.mkdtemp(prefix="choreo-test-")
+    monkeypatch.setenv("TMPDIR", folder)
+    yield
+    shutil.rmtree(folder, ignore_errors=True)
+
+
 @pytest.mark.slow
-def test_the_page_in_headless_chromium(tmp_path):
+def test_the_page_in_headless_chromium(tmp_path, _chromium_tmpdir):
     if SHOT.find_chromium() is None:
         pytest.skip("chromium is not installed (Debian: apt-get install chromium): the live page's browser test skips")
     import cv2

@@ -100,7 +100,8 @@ def test_cli_train_and_errors(layout, tmp_path):
 def test_torchrun_two_processes_write_one_checkpoint(layout, tmp_path):
     config = tmp_path / "c.json"
     config.write_text(json.dumps({"base": "tiny", "train": {"vae_steps": 5, "eval_every": 0, "batch_size": 4, "yaw_degrees": [0.0]}}))
-    env = {**os.environ, "OMP_NUM_THREADS": "1"}
+    (tmp_path / "tmp").mkdir()  # torchrun's log folder (torchelastic_*) goes to $TMPDIR: this test's own
+    env = {**os.environ, "OMP_NUM_THREADS": "1", "TMPDIR": str(tmp_path / "tmp")}
     command = [
         sys.executable, "-m", "torch.distributed.run", "--nproc-per-node", "2", "--master-port", "29517",
         "-m", "choreo.cli", "train", str(layout), "-o", str(tmp_path / "ddp"), "--config", str(config), "--steps", "3", "--quiet",
