@@ -38,17 +38,22 @@ def _few_threads():
         pass
 
 
+def _env_folder(tmp_path_factory, variable: str, name: str):
+    """``variable`` pointed at a new folder of this run while the session lasts (for the commands it starts too)."""
+    previous = os.environ.get(variable)
+    os.environ[variable] = str(tmp_path_factory.mktemp(name))
+    yield
+    if previous is None:
+        os.environ.pop(variable, None)
+    else:
+        os.environ[variable] = previous
+
+
 @pytest.fixture(autouse=True, scope="session")
 def _private_cache(tmp_path_factory):
     # choreo's cache (video poses, MediaPipe's task bundle) goes to a folder of this run, never the
     # user's ~/.cache/choreo.
-    previous = os.environ.get("CHOREO_CACHE_DIR")
-    os.environ["CHOREO_CACHE_DIR"] = str(tmp_path_factory.mktemp("choreo-cache"))
-    yield
-    if previous is None:
-        os.environ.pop("CHOREO_CACHE_DIR", None)
-    else:
-        os.environ["CHOREO_CACHE_DIR"] = previous
+    yield from _env_folder(tmp_path_factory, "CHOREO_CACHE_DIR", "choreo-cache")
 
 
 @pytest.fixture(autouse=True, scope="session")
@@ -56,13 +61,19 @@ def _no_torch_cache_in_tmpdir(tmp_path_factory):
     # torch makes its compile cache folder, $TMPDIR/torchinductor_<user>, the first time something asks
     # where it is (the evaluation script's metrics do): in this run's folder instead, for this process and
     # the commands it starts, so that a run leaves nothing in $TMPDIR (issue 22 item 8).
-    previous = os.environ.get("TORCHINDUCTOR_CACHE_DIR")
-    os.environ["TORCHINDUCTOR_CACHE_DIR"] = str(tmp_path_factory.mktemp("torchinductor"))
-    yield
-    if previous is None:
-        os.environ.pop("TORCHINDUCTOR_CACHE_DIR", None)
-    else:
-        os.environ["TORCHINDUCTOR_CACHE_DIR"] = previous
+    yield from _env_folder(tmp_path_factory, "TORCHINDUCTOR_CACHE_DIR", "torchinductor")
+
+
+def fault_injection_module():
+    """benchmarks/fault_injection.py as a module (its trials are the fault tests' bodies)."""
+    import importlib.util
+    import sys
+
+    spec = importlib.util.spec_from_file_location("fault_injection", Path(__file__).resolve().parents[1] / "benchmarks" / "fault_injection.py")
+    module = importlib.util.module_from_spec(spec)
+    sys.modules["fault_injection"] = module  # its dataclasses look their module up
+    spec.loader.exec_module(module)
+    return module
 
 
 # ------------------------------------------------------------------------------ a tiny motion graph

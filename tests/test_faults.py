@@ -8,7 +8,6 @@ Every hostile input is generated here (never committed). The command-line trials
 
 from __future__ import annotations
 
-import importlib.util
 import os
 import signal
 import subprocess
@@ -18,6 +17,7 @@ import time
 from pathlib import Path
 
 import pytest
+from conftest import fault_injection_module
 
 from choreo.errors import OutputError
 from choreo.outputs import OutputSet, atomic_file, private_tempdir, sweep_stale, temp_name
@@ -25,17 +25,9 @@ from choreo.outputs import OutputSet, atomic_file, private_tempdir, sweep_stale,
 REPO = Path(__file__).resolve().parents[1]
 
 
-def _bench():
-    spec = importlib.util.spec_from_file_location("fault_injection", REPO / "benchmarks" / "fault_injection.py")
-    module = importlib.util.module_from_spec(spec)
-    sys.modules["fault_injection"] = module  # its dataclasses look their module up
-    spec.loader.exec_module(module)
-    return module
-
-
 @pytest.fixture(scope="module")
 def bench():
-    return _bench()
+    return fault_injection_module()
 
 
 def _clean(outcome):

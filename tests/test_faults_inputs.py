@@ -5,7 +5,6 @@ research data. The races, signals, kills and full disks are in tests/test_faults
 
 from __future__ import annotations
 
-import importlib.util
 import json
 import os
 import subprocess
@@ -15,6 +14,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import fault_injection_module
 
 from choreo.errors import ChoreoError, StyleError
 
@@ -23,11 +23,7 @@ REPO = Path(__file__).resolve().parents[1]
 
 @pytest.fixture(scope="module")
 def bench():
-    spec = importlib.util.spec_from_file_location("fault_injection", REPO / "benchmarks" / "fault_injection.py")
-    module = importlib.util.module_from_spec(spec)
-    sys.modules["fault_injection"] = module  # its dataclasses look their module up
-    spec.loader.exec_module(module)
-    return module
+    return fault_injection_module()
 
 
 # --------------------------------------------------------------------------- inputs and messages
