@@ -2,7 +2,7 @@
 
 This machine has no PortAudio, so the ``sounddevice`` package is replaced by a module of the test's own
 (put first on PYTHONPATH): its input stream hands the CLI a click track in 512-sample blocks from a
-thread, as PortAudio's callback does, at twice real time. What is tested is choreo's side of it: the
+thread, as PortAudio's callback does, at four times real time. What is tested is choreo's side of it: the
 stream opened mono at the asked rate, the blocks danced as they come, the beat found, the record written
 with the audio heard (.npy, .json and .wav), and the one-line errors for a missing package and for a
 machine with no microphone."""
@@ -25,7 +25,7 @@ CHOREO = [sys.executable, "-m", "choreo.cli"]
 
 FAKE = '''
 """A stand-in for the sounddevice package: one input device that plays CHOREO_TEST_MIC (a .npy of float32
-samples) into the callback, in blocks, from a thread, at twice real time; then silence."""
+samples) into the callback, in blocks, from a thread, at four times real time; then silence."""
 import os
 import threading
 import time
@@ -63,10 +63,10 @@ class InputStream:
             if len(block) < n:
                 block = np.pad(block, (0, n - len(block)))
             self.callback(block[:, None].copy(), n, None, None)
-            time.sleep(0.5 * n / self.samplerate)
+            time.sleep(0.25 * n / self.samplerate)
         while self.running:  # the room goes quiet: the stream goes on
             self.callback(np.zeros((n, 1), np.float32), n, None, None)
-            time.sleep(0.5 * n / self.samplerate)
+            time.sleep(0.25 * n / self.samplerate)
 
     def stop(self):
         self.running = False
