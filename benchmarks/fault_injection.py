@@ -70,6 +70,15 @@ def choreo(args: list, cwd: Path, tmpdir: Path, **kw) -> subprocess.Popen:
                             errors="replace", preexec_fn=lambda: signal.signal(signal.SIGHUP, signal.SIG_DFL), **kw)
 
 
+def finish(proc: subprocess.Popen, timeout: float) -> tuple[str, bool]:
+    """(stderr, still running at ``timeout``): a process that does not end in time is killed."""
+    try:
+        return proc.communicate(timeout=timeout)[1], False
+    except subprocess.TimeoutExpired:
+        proc.kill()
+        return proc.communicate()[1], True
+
+
 def run(args: list, cwd: Path, tmpdir: Path, timeout: float = 60) -> tuple[int, str, str]:
     proc = choreo(args, cwd, tmpdir)
     out, err = proc.communicate(timeout=timeout)
@@ -193,11 +202,8 @@ def trial_signal(sig: int, delay: float) -> Outcome:
         proc = choreo(["render", "d.npy", "-o", "v.mp4", "--sheet", "v.png", "--no-music"], box.work, box.tmp)
         time.sleep(delay)
         proc.send_signal(sig)
-        try:
-            _, err = proc.communicate(timeout=60)
-        except subprocess.TimeoutExpired:
-            proc.kill()
-            _, err = proc.communicate()
+        err, hung = finish(proc, 60)
+        if hung:
             o.failures.append(f"{signal.Signals(sig).name} at {delay} s: still running after 60 s")
         o.tracebacks += tracebacks(err)
         code = proc.returncode
@@ -271,11 +277,8 @@ def trial_signal_while_exiting(sig: int) -> Outcome:
         written = proc.stdout.readline().strip()  # the path, printed once the export is in place
         time.sleep(0.5)  # the command is over: the interpreter is in its atexit callbacks
         proc.send_signal(sig)
-        try:
-            _, err = proc.communicate(timeout=15)
-        except subprocess.TimeoutExpired:
-            proc.kill()
-            _, err = proc.communicate()
+        err, hung = finish(proc, 15)
+        if hung:
             o.failures.append(f"{signal.Signals(sig).name} while exiting: still running after 15 s")
         o.tracebacks += tracebacks(err)
         if "while exiting" not in err:
@@ -369,11 +372,7 @@ def trial_hostile() -> Outcome:
             before = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss
             began = time.perf_counter()
             proc = choreo(["extract", path, "-o", "out", "--layout", "choreo21"], box.work, box.tmp)
-            try:
-                _, err = proc.communicate(timeout=30)
-            except subprocess.TimeoutExpired:
-                proc.kill()
-                _, err = proc.communicate()
+            err, _ = finish(proc, 30)  # a hang shows as the time taken, below
             seconds = time.perf_counter() - began
             peak_mb = max(before, resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss) / 1024
             o.tracebacks += tracebacks(err)

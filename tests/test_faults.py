@@ -73,22 +73,22 @@ def test_escape_sequences_in_a_file_name_never_reach_the_terminal(bench):
     _clean(bench.trial_escape())
 
 
-def test_a_full_disk_fails_in_one_line_and_keeps_the_old_output(bench):
+def _on_a_tmpfs(trial, what: str) -> None:
+    """A trial that mounts a small tmpfs (root only; skipped where it cannot be mounted)."""
     if os.geteuid() != 0:
-        pytest.skip("a full disk is a 1-MB tmpfs, which only root can mount")
-    outcome = bench.trial_full_disk()
+        pytest.skip(f"{what} is a small tmpfs, which only root can mount")
+    outcome = trial()
     if outcome is None:
         pytest.skip("tmpfs cannot be mounted here")
     _clean(outcome)
+
+
+def test_a_full_disk_fails_in_one_line_and_keeps_the_old_output(bench):
+    _on_a_tmpfs(bench.trial_full_disk, "a full disk")
 
 
 def test_a_full_tmpdir_says_which_folder_is_full(bench):
-    if os.geteuid() != 0:
-        pytest.skip("a full TMPDIR is a 300-KB tmpfs, which only root can mount")
-    outcome = bench.trial_full_tmpdir()
-    if outcome is None:
-        pytest.skip("tmpfs cannot be mounted here")
-    _clean(outcome)
+    _on_a_tmpfs(bench.trial_full_tmpdir, "a full TMPDIR")
 
 
 def test_ffmpeg_exit_codes_are_said_in_words(tmp_path, monkeypatch):
