@@ -11,7 +11,7 @@ import numpy as np
 
 from ...constants import FPS, NUM_JOINTS
 from ...errors import ModelError
-from ...skeleton import mirror
+from ...skeleton import JOINT_INDEX, mirror
 from . import body, plan
 
 
@@ -150,7 +150,7 @@ class Moves:
             a, b = self.move_start[moves[members]], self.move_end[moves[members]]
             times = a[:, None] + (b - a)[:, None] * np.array([0.0, 1 / 3, 2 / 3, 1.0])
             descriptor[members] = self._poses_at(int(clip), times.ravel()).reshape(len(members), 4, NUM_JOINTS, 2)
-        descriptor[..., 0] -= descriptor[..., 8:9, 0]  # MidHip's x: where the dancer stands does not matter
+        descriptor[..., 0] -= descriptor[..., JOINT_INDEX["MidHip"], None, 0]  # MidHip's x: where the dancer stands does not matter
         flat = descriptor.reshape(len(moves), -1).astype(np.float64)
         squared = (flat**2).sum(1)
         distance = np.sqrt(np.maximum(squared[:, None] + squared[None, :] - 2 * flat @ flat.T, 0.0) / flat.shape[1])
