@@ -1,8 +1,9 @@
 """Clean video poses before they become a coach clip: left/right swaps, one- and two-frame spikes, jitter.
 
 BlazePose's raw landmarks go frame by frame: the detector now and then labels a dancer's left side as the
-right for a frame or a few (a *swap*), throws one joint far off for a frame or two (a *spike*), and
-shakes by a few pixels all the time (*jitter*). A style fitted from such a clip learns the shake. Three
+right for a frame or a few (a *swap*), throws one joint far off for a frame or two (a *spike*), draws a
+skeleton no body makes (a limb twice its length, a small skeleton over the head), and shakes by a few
+pixels all the time (*jitter*). A style fitted from such a clip learns the shake. Four
 passes, in torso lengths (the median shoulders-to-hips distance of the clip, so the thresholds hold at any
 resolution), over the points that are present (finite, confidence > 0; the others are left as they are,
 gaps for the readers' rules):
@@ -12,8 +13,16 @@ gaps for the readers' rules):
    with the repaired frames, so a swap that lasts several frames is undone until the detector swaps back.
 2. **Spikes**: a joint further than :data:`SPIKE_TORSO` from the line between the frames around it, and at
    least 4 x further than those frames lie from each other, is put on that line (as the motion graph's
-   ``repair_glitches`` does for its clips).
-3. **Jitter**: the One Euro filter (Casiez, Roussel & Vogel, CHI 2012; the filter MediaPipe itself uses)
+   ``repair_glitches`` does for its clips). A repair that moves a bone touching the joint more than
+   :data:`SPIKE_TORSO` further from its usual length is undone: the whole limb moved in that frame, and
+   moving one joint of it stretched the bone (this pass alone had doubled the frames with a limb at
+   twice its median length in ballet-portrait.mp4, 1.05 -> 2.2 %).
+3. **Implausible skeletons** (:mod:`.repair`): a bone more than 0.5 torso over its median length (at the
+   body's local scale, so a camera zoom is no fault) loses its far joint, and a collapsed frame (a small
+   skeleton over part of the body, or a torso joint the model is unsure of) loses every point: they
+   become gaps (confidence 0), interpolated by the readers when short. Left in, the filter below would
+   smear each over its neighbours.
+4. **Jitter**: the One Euro filter (Casiez, Roussel & Vogel, CHI 2012; the filter MediaPipe itself uses)
    with cutoff ``min_cutoff + beta x speed``: strong smoothing when a joint is slow, little on a fast hit.
    It runs forwards and backwards and the two are averaged, so the lag of each direction cancels.
 """
@@ -27,6 +36,7 @@ from typing import Sequence
 import numpy as np
 
 from ..skeleton import repair_spikes
+from .repair import implausible_points, undo_stretching_repairs
 
 SPIKE_TORSO = 0.2  # a spike lies at least this far (torso lengths) from its neighbours' line ...
 SPIKE_RATIO = 4.0  # ... and this many times further than the neighbours move per frame
@@ -48,6 +58,9 @@ class SmoothReport:
     swapped_frames: int
     spike_points: int
     torso_px: float
+    collapsed_frames: int = 0  # frames whose every point was rejected (:mod:`.repair`)
+    long_bone_points: int = 0  # points rejected as the far end of a bone too long for the body
+    spikes_undone: int = 0  # spike repairs undone because they stretched a bone
 
 
 def _pairs(names: Sequence[str], parts: Sequence[str]) -> list[tuple[int, int]]:
@@ -127,8 +140,9 @@ def smooth_video_poses(
 ) -> tuple[np.ndarray, np.ndarray, SmoothReport]:
     """Raw video keypoints ``(T, J, 2)`` pixels (NaN or confidence 0 = missing) named ``names`` (choreo's
     vocabulary: LShoulder, RShoulder, ...), ``confidence (T, J)``, at ``fps`` -> (keypoints, confidence)
-    with swaps and spikes repaired and jitter filtered, and a :class:`SmoothReport`. Missing points stay
-    as they are; a clip without shoulders and hips comes back unchanged."""
+    with swaps and spikes repaired, implausible points rejected (confidence 0, their pixels left as they
+    were) and jitter filtered, and a :class:`SmoothReport`. Missing points stay as they are; a clip
+    without shoulders and hips comes back unchanged."""
     kp = np.asarray(keypoints, dtype=np.float64)
     conf = np.array(confidence, dtype=np.float64, copy=True)
     ok = np.isfinite(kp).all(-1) & (conf > 0)
@@ -140,7 +154,13 @@ def smooth_video_poses(
     # the whole body first (the detector's usual mistake: the dancer seen from the back), then each part
     groups = [_pairs(names, _ARMS + _LEGS + _FACE), _pairs(names, _ARMS), _pairs(names, _LEGS), _pairs(names, _FACE)]
     swaps = _repair_swaps(x, conf, groups)
-    spikes = len(repair_spikes(x, SPIKE_TORSO, SPIKE_RATIO))
+    before = x.copy()
+    repaired = repair_spikes(x, SPIKE_TORSO, SPIKE_RATIO)
+    undone = undo_stretching_repairs(before, x, repaired, names, SPIKE_TORSO)
+    rejected, found = implausible_points(x, conf, names, fps)  # before the filter smears them over their neighbours
+    x[rejected] = np.nan
+    conf[rejected] = 0.0
     both = 0.5 * (one_euro(x, fps) + one_euro(x[::-1], fps)[::-1])
-    out = np.where(ok[..., None], both * torso, kp)
-    return out, conf, SmoothReport(swaps, spikes, torso)
+    out = np.where((ok & ~rejected)[..., None], both * torso, kp)
+    return out, conf, SmoothReport(swaps, len(repaired) - undone, torso, found.collapsed_frames,
+                                   found.long_bone_points, undone)
