@@ -11,6 +11,9 @@ cleaning. One markdown row per video and dancer:
 - neck up: share of frames (with both points) where the Neck is above the MidHip;
 - limb 2x: share of frames where an arm or leg bone (upper arm, forearm, thigh, shin) is longer than
   twice its median length over the clip;
+- limb 2x local: the same, with each frame's lengths divided by the body's local scale first (:func:`body_scale`:
+  the size of the body's longer bones, median over one second either side), so that a camera zoom (in
+  hiphop-couple.mp4 the dancers grow to 1.4-1.7 times their size at 22-29 s) does not count as long limbs;
 - spikes/min, swaps/min: ``choreo.metrics.spikes_per_minute`` (one-frame spikes, one-frame left/right
   swaps) on the clip in torso lengths, with travel;
 - jerk: ``choreo.metrics.jitter`` (mean jerk, torso lengths/s^3);
@@ -50,6 +53,25 @@ def _centres(p: np.ndarray) -> np.ndarray:
     return np.nanmean(p[:, [J["RShoulder"], J["LShoulder"], J["RHip"], J["LHip"]]], axis=1)
 
 
+def body_scale(x: np.ndarray, fps: float) -> np.ndarray:
+    """The body's size in each frame of ``x (T, 21, 2)``, 1 = its usual size: per frame, the upper
+    quartile of (bone length / the bone's clip median) over the torso, the shoulder and hip widths and
+    the eight limb bones (foreshortening shortens some bones of a pose, a zoom all of them), then the
+    median of that over one second either side, over its own median. ``(T,)``."""
+    from choreo.skeleton import JOINT_INDEX as J
+
+    bones = (("Neck", "MidHip"), ("LShoulder", "RShoulder"), ("LHip", "RHip")) + LIMBS
+    lengths = np.stack([np.linalg.norm(x[:, J[b]] - x[:, J[a]], axis=-1) for a, b in bones], axis=1)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        ratio = np.where(lengths > 0, lengths / np.nanmedian(lengths, axis=0), np.nan)
+    size = np.array([np.nanpercentile(r, 75) if np.isfinite(r).sum() >= 3 else np.nan for r in ratio])
+    half = int(round(fps))
+    rolling = np.array([np.nanmedian(size[max(0, t - half): t + half + 1]) if np.isfinite(size[max(0, t - half): t + half + 1]).any()
+                        else np.nan for t in range(len(size))])
+    rolling = np.where(np.isfinite(rolling), rolling, np.nanmedian(size))
+    return rolling / np.nanmedian(size)
+
+
 def clip_quality(p: np.ndarray, fps: float) -> dict:
     """The numbers of one clip ``p (T, 21, 2)`` (any units, y up)."""
     from choreo.metrics import jitter
@@ -64,11 +86,14 @@ def clip_quality(p: np.ndarray, fps: float) -> dict:
     lengths = np.stack([np.linalg.norm(x[:, J[b]] - x[:, J[a]], axis=-1) for a, b in LIMBS], axis=1)
     with np.errstate(invalid="ignore"):
         long = (lengths > 2 * np.nanmedian(lengths, axis=0)).any(axis=1)
+    local = lengths / body_scale(x, fps)[:, None]
+    with np.errstate(invalid="ignore"):
+        long_local = (local > 2 * np.nanmedian(local, axis=0)).any(axis=1)
     seen = np.isfinite(lengths).any(axis=1)
     steps = np.linalg.norm(np.diff(_centres(x), axis=0), axis=1)
     glitches = spikes_per_minute(x, fps=fps)
     return {"frames": len(x), "neck_up": float((neck[both] > hip[both]).mean()),
-            "limb2x": float(long[seen].mean()), "spikes": glitches["spikes"], "swaps": glitches["swaps"],
+            "limb2x": float(long[seen].mean()), "limb2x_local": float(long_local[seen].mean()), "spikes": glitches["spikes"], "swaps": glitches["swaps"],
             "jerk": jitter(x, fps=fps), "step_max": float(np.nanmax(steps)),
             "jumps": int(np.nansum(steps > JUMP_TORSO)), "torso": torso}
 
@@ -92,8 +117,8 @@ def poses_table(videos: list[Path], raw: bool) -> None:
     import choreo.pose.smooth as smooth
     from choreo.pose import read_video
 
-    print("| video | size | dancer | cleaned | seconds | found | neck up | limb 2x | spikes/min | swaps/min | jerk | step max | jumps > 0.35 | near others |")
-    print("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|")
+    print("| video | size | dancer | cleaned | seconds | found | neck up | limb 2x | limb 2x local | spikes/min | swaps/min | jerk | step max | jumps > 0.35 | near others |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|")
     clean = smooth.smooth_video_poses
     for video in videos:
         began = time.perf_counter()
@@ -109,7 +134,7 @@ def poses_table(videos: list[Path], raw: bool) -> None:
             near = _near_others(motions, [r["torso"] for r in rows], motions[0].fps) if len(motions) > 1 else [0]
             for k, (m, r) in enumerate(zip(motions, rows)):
                 print(f"| {video.name} | {poses.info.width}x{poses.info.height} | {poses.chosen[k]} of {len(poses.people)} | {label} | "
-                      f"{r['frames'] / m.fps:.1f} | {poses.found[k]:.1%} | {r['neck_up']:.1%} | {r['limb2x']:.2%} | "
+                      f"{r['frames'] / m.fps:.1f} | {poses.found[k]:.1%} | {r['neck_up']:.1%} | {r['limb2x']:.2%} | {r['limb2x_local']:.2%} | "
                       f"{r['spikes']:.1f} | {r['swaps']:.1f} | {r['jerk']:.0f} | {r['step_max']:.2f} | {r['jumps']} | {near[k]} |", flush=True)
         print(f"<!-- {video.name}: {'from the cache' if poses.from_cache else 'extracted'} in {took:.1f} s -->", flush=True)
 
