@@ -95,16 +95,17 @@ class LivePlanner:
         b = max(a + 1, int(round(knots[-1] * FPS)))
         n = len(self.moves)
         u = graph.step_scores(self.moves, self.base_score, knots[-1] - knots[0], energy if locked else min(energy, 0.25))
-        if self.variety is not None:  # the moves of the last steps danced: no loop of two or three moves
-            recent = [s["move"] for s in self.step_log[-(self.variety.window - 1):] if s["kind"] != "hold"]
+        history = np.zeros(len(u))
+        if self.variety is not None:  # the moves of the last steps danced, as offline: no loop of two or three moves
+            recent = [s["move"] for s in self.step_log[-self.variety.window:] if s["kind"] != "hold"]
             danced = np.array([self._material.get(m, -1 - m) for m in recent], np.int64)  # a move of another style's set: its own
-            u = u - self.variety.penalty_by_moves(np.arange(len(u)), danced)
+            history = self.variety.penalty_by_moves(np.arange(len(u)), danced)
         if level < -config.hold_db:  # near-silence: a hold, eased to a stop from the way the dancer was moving
             self._hold(a, b)
             piece, moved, feet = self._held(a, b)
             kind, per_step, move = "hold", 1.0, self.move
         else:
-            piece, moved, feet, kind, move = self._next_move(frame, u, knots, a, b)
+            piece, moved, feet, kind, move = self._next_move(frame, u, history, knots, a, b)
             per_step = config.quiet_scale + (1 - config.quiet_scale) * np.clip(1 + level / config.quiet_db, 0, 1)
             if not locked:
                 per_step = min(per_step, GROOVE)
@@ -120,17 +121,20 @@ class LivePlanner:
                               "amplitude": round(float(per_step), 3)})
         self._finish(min(frame, a))
 
-    def _next_move(self, frame: int, u: np.ndarray, knots: np.ndarray, a: int, b: int):
+    def _next_move(self, frame: int, u: np.ndarray, history: np.ndarray, knots: np.ndarray, a: int, b: int):
         """The next state, drawn from the chain over the horizon (the current state fixed), and its move made
-        for frames [a, b): (piece, travel, feet, kind, move)."""
+        for frames [a, b): (piece, travel, feet, kind, move). ``history``: the score each state loses next to
+        the steps already danced; only the next step is danced next to them (the horizon's later steps are
+        re-planned at every step)."""
         graph, config = self.graph, self.graph.config
         n = len(self.moves)
         src, dst, weight, on, offsets = self.edges
         kind, exit_offset = "cut", 0
         if self.state is None:
-            state = plan._draw(u, self.rng)
+            state = plan._draw(u - history, self.rng)
         else:
             unary = np.tile(u, (self.horizon, 1))
+            unary[1] -= history
             path, hard = plan.sample_path(unary, src, dst, weight, self.rng, fixed={0: np.array([self.state])}, variety=self.variety)
             state = int(path[1])
             if not hard[1]:
