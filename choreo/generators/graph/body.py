@@ -173,23 +173,62 @@ def _two_bone_ik(hip: np.ndarray, target: np.ndarray, side, l1: np.ndarray, l2: 
     return knee, ankle
 
 
-def lock_feet(world: np.ndarray, contacts: np.ndarray, fade: int = 8, max_drift: float = 0.6, smooth: float = 4.0, ease: bool = True,
+def _offsets(source: np.ndarray, runs: list[tuple[int, int]], fade: int) -> np.ndarray:
+    """Per frame, how far a foot point must move (T, 2): inside each contact run onto its pin (the point's mean
+    over the run: the correction is as small as it can be at both ends), and across the free frames between
+    runs eased from the last run's correction to the next one's (a smoothstep over the whole swing, or a
+    fade of ``fade`` frames out of and into each run when the swing is longer than two fades). A swing is
+    where the leg has time to take up the difference: a foot held to its last frame and let go over a few
+    frames accelerates there; spread over the swing, it flies as the free foot does."""
+    n = len(source)
+    off = np.zeros((n, 2))
+    if not runs:
+        return off
+    for a, b in runs:
+        off[a:b] = source[a:b].mean(0) - source[a:b]
+
+    def ease(x: np.ndarray) -> np.ndarray:
+        return x * x * (3 - 2 * x)
+
+    bounds = [(None, runs[0][0])] + [(runs[k][1], runs[k + 1][0]) for k in range(len(runs) - 1)] + [(runs[-1][1], None)]
+    for lo, hi in bounds:  # free frames [lo, hi): after the run ending at lo, before the run starting at hi
+        first, last = (0 if lo is None else lo), (n if hi is None else hi)
+        if last <= first:
+            continue
+        t = np.arange(first, last)
+        before = off[lo - 1] if lo is not None else None
+        after = off[hi] if hi is not None else None
+        if before is not None and after is not None and last - first <= 2 * fade:
+            w = ease((t - lo + 1) / (last - first + 1))[:, None]
+            off[first:last] = (1 - w) * before + w * after
+            continue
+        if before is not None:
+            k = min(fade, last - first)
+            off[first : first + k] = (1 - ease((np.arange(k) + 1) / (fade + 1)))[:, None] * before
+        if after is not None:
+            k = min(fade, last - first)
+            off[last - k : last] = ease((np.arange(k) + 1 + fade - k) / (fade + 1))[:, None] * after
+    return off
+
+
+def lock_feet(world: np.ndarray, contacts: np.ndarray, fade: int = 8, max_drift: float = 0.6, smooth: float = 4.0,
               lengths: np.ndarray | None = None) -> np.ndarray:
-    """Hold every planted foot where it landed: (T, 21, 2) with travel, (T, 2) bool -> corrected poses.
+    """Hold every planted foot where it stands: (T, 21, 2) with travel, (T, 2) bool -> corrected poses.
 
-    For each run of contact frames the ankle and toe are pinned at their positions in the run's first frame, the
-    knee and ankle placed by two-bone IK (the leg's own bone lengths in that frame), the toe moved with
-    the ankle; the correction fades in and out over ``fade`` frames. A run whose foot would have to
-    stretch the leg beyond reach or drift more than ``max_drift`` torso is released where it does.
+    For each run of contact frames the ankle and toe are pinned, all through the run, at their mean
+    positions over it; between runs the correction is eased over the free frames (:func:`_offsets`); the
+    knee and ankle are placed by two-bone IK (the leg's own bone lengths in each frame). A run whose foot
+    drifts more than ``max_drift`` torso from where it landed, or which the leg cannot reach, is released there.
 
-    The knee's correction is then smoothed over time (a Gaussian of ``smooth`` frames; the pinned ankle
-    and toe stay exact), and the pin eases in and out (``ease``: a cosine, not a straight ramp). Solved
-    frame by frame, IK on a nearly straight 2D leg flicks the knee: that doubled the knee's acceleration
-    in waltz and rumba (9.3 and 24.5 torso/s^2, against 5.7 and 10.1 unlocked, 3.6 and 5.2 real) and
-    made the two-sample test tell them apart more easily. Smoothed, the knee is as calm as unlocked (5.8
-    and 10.6) and the planted foot still holds (rumba 9.0 cm/s against 17.0 unlocked; its real 3D clips
-    10.7). Where the smoothed knee would stretch a bone beyond ``MAX_RATIO`` x ``lengths`` (the body's
-    bone lengths (B,); default: the move's own in that frame) it is put back on its circles.
+    The knee's correction is then smoothed over time (a Gaussian of ``smooth`` frames; the pinned ankle and
+    toe stay exact): solved frame by frame, IK on a nearly straight 2D leg flicks the knee. Where the
+    smoothed knee would stretch a bone beyond ``MAX_RATIO`` x ``lengths`` (the body's bone lengths (B,);
+    default: the move's own in that frame) it is put back on its circles.
+
+    Measured on held-out songs (``benchmarks/evaluate_motion.py``): the pin held from a run's first frame
+    and faded over the run's first and last 8 frames made a waltz's feet accelerate 1.8 x real (9.5
+    against 5.2 torso/s^2, 7.5 unlocked); pinned at the mean, held through the run and eased over the
+    swing, see the README's table.
     """
     from scipy.ndimage import gaussian_filter1d
 
@@ -199,49 +238,41 @@ def lock_feet(world: np.ndarray, contacts: np.ndarray, fade: int = 8, max_drift:
     for side, (hip, knee, ankle, toe) in enumerate(LEGS.values()):
         c = contacts[:, side]
         edges = np.flatnonzero(np.diff(np.concatenate([[0], c.astype(np.int8), [0]])))
-        correction = np.zeros((n, 3, 2))  # knee, ankle, toe
+        runs = []
         for start, stop in zip(edges[::2], edges[1::2]):
-            if stop - start < 2:
-                continue
-            pin, toe_pin = source[start, ankle].copy(), source[start, toe].copy()
-            frames = np.arange(start, stop)
-            drift = np.linalg.norm(source[frames, ankle] - pin, axis=-1)
-            reachable = drift < max_drift  # beyond the leg's reach the leg points at the pin, straight
-            if not reachable.all():
-                stop = start + int(np.argmin(reachable))
-                if stop - start < 2:
-                    continue
-                frames = frames[: stop - start]
-            l1 = np.linalg.norm(source[frames, knee] - source[frames, hip], axis=-1)
-            l2 = np.linalg.norm(source[frames, ankle] - source[frames, knee], axis=-1)
-            # weight 1 inside the run, fading over `fade` frames at both ends (into the free motion)
-            weight = np.ones(len(frames))
-            ramp = min(fade, len(frames) // 2)
-            if ramp:
-                edge = (np.arange(ramp) + 1) / (ramp + 1)
-                if start > 0:
-                    weight[:ramp] = np.minimum(weight[:ramp], edge)
-                if stop < n:
-                    weight[-ramp:] = np.minimum(weight[-ramp:], edge[::-1])
-            if ease:
-                weight = 0.5 - 0.5 * np.cos(np.pi * weight)
-            target = source[frames, ankle] + weight[:, None] * (pin - source[frames, ankle])
-            # the knee bends the way it bends in the move, frame by frame; where the leg is nearly straight
-            # (no clear side) it keeps the side it had
-            thigh, leg = source[frames, knee] - source[frames, hip], source[frames, ankle] - source[frames, hip]
-            bend = leg[:, 0] * thigh[:, 1] - leg[:, 1] * thigh[:, 0]
-            bent = np.sign(bend)
-            bent[np.abs(bend) < 0.02 * (l1 * l2)] = 0
-            known = np.flatnonzero(bent)
-            bent = bent[known[np.clip(np.searchsorted(known, np.arange(len(bent)), "right") - 1, 0, None)]] if len(known) else np.ones(len(bent))
-            bent[bent == 0] = 1.0
-            new_knee, new_ankle = _two_bone_ik(source[frames, hip], target, bent, l1, l2)
-            shift = new_ankle - source[frames, ankle]
-            new_toe = source[frames, toe] + shift  # the foot comes along, then its toe holds where it was planted too
-            new_toe += weight[:, None] * (toe_pin + (new_ankle - pin) - new_toe)
-            correction[frames, 0] = new_knee - source[frames, knee]
-            correction[frames, 1] = shift
-            correction[frames, 2] = new_toe - source[frames, toe]
+            drift = np.linalg.norm(source[start:stop, ankle] - source[start, ankle], axis=-1)
+            far = np.flatnonzero(drift >= max_drift)
+            stop = start + int(far[0]) if len(far) else stop
+            if stop - start >= 2:
+                runs.append((int(start), int(stop)))
+        if not runs:
+            continue
+        shift_ankle = _offsets(source[:, ankle], runs, fade)
+        shift_toe = _offsets(source[:, toe], runs, fade)
+        frames = np.flatnonzero(np.abs(shift_ankle).sum(-1) + np.abs(shift_toe).sum(-1) > 0)
+        if not len(frames):
+            continue
+        l1 = np.linalg.norm(source[frames, knee] - source[frames, hip], axis=-1)
+        l2 = np.linalg.norm(source[frames, ankle] - source[frames, knee], axis=-1)
+        target = source[frames, ankle] + shift_ankle[frames]
+        # the knee bends the way it bends in the move, frame by frame; where the leg is nearly straight
+        # (no clear side) it keeps the side it had
+        thigh, leg = source[frames, knee] - source[frames, hip], source[frames, ankle] - source[frames, hip]
+        bend = leg[:, 0] * thigh[:, 1] - leg[:, 1] * thigh[:, 0]
+        bent = np.sign(bend)
+        bent[np.abs(bend) < 0.02 * (l1 * l2)] = 0
+        known = np.flatnonzero(bent)
+        bent = bent[known[np.clip(np.searchsorted(known, np.arange(len(bent)), "right") - 1, 0, None)]] if len(known) else np.ones(len(bent))
+        bent[bent == 0] = 1.0
+        new_knee, new_ankle = _two_bone_ik(source[frames, hip], target, bent, l1, l2)
+        missed = new_ankle - target  # out of reach: the foot comes as far as the leg goes, the toe with it
+        correction = np.zeros((n, 3, 2))  # knee, ankle, toe
+        correction[frames, 0] = new_knee - source[frames, knee]
+        correction[frames, 1] = new_ankle - source[frames, ankle]
+        foot = source[frames, toe] + shift_toe[frames] + missed - new_ankle  # the toe's pin, at the foot's own length
+        own = np.linalg.norm(source[frames, toe] - source[frames, ankle], axis=-1)
+        foot *= (own / np.maximum(np.linalg.norm(foot, axis=-1), 1e-9))[:, None]
+        correction[frames, 2] = new_ankle + foot - source[frames, toe]
         if smooth > 0 and n > 1:
             correction[:, 0] = gaussian_filter1d(correction[:, 0], smooth, axis=0, mode="nearest")
         out[:, [knee, ankle, toe]] += correction
@@ -254,11 +285,18 @@ def lock_feet(world: np.ndarray, contacts: np.ndarray, fade: int = 8, max_drift:
                 l2 = np.linalg.norm(source[:, ankle] - source[:, knee], axis=-1)
             thigh, shin = out[:, knee] - out[:, hip], out[:, knee] - out[:, ankle]
             over = (np.linalg.norm(thigh, axis=-1) > l1 * 1.002) | (np.linalg.norm(shin, axis=-1) > l2 * 1.002)
-            if over.any():  # there: the knee on its circles, on the side the smoothed knee is
-                l1 = np.minimum(l1[over], np.linalg.norm(thigh[over], axis=-1))
-                l2 = np.minimum(l2[over], np.linalg.norm(shin[over], axis=-1))
-                leg = out[over, ankle] - out[over, hip]
-                bent = np.sign(leg[:, 0] * thigh[over, 1] - leg[:, 1] * thigh[over, 0])
-                bent[bent == 0] = 1.0
-                out[over, knee] = _two_bone_ik(out[over, hip], out[over, ankle], bent, l1, l2)[0]
+            if over.any():  # there: the knee moved onto the bones' reach from where it is (never to the other side)
+                idx = np.flatnonzero(over)
+                h, k = out[idx, hip], out[idx, knee].copy()
+                leg = out[idx, ankle] - h
+                dist = np.linalg.norm(leg, axis=-1)
+                pull = np.maximum(dist - 0.999 * (l1[idx] + l2[idx]), 0.0)[:, None] * leg / np.maximum(dist, 1e-9)[:, None]
+                out[idx[:, None], [ankle, toe]] -= pull[:, None, :]  # out of reach: the foot comes in
+                a_ = out[idx, ankle]
+                for _ in range(12):  # alternate projections: the knee no further than each bone allows
+                    d = k - h
+                    k = h + d * np.minimum(1.0, l1[idx] / np.maximum(np.linalg.norm(d, axis=-1), 1e-9))[:, None]
+                    d = k - a_
+                    k = a_ + d * np.minimum(1.0, l2[idx] / np.maximum(np.linalg.norm(d, axis=-1), 1e-9))[:, None]
+                out[idx, knee] = k
     return out.astype(np.float32)
