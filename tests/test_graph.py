@@ -202,6 +202,7 @@ def test_quiet_passages_are_danced_smaller_and_a_break_is_held(tiny_graph):
     held = speed[inner(34, 38)]
     assert quiet.mean() < 0.7 * loud.mean()
     assert held.mean() < 0.25 * loud.mean()
+    assert np.median(held) > 0.1  # a held dancer breathes, 5 cm/s (held dead still: 0.06, the feet's and hips' drift)
 
 
 def test_a_repeated_section_gets_the_same_moves_and_structure_off_does_not(tiny_graph):

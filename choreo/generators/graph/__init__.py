@@ -75,6 +75,7 @@ class GraphConfig:
     stage: float = 1.2  # torso lengths each side of centre the dancer's hips may travel
     quiet_db: float = 15.0  # a step this many dB under the song's loud steps is danced smallest
     hold_db: float = 30.0  # ...and one this far under, or silent, is a hold (a freeze)
+    hold_motion: float = 0.2  # a hold keeps this share of the quietened motion: the dancer breathes, the picture never stops
     quiet_scale: float = 0.35  # the amplitude of the quietest dancing (1 = the move as recorded)
     structure: bool = True  # repeated sections of the song get the same moves
     mirror: bool = True  # moves may also be danced mirrored (left and right swapped)

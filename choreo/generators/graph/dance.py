@@ -152,8 +152,10 @@ class Dance:
         return np.clip(_smooth(a, FPS // 2), c.quiet_scale * 0.5, 1.0), np.clip(_smooth(h, FPS // 2), 0.0, 1.0)
 
     def _scaled(self, rel: np.ndarray, amplitude: np.ndarray, hold: np.ndarray, lengths: np.ndarray) -> np.ndarray:
-        """The dance with its motion around its 1-s average pose scaled by ``amplitude`` (T,), and frozen where
-        ``hold`` (T,) is 1 (on the pose where the hold begins), in bone angles: bones keep their length."""
+        """The dance with its motion around its 1-s average pose scaled by ``amplitude`` (T,), and held where
+        ``hold`` (T,) is 1: on the pose where the hold begins, with ``hold_motion`` of the motion left around it
+        (a held dancer still breathes and sways; a picture that stops dead reads as a frozen video), in bone
+        angles: bones keep their length."""
         if np.all(amplitude >= 0.999) and not hold.any():
             return rel
         root, angles, ratios = body.to_angles(rel, lengths)
@@ -167,7 +169,7 @@ class Dance:
                 anchor = np.zeros(len(y), np.int64)
                 anchor[start] = start
                 anchor = np.maximum.accumulate(anchor)
-                y = y + hold[:, None] * (y[anchor] - y)
+                y = y + (1 - self.config.hold_motion) * hold[:, None] * (y[anchor] - y)
             parts.append(y)
         return body.pose_from_angles(parts[0], parts[1], parts[2], lengths)
 
