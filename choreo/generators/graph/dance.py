@@ -105,7 +105,7 @@ class Dance:
             rel[spans[-1][1] :] = rel[spans[-1][1] - 1]
         amplitude, hold = self._amplitude(level, spans, total) if has_audio else (np.ones(total), np.zeros(total))
         rel = self._scaled(rel, amplitude, hold, lengths)
-        world = rel + self._travel(travel_step, amplitude)[:, None, :]
+        world = rel + self._travel(travel_step, amplitude * (1 - hold))[:, None, :]  # a held dancer stays where it stands
         world = body.lock_feet(world, contacts & (amplitude[:, None] > 0.2) & (hold[:, None] < 0.5), lengths=lengths)
         out[:] = world
         joins = [int(spans[t][0]) for t in range(1, len(spans)) if kinds[t - 1] != "on"]
