@@ -6,12 +6,21 @@ cleanly when it is absent, so a fresh clone without the data still passes.
 
 from __future__ import annotations
 
+import fcntl
 import os
+from contextlib import contextmanager
 from pathlib import Path
 
 import pytest
 
 REPO = Path(__file__).resolve().parents[1]
+
+# GNU readline, once imported by pytest, puts COLUMNS=80 and LINES=24 into the process's C environment
+# (not into os.environ), so the workers that pytest-xdist starts find them in theirs: choreo's consoles,
+# made when choreo.cli is imported, would then keep 80 columns whatever COLUMNS a test gives its command.
+# A run's terminal size is no part of what the tests check: the same widths in a worker as without xdist.
+for _name in ("COLUMNS", "LINES"):
+    os.environ.pop(_name, None)
 SHARED = Path(os.environ.get("CHOREO_SHARED", REPO.parent / "shared"))
 DATA = SHARED / "data"
 
@@ -62,6 +71,62 @@ def _no_torch_cache_in_tmpdir(tmp_path_factory):
     # where it is (the evaluation script's metrics do): in this run's folder instead, for this process and
     # the commands it starts, so that a run leaves nothing in $TMPDIR (issue 22 item 8).
     yield from _env_folder(tmp_path_factory, "TORCHINDUCTOR_CACHE_DIR", "torchinductor")
+
+
+# ------------------------------------------------------------------------------ the run under pytest-xdist
+# `python -m pytest` runs on two workers (pyproject's addopts: -n 2 --dist loadgroup). A module is one unit
+# of work, so its module fixtures are made once; the modules that share the session's tiny style encoder
+# are one unit, so it is trained once. The units start longest first (measured), so that no long module
+# begins when the other worker has nothing left to do.
+_SHARED_UNITS = {"test_families": "two-style-encoder", "test_graph": "two-style-encoder"}
+_LONGEST_FIRST = ["test_pose", "test_workflow", "test_faults", "two-style-encoder", "test_generate", "test_audio",
+                  "test_live", "test_train", "test_shipped_model", "test_first_hour", "test_render", "test_tokens"]
+
+
+def _unit(item) -> str:
+    module = item.path.stem
+    return _SHARED_UNITS.get(module, module)
+
+
+def pytest_collection_modifyitems(config, items):
+    if not os.environ.get("PYTEST_XDIST_WORKER"):
+        return  # one process: the modules in their own order
+    for item in items:
+        item.add_marker(pytest.mark.xdist_group(_unit(item)))
+    rank = {unit: k for k, unit in enumerate(_LONGEST_FIRST)}
+    items.sort(key=lambda item: rank.get(_unit(item), len(rank)))  # stable: each module keeps its order
+
+
+@contextmanager
+def _turn(item):
+    """Under pytest-xdist, a test marked ``alone`` runs while no other worker runs a test (its setup and
+    teardown included); the others run side by side. A reader-writer lock on two files of the run's folder
+    (shared by its workers): every test passes the turnstile, then holds the room shared; an ``alone`` test
+    holds the turnstile (so no test enters after it) until it has the room to itself."""
+    if not os.environ.get("PYTEST_XDIST_WORKER"):
+        yield
+        return
+    run = Path(item.config.getoption("basetemp")).parent  # a worker's is .../pytest-N/popen-gwK: pytest-N is the run's
+    alone = item.get_closest_marker("alone") is not None
+    with open(run / "tests.turnstile", "a") as turnstile, open(run / "tests.room", "a") as room:
+        fcntl.flock(turnstile, fcntl.LOCK_EX)
+        try:
+            fcntl.flock(room, fcntl.LOCK_EX if alone else fcntl.LOCK_SH)
+        finally:
+            if not alone:
+                fcntl.flock(turnstile, fcntl.LOCK_UN)
+        try:
+            yield
+        finally:
+            fcntl.flock(room, fcntl.LOCK_UN)
+            if alone:
+                fcntl.flock(turnstile, fcntl.LOCK_UN)
+
+
+@pytest.hookimpl(wrapper=True)
+def pytest_runtest_protocol(item, nextitem):
+    with _turn(item):
+        return (yield)
 
 
 def fault_injection_module():

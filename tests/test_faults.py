@@ -51,6 +51,7 @@ def test_a_signal_mid_render_leaves_the_whole_set_or_nothing(bench, sig, delay):
     _clean(bench.trial_signal(sig, delay))
 
 
+@pytest.mark.alone  # its delays count from the start of a process: on a busier machine they fall into the interpreter's own start
 @pytest.mark.parametrize("sig, delay", [(signal.SIGINT, 0.25), (signal.SIGTERM, 0.4), (signal.SIGHUP, 0.6)])
 def test_a_signal_while_starting_is_one_line_not_a_traceback(bench, sig, delay):
     _clean(bench.trial_signal_while_starting(sig, delay))
