@@ -34,6 +34,10 @@ def _has_mediapipe() -> bool:
 
 needs_video = pytest.mark.skipif(not (TWO_DANCERS.is_file() and _has_mediapipe()),
                                  reason=f"needs {TWO_DANCERS} (set CHOREO_SHARED) and MediaPipe (requirements-video.txt)")
+# MediaPipe's passes run on two threads (CHOREO_VIDEO_WORKERS=2 here): with a test of the other pytest-xdist
+# worker beside them on two cores, their thread pools wait for a busy core (the module took 2.5x as long)
+pytestmark = pytest.mark.alone
+
 needs_mediapipe = pytest.mark.skipif(not _has_mediapipe(), reason="needs MediaPipe (pip install --no-deps -r requirements-video.txt)")
 
 
