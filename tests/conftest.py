@@ -85,6 +85,11 @@ _LONGEST_FIRST = ["test_faults", "test_pose", "test_workflow", "two-style-encode
                   "test_live", "test_train", "test_shipped_model", "test_first_hour", "test_render", "test_tokens"]
 
 
+# tests of files other work owns that must run alone too: the page counts the frames it draws in real time
+# (>= 97 % of them; beside the other worker's test on a busy machine it drew 145 of 150)
+_ALONE = {"tests/test_live_outputs.py::test_the_page_in_headless_chromium"}
+
+
 def _unit(item) -> str:
     module = item.path.stem
     return _SHARED_UNITS.get(module, module)
@@ -95,6 +100,8 @@ def pytest_collection_modifyitems(config, items):
         return  # one process: the modules in their own order
     for item in items:
         item.add_marker(pytest.mark.xdist_group(_unit(item)))
+        if item.nodeid in _ALONE:
+            item.add_marker(pytest.mark.alone)
     rank = {unit: k for k, unit in enumerate(_LONGEST_FIRST)}
     items.sort(key=lambda item: rank.get(_unit(item), len(rank)))  # stable: each module keeps its order
 
