@@ -24,7 +24,6 @@ import argparse
 import contextlib
 import os
 import re
-import resource
 import shutil
 import signal
 import subprocess
@@ -70,12 +69,38 @@ def choreo(args: list, cwd: Path, tmpdir: Path, **kw) -> subprocess.Popen:
                             errors="replace", preexec_fn=lambda: signal.signal(signal.SIGHUP, signal.SIG_DFL), **kw)
 
 
+# A wrapper that runs one command and reports that command's own peak memory: RUSAGE_CHILDREN of this process
+# is the largest of every child it has waited for (a test run's earlier 1.5-GB video extraction, say).
+_PEAK = ("import resource, subprocess, sys; code = subprocess.run(sys.argv[1:]).returncode; "
+         "sys.stderr.write('choreo-peak-kb %d\\n' % resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss); sys.exit(code)")
+
+
+def choreo_measured(args: list, cwd: Path, tmpdir: Path) -> subprocess.Popen:
+    """:func:`choreo` inside :data:`_PEAK`: its stderr ends with a line ``choreo-peak-kb N`` (see :func:`peak_mb`)."""
+    proc = subprocess.Popen([sys.executable, "-c", _PEAK, sys.executable, "-m", "choreo.cli", *map(str, args)], cwd=cwd,
+                            env=_env(tmpdir), stdin=subprocess.DEVNULL, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            text=True, errors="replace", start_new_session=True)
+    proc.choreo_group = True  # finish() kills the wrapper and its command together
+    return proc
+
+
+def peak_mb(stderr: str) -> tuple[float, str]:
+    """(the command's peak memory in MB, its stderr without the wrapper's line); NaN when the line is missing."""
+    lines = stderr.rstrip("\n").split("\n")
+    if lines and lines[-1].startswith("choreo-peak-kb "):
+        return int(lines[-1].split()[1]) / 1024, "\n".join(lines[:-1]) + "\n"
+    return float("nan"), stderr
+
+
 def finish(proc: subprocess.Popen, timeout: float) -> tuple[str, bool]:
     """(stderr, still running at ``timeout``): a process that does not end in time is killed."""
     try:
         return proc.communicate(timeout=timeout)[1], False
     except subprocess.TimeoutExpired:
-        proc.kill()
+        if getattr(proc, "choreo_group", False):
+            os.killpg(proc.pid, signal.SIGKILL)
+        else:
+            proc.kill()
         return proc.communicate()[1], True
 
 
@@ -369,12 +394,11 @@ def trial_hostile() -> Outcome:
         files = _hostile_inputs(box.work)
         good = write_dance(box.work / "good.npy", 60)
         for label, path in files.items():
-            before = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss
             began = time.perf_counter()
-            proc = choreo(["extract", path, "-o", "out", "--layout", "choreo21"], box.work, box.tmp)
+            proc = choreo_measured(["extract", path, "-o", "out", "--layout", "choreo21"], box.work, box.tmp)
             err, _ = finish(proc, 30)  # a hang shows as the time taken, below
             seconds = time.perf_counter() - began
-            peak_mb = max(before, resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss) / 1024
+            peak, err = peak_mb(err)
             o.tracebacks += tracebacks(err)
             lines = [line for line in err.strip().splitlines() if line.startswith("error:")]
             if proc.returncode != 1 or len(lines) != 1:
@@ -383,8 +407,8 @@ def trial_hostile() -> Outcome:
                 o.failures.append(f"{label}: {lines[-1] if lines else err!r}")
             if seconds > 10:
                 o.failures.append(f"{label}: took {seconds:.1f} s")
-            if peak_mb > 1024:
-                o.failures.append(f"{label}: peak memory {peak_mb:.0f} MB")
+            if not peak <= 1024:  # (NaN: the wrapper was killed before it could say)
+                o.failures.append(f"{label}: peak memory {peak:.0f} MB")
         # all at once, in one batch with the good clip: the batch goes on
         code, _, err = run(["extract", *files.values(), good, "-o", "batch", "--layout", "choreo21"], box.work, box.tmp)
         o.tracebacks += tracebacks(err)

@@ -77,9 +77,8 @@ def _no_torch_cache_in_tmpdir(tmp_path_factory):
 # `python -m pytest` runs on two workers (pyproject's addopts: -n 2 --dist loadgroup). A module is one unit
 # of work, so its module fixtures are made once; the modules that share the session's tiny style encoder
 # are one unit, so it is trained once. The units start longest first (measured), so that no long module
-# begins when the other worker has nothing left to do. test_faults is the first worker's first: its hostile-input
-# trial reads its commands' peak memory from RUSAGE_CHILDREN, the largest of every child its worker has waited
-# for (test_pose's extraction takes 1.5 GB, over the trial's 1 GB).
+# begins when the other worker has nothing left to do. (The hostile-input trial of test_faults measures each
+# command's own peak memory through a wrapper process, whatever its worker ran before.)
 _SHARED_UNITS = {"test_families": "two-style-encoder", "test_graph": "two-style-encoder"}
 _LONGEST_FIRST = ["test_faults", "test_pose", "test_workflow", "two-style-encoder", "test_generate", "test_audio",
                   "test_live", "test_train", "test_shipped_model", "test_first_hour", "test_render", "test_tokens"]
