@@ -191,17 +191,22 @@ def _offsets(source: np.ndarray, runs: list[tuple[int, int]], fade: int) -> np.n
         return x * x * (3 - 2 * x)
 
     bounds = [(None, runs[0][0])] + [(runs[k][1], runs[k + 1][0]) for k in range(len(runs) - 1)] + [(runs[-1][1], None)]
-    for lo, hi in bounds:  # free frames [lo, hi): after the run ending at lo, before the run starting at hi
+    for k, (lo, hi) in enumerate(bounds):  # free frames [lo, hi): after the run ending at lo, before the one starting at hi
+        if lo is not None and hi is not None and hi - lo <= 2 * fade:
+            # a swing shorter than a fade borrows frames of the runs on either side (at most half of each): the
+            # foot never changes its pin in fewer than `fade` frames (a one-frame lift at a join: a jump)
+            borrow = max(0, (fade - (hi - lo) + 1) // 2)
+            first = max(lo - borrow, runs[k - 1][0] + (runs[k - 1][1] - runs[k - 1][0] + 1) // 2)
+            last = min(hi + borrow, runs[k][1] - (runs[k][1] - runs[k][0]) // 2)
+            before, after = off[first - 1], off[last] if last < n else off[n - 1]
+            w = ease((np.arange(first, last) - first + 1) / (last - first + 1))[:, None]
+            off[first:last] = (1 - w) * before + w * after
+            continue
         first, last = (0 if lo is None else lo), (n if hi is None else hi)
         if last <= first:
             continue
-        t = np.arange(first, last)
         before = off[lo - 1] if lo is not None else None
         after = off[hi] if hi is not None else None
-        if before is not None and after is not None and last - first <= 2 * fade:
-            w = ease((t - lo + 1) / (last - first + 1))[:, None]
-            off[first:last] = (1 - w) * before + w * after
-            continue
         if before is not None:
             k = min(fade, last - first)
             off[first : first + k] = (1 - ease((np.arange(k) + 1) / (fade + 1)))[:, None] * before
