@@ -353,9 +353,9 @@ def _is_mine(center: np.ndarray, index: int, me: Person, people: list[Person], l
 def _mask_others(crop: np.ndarray, index: int, me: Person, people: list[Person], mine: np.ndarray,
                  x0: float, y0: float, scale: float) -> None:
     """Paint the other dancers grey in ``me``'s crop (in place), except where they overlap ``mine`` (my
-    box): the tracker then cannot lock onto a neighbour standing in the crop."""
+    box): the tracker then cannot lock onto a neighbour standing in the crop. Rectangles painted on the
+    crop, my box's pixels put back after (a per-pixel mask of the whole crop cost 2 ms a frame)."""
     h, w = crop.shape[:2]
-    paint = np.zeros((h, w), bool)
 
     def region(box: np.ndarray, pad: float) -> tuple[slice, slice]:
         size = _box_size(box) * pad
@@ -363,13 +363,16 @@ def _mask_others(crop: np.ndarray, index: int, me: Person, people: list[Person],
         xb, yb = int(np.ceil((box[2] + size - x0) * scale)), int(np.ceil((box[3] + size - y0) * scale))
         return slice(max(ya, 0), max(min(yb, h), 0)), slice(max(xa, 0), max(min(xb, w), 0))
 
-    for other in people:
-        theirs = other.at(index) if other is not me else None
-        if theirs is not None:
-            paint[region(theirs[1], 0.05)] = True
-    if paint.any():
-        paint[region(mine, 0.05)] = False
-        crop[paint] = 127
+    others = [region(theirs[1], 0.05) for other in people if other is not me
+              for theirs in [other.at(index)] if theirs is not None]
+    others = [(ys, xs) for ys, xs in others if ys.stop > ys.start and xs.stop > xs.start]
+    if not others:
+        return
+    ys, xs = region(mine, 0.05)
+    keep = crop[ys, xs].copy()
+    for o in others:
+        crop[o] = 127
+    crop[ys, xs] = keep
 
 
 def _box_size(box: np.ndarray) -> float:
