@@ -6,7 +6,9 @@ Two passes over the frames:
    links them into numbered people and picks the default dancer, the largest and most central.
 2. **Track** (every frame, chosen dancers only): a crop that follows the dancer's box goes to a
    single-person BlazePose tracker; a pose is kept only where its torso is the chosen dancer's
-   (:func:`_is_mine`), else the frame is a gap for the readers' rules to fill.
+   (:func:`_is_mine`), else the frame is a gap for the readers' rules to fill. On a scanned frame a
+   dancer who stood clear of everyone keeps the scan's pose (the same landmark model on the same
+   pixels, so it is not run twice: a sixth of the tracking's model runs).
 
 Every dancer's raw landmarks (pixels of the source frames, at the source frame rate) are cached in
 one entry, ``<cache>/poses/<sha256>-<start>-<end>-<settings>.npz``, keyed by the video's content, the
@@ -30,10 +32,12 @@ import numpy as np
 from ..errors import MotionError
 from .blazepose import BLAZEPOSE_NAMES, CHOREO_VOCABULARY, PersonScanner, PoseTracker, to_choreo_names
 from .parallel import PARTS, _Counter, _in_threads, _parts, _segments, workers  # noqa: F401
-from .people import OWNER_GATE, Detection, appearance, Person, deduplicate, detection, link_tracks, merge_tracks, people_from_tracks
+from .people import (OWNER_GATE, Detection, Person, appearance, deduplicate, detection, keep_clear_poses, link_tracks,
+                     merge_tracks, people_from_tracks)
 from .video import MIN_CLIP_SECONDS, VideoInfo, frame_range, frames, native_stderr_silenced, probe
 
-CACHE_VERSION = 2  # bump when the extraction's output changes (2: one entry holds every dancer)
+CACHE_VERSION = 3  # bump when the extraction's output changes (2: one entry holds every dancer; 3: the
+#                   scan's poses reused by the tracking pass, rescans stop once the people are found)
 SCAN_RATE = 4.0  # scans per second of video
 CROP_MARGIN = 1.6  # crop side / the person's box size
 CROP_SIDE = 384  # pixels of the crop handed to the tracker
@@ -306,8 +310,9 @@ def _scan_part(info: VideoInfo, first: int, stop: Optional[int], every: int, sca
 
 
 def _scan_frame(scanner: PersonScanner, index: int, rgb: np.ndarray, known: int = 0, always: bool = True) -> list[Detection]:
-    """Everyone in one frame: a scan, then (``always``, or when it found fewer than the ``known`` people
-    of the scan before) up to RESCANS more with the people found so far painted grey."""
+    """Everyone in one frame: a scan, then up to RESCANS more with the people found so far painted grey
+    (``always``: to find people the detector never saw; else only while fewer than the ``known`` people
+    of the scan before are found: a scan that finds no one new costs a whole detector run)."""
     import cv2
 
     hsv = cv2.cvtColor(rgb, cv2.COLOR_RGB2HSV)
@@ -318,11 +323,14 @@ def _scan_frame(scanner: PersonScanner, index: int, rgb: np.ndarray, known: int 
             d = detection(index, lm, v)
             if d is not None:
                 d.look = appearance(hsv, lm, v, d.size)
+                d.pose = (lm.astype(np.float32), v.astype(np.float32))
                 out.append(d)
         return out
 
     dets = deduplicate(found(rgb))
     for _ in range(RESCANS if dets and (always or len(dets) < known) else 0):
+        if not always and len(dets) >= known:
+            break  # the missing one is found: another rescan would only run the detector on grey
         masked = rgb.copy()
         for d in dets:
             pad = 0.05 * d.size
@@ -332,6 +340,7 @@ def _scan_frame(scanner: PersonScanner, index: int, rgb: np.ndarray, known: int 
         if not new:
             break
         dets = deduplicate(dets + new)
+    keep_clear_poses(dets)
     return dets
 
 
@@ -412,6 +421,11 @@ def _track_part(info: VideoInfo, first: int, a: int, b: int, chosen: list[Person
             t = index - first
             for k, (me, tracker) in enumerate(zip(chosen, trackers)):
                 recent = prev[k] if prev[k] is not None and index - prev[k].frame <= hold else None
+                scanned = me.scanned.get(index)
+                if scanned is not None:  # the scan's pose of this dancer, clear of others: no second run
+                    lms[k][t], vis[k][t] = scanned.pose
+                    prev[k] = scanned
+                    continue
                 where = me.at(index)
                 if recent is not None:
                     box = recent.box
