@@ -6,9 +6,10 @@ Two passes over the frames:
    links them into numbered people and picks the default dancer, the largest and most central.
 2. **Track** (every frame, chosen dancers only): a crop that follows the dancer's box goes to a
    single-person BlazePose tracker; a pose is kept only where its torso is the chosen dancer's
-   (:func:`_is_mine`), else the frame is a gap for the readers' rules to fill. On a scanned frame a
-   dancer who stood clear of everyone keeps the scan's pose (the same landmark model on the same
-   pixels, so it is not run twice: a sixth of the tracking's model runs).
+   (:func:`_is_mine`), else the frame is a gap for the readers' rules to fill.
+   (The scan's own pose of a dancer is not reused on scanned frames, though it comes from the same
+   landmark model: tried, it differs from the tracker's enough that hiphop-couple.mp4's raw one-frame
+   spikes went 3.4 -> 14.8 a minute and the cleaned jerk 705 -> 825.)
 
 Every dancer's raw landmarks (pixels of the source frames, at the source frame rate) are cached in
 one entry, ``<cache>/poses/<sha256>-<start>-<end>-<settings>.npz``, keyed by the video's content, the
@@ -32,12 +33,12 @@ import numpy as np
 from ..errors import MotionError
 from .blazepose import BLAZEPOSE_NAMES, CHOREO_VOCABULARY, PersonScanner, PoseTracker, to_choreo_names
 from .parallel import PARTS, _Counter, _in_threads, _parts, _segments, workers  # noqa: F401
-from .people import (OWNER_GATE, Detection, Person, appearance, deduplicate, detection, keep_clear_poses, link_tracks,
-                     merge_tracks, people_from_tracks)
+from .people import (OWNER_GATE, Detection, Person, appearance, deduplicate, detection, link_tracks, merge_tracks,
+                     people_from_tracks)
 from .video import MIN_CLIP_SECONDS, VideoInfo, frame_range, frames, native_stderr_silenced, probe
 
-CACHE_VERSION = 3  # bump when the extraction's output changes (2: one entry holds every dancer; 3: the
-#                   scan's poses reused by the tracking pass, rescans stop once the people are found)
+CACHE_VERSION = 3  # bump when the extraction's output changes (2: one entry holds every dancer; 3: rescans
+#                   stop once the missing dancer is found)
 SCAN_RATE = 4.0  # scans per second of video
 CROP_MARGIN = 1.6  # crop side / the person's box size
 CROP_SIDE = 384  # pixels of the crop handed to the tracker
@@ -323,7 +324,6 @@ def _scan_frame(scanner: PersonScanner, index: int, rgb: np.ndarray, known: int 
             d = detection(index, lm, v)
             if d is not None:
                 d.look = appearance(hsv, lm, v, d.size)
-                d.pose = (lm.astype(np.float32), v.astype(np.float32))
                 out.append(d)
         return out
 
@@ -340,7 +340,6 @@ def _scan_frame(scanner: PersonScanner, index: int, rgb: np.ndarray, known: int 
         if not new:
             break
         dets = deduplicate(dets + new)
-    keep_clear_poses(dets)
     return dets
 
 
@@ -421,11 +420,6 @@ def _track_part(info: VideoInfo, first: int, a: int, b: int, chosen: list[Person
             t = index - first
             for k, (me, tracker) in enumerate(zip(chosen, trackers)):
                 recent = prev[k] if prev[k] is not None and index - prev[k].frame <= hold else None
-                scanned = me.scanned.get(index)
-                if scanned is not None:  # the scan's pose of this dancer, clear of others: no second run
-                    lms[k][t], vis[k][t] = scanned.pose
-                    prev[k] = scanned
-                    continue
                 where = me.at(index)
                 if recent is not None:
                     box = recent.box

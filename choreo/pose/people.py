@@ -47,9 +47,6 @@ class Detection:
     box: np.ndarray  # (4,) x0, y0, x1, y1 of the visible landmarks, pixels
     score: float  # mean visibility
     look: Optional[np.ndarray] = None  # (H x S x V,) colour histogram of the dancer's clothes and hair
-    pose: Optional[tuple[np.ndarray, np.ndarray]] = None  # the scan's ((33, 2) pixels, (33,) visibility), kept
-    #   where the dancer stood clear of everyone else (:func:`keep_clear_poses`): the tracking pass uses it
-    #   for that frame instead of running the landmark model on the same dancer again
 
     @property
     def size(self) -> float:
@@ -181,16 +178,6 @@ def link_tracks(scans: list[list[Detection]], fps: float) -> list[Track]:
     return closed + open_tracks
 
 
-def keep_clear_poses(dets: list[Detection]) -> None:
-    """Keep the scan's pose (``det.pose``) only on the detections of one scan whose box overlaps no
-    other's. The scan ran the same landmark model on the same pixels as the tracker would, so that pose
-    is the tracker's work done once already; next to another dancer it is dropped (the scan saw the
-    neighbour too, where the tracker's crop paints them out)."""
-    for det in dets:
-        if det.pose is not None and not _clear_of_others(det, dets):
-            det.pose = None
-
-
 def _clear_of_others(det: Detection, dets: list[Detection]) -> bool:
     """No other detection's box overlaps this one's (so its colours are its own)."""
     for other in dets:
@@ -256,7 +243,6 @@ class Person:
     mean_size: float  # mean box size, pixels
     mean_x: float
     prominence: float = 0.0  # size x centrality x share: the default choice is the largest
-    scanned: dict = field(default_factory=dict)  # frame -> this person's Detection with the scan's pose
 
     def at(self, frame: int) -> Optional[tuple[np.ndarray, np.ndarray]]:
         i = np.searchsorted(self.frames, frame)
@@ -298,8 +284,7 @@ def people_from_tracks(tracks: list[Track], n_scans: int, every: int, fps: float
         share = len(t.dets) / max(n_scans, 1)
         centrality = 1.0 - 0.5 * abs(mean_x / width - 0.5) * 2.0
         people.append(Person(0, frames, centers, boxes, share, size, mean_x,
-                             prominence=share * size / np.hypot(width, height) * centrality,
-                             scanned={d.frame: d for d in t.dets if d.pose is not None}))
+                             prominence=share * size / np.hypot(width, height) * centrality))
     people.sort(key=lambda p: p.mean_x)
     for i, p in enumerate(people, start=1):
         p.number = i
