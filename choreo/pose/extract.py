@@ -32,7 +32,7 @@ import numpy as np
 
 from ..errors import MotionError
 from .blazepose import BLAZEPOSE_NAMES, CHOREO_VOCABULARY, PersonScanner, PoseTracker, to_choreo_names
-from .parallel import PARTS, _Counter, _in_threads, _parts, _segments, workers  # noqa: F401
+from .parallel import PARTS, _Counter, _in_threads, _parts, _segments, prefetched, workers  # noqa: F401
 from .people import (OWNER_GATE, Detection, Person, appearance, deduplicate, detection, link_tracks, merge_tracks,
                      people_from_tracks)
 from .video import MIN_CLIP_SECONDS, VideoInfo, frame_range, frames, native_stderr_silenced, probe
@@ -278,10 +278,12 @@ def _scan(info: VideoInfo, first: int, stop: Optional[int], progress: StageProgr
     parts = _segments(first, end, _parts(threads), align=every)
     if stop is None:  # the last part runs to the end of what decodes, whatever the container says
         parts[-1] = (parts[-1][0], None)
-    scanners = [PersonScanner(cache_root(), max_people=MAX_PEOPLE) for _ in parts]  # made here: one bundle file
+    # made here, before the threads: one writer of the bundle file; one scanner for every part when the
+    # parts run one after another (IMAGE mode keeps no state between frames: the same scans, 0.8 s less)
+    scanners = [PersonScanner(cache_root(), max_people=MAX_PEOPLE) for _ in range(min(threads, len(parts)))]
     try:
         results = _in_threads(lambda a, b, scanner: _scan_part(info, a, b, every, scanner, counter),
-                              [(a, b, sc) for (a, b), sc in zip(parts, scanners)], threads)
+                              [(a, b, scanners[i % len(scanners)]) for i, (a, b) in enumerate(parts)], threads)
     finally:
         for scanner in scanners:
             scanner.close()
@@ -301,7 +303,7 @@ def _scan_part(info: VideoInfo, first: int, stop: Optional[int], every: int, sca
     scans: list[list[Detection]] = []
     rescan_every = max(1, int(round(RESCAN_EVERY * SCAN_RATE)))
     previous = first
-    for i, (index, frame) in enumerate(frames(info, first, stop, every=every)):
+    for i, (index, frame) in enumerate(prefetched(frames(info, first, stop, every=every))):
         known = len(scans[-1]) if scans else 0
         scans.append(_scan_frame(scanner, index, cv2.cvtColor(frame, cv2.COLOR_BGR2RGB), known,
                                  always=i % rescan_every == 0))
@@ -415,7 +417,7 @@ def _track_part(info: VideoInfo, first: int, a: int, b: int, chosen: list[Person
     hold = max(1, int(round(HOLD_SECONDS * info.fps)))
     end = a
     try:
-        for index, frame in frames(info, a, b):
+        for index, frame in prefetched(frames(info, a, b)):
             end = index + 1
             t = index - first
             for k, (me, tracker) in enumerate(zip(chosen, trackers)):

@@ -79,3 +79,54 @@ def _in_threads(fn, parts: list, threads: int = 1):
     with ThreadPoolExecutor(min(threads, len(parts))) as pool:
         futures = [pool.submit(fn, *part) for part in parts]
         return [f.result() for f in futures]
+
+
+def prefetched(items, depth: int = 4):
+    """``items`` (an iterator) read ahead by a thread of its own, ``depth`` at most: frames decode while
+    the models run on the frame before (OpenCV's decoder and MediaPipe both run without Python's lock).
+    It costs no CPU time, only a core's idle moments: on a machine whose other core is busy the decoder
+    waits its turn as it did inline. Whatever ``items`` raises (a truncated video) is raised here, in
+    order; leaving the loop early stops the thread and closes ``items``."""
+    import queue
+
+    q: queue.Queue = queue.Queue(maxsize=depth)
+    stop = threading.Event()
+    done = object()
+
+    def produce() -> None:
+        try:
+            for item in items:
+                while not stop.is_set():
+                    try:
+                        q.put((True, item), timeout=0.1)
+                        break
+                    except queue.Full:
+                        continue
+                if stop.is_set():
+                    break
+            q.put((True, done))
+        except BaseException as exc:  # noqa: BLE001 - handed to the consumer
+            q.put((False, exc))
+        finally:
+            close = getattr(items, "close", None)
+            if close is not None:
+                close()
+
+    thread = threading.Thread(target=produce, name="choreo-decode", daemon=True)
+    thread.start()
+    try:
+        while True:
+            ok, item = q.get()
+            if not ok:
+                raise item
+            if item is done:
+                return
+            yield item
+    finally:
+        stop.set()
+        while thread.is_alive():  # unblock a producer waiting on a full queue
+            try:
+                q.get(timeout=0.05)
+            except queue.Empty:
+                pass
+        thread.join()
