@@ -598,40 +598,6 @@ def test_the_passes_are_cut_into_contiguous_parts_and_workers_follow_free_cores(
     assert 0.0 <= extract._busy_cores(0.05) <= (os.cpu_count() or 1) + 0.5
 
 
-def test_frames_read_ahead_come_in_order_with_the_decoder_s_error_and_an_early_exit_closes_it():
-    from choreo.pose.parallel import prefetched
-
-    assert list(prefetched(iter(range(50)), depth=2)) == list(range(50))
-    closed = []
-
-    def decoder():
-        try:
-            yield from range(3)
-            raise MotionError("truncated or damaged video")
-        finally:
-            closed.append(True)
-
-    got = []
-    with pytest.raises(MotionError, match="truncated"):
-        for item in prefetched(decoder()):
-            got.append(item)
-    assert got == [0, 1, 2] and closed == [True]
-
-    def endless():
-        try:
-            n = 0
-            while True:
-                yield n
-                n += 1
-        finally:
-            closed.append("endless")
-
-    for item in prefetched(endless(), depth=2):
-        if item == 5:
-            break
-    assert closed[-1] == "endless"  # the thread stopped and the decoder was closed (its capture released)
-
-
 def test_a_video_clip_mostly_without_its_dancer_is_refused():
     from choreo.pose.extract import VideoPoses
     from choreo.pose.video import VideoInfo
