@@ -32,7 +32,7 @@ import numpy as np
 
 from ..errors import MotionError
 from .blazepose import BLAZEPOSE_NAMES, CHOREO_VOCABULARY, PersonScanner, PoseTracker, to_choreo_names
-from .parallel import PARTS, _Counter, _in_threads, _parts, _segments, prefetched, workers  # noqa: F401
+from .parallel import PARTS, _Counter, _in_threads, _parts, _segments, workers  # noqa: F401
 from .people import (OWNER_GATE, Detection, Person, appearance, deduplicate, detection, link_tracks, merge_tracks,
                      people_from_tracks)
 from .video import MIN_CLIP_SECONDS, VideoInfo, frame_range, frames, native_stderr_silenced, probe
@@ -303,7 +303,7 @@ def _scan_part(info: VideoInfo, first: int, stop: Optional[int], every: int, sca
     scans: list[list[Detection]] = []
     rescan_every = max(1, int(round(RESCAN_EVERY * SCAN_RATE)))
     previous = first
-    for i, (index, frame) in enumerate(prefetched(frames(info, first, stop, every=every))):
+    for i, (index, frame) in enumerate(frames(info, first, stop, every=every)):
         known = len(scans[-1]) if scans else 0
         scans.append(_scan_frame(scanner, index, cv2.cvtColor(frame, cv2.COLOR_BGR2RGB), known,
                                  always=i % rescan_every == 0))
@@ -417,7 +417,7 @@ def _track_part(info: VideoInfo, first: int, a: int, b: int, chosen: list[Person
     hold = max(1, int(round(HOLD_SECONDS * info.fps)))
     end = a
     try:
-        for index, frame in prefetched(frames(info, a, b)):
+        for index, frame in frames(info, a, b):
             end = index + 1
             t = index - first
             for k, (me, tracker) in enumerate(zip(chosen, trackers)):
