@@ -1,6 +1,6 @@
 """Speed of pose extraction from videos (choreo.pose), on this machine, one thread.
 
-    python benchmarks/bench_video.py [--video PATH ...] [--size 640x480]
+    python benchmarks/bench_video.py [--video PATH ...] [--size 640x480] [--fit]
 
 Each video (default: the four of ../shared/data/video) is first scaled and padded to --size with
 ffmpeg, so every row is measured at the same resolution; then the default dancer and every dancer
@@ -8,6 +8,11 @@ ffmpeg, so every row is measured at the same resolution; then the default dancer
 frames per second overall, CPU seconds (on a busy machine frames per CPU second is the fairer
 number: the wall time then includes waiting for a core), and the seconds of each pass (scan: finding the dancers 4 times a second;
 tracking: the per-dancer pass over every frame).
+
+``--fit`` instead times what issue 20 asks about, a user's first ``choreo fit-style VIDEO`` (the video as
+it is, a fresh process, an empty pose cache: every dancer is tracked): wall seconds against the video's
+length, the process's CPU seconds and the load average before and after (``CHOREO_VIDEO_WORKERS=1``
+measures what a user gets when another program holds the second core).
 """
 
 from __future__ import annotations
@@ -47,10 +52,13 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--video", type=Path, action="append")
     parser.add_argument("--size", default="640x480")
+    parser.add_argument("--fit", action="store_true", help="time a first `choreo fit-style VIDEO` per video instead")
     args = parser.parse_args()
     videos = args.video or sorted((SHARED / "data" / "video").glob("*.mp4"))
     if not videos:
         sys.exit(f"no videos: give --video, or set CHOREO_SHARED (looked in {SHARED / 'data' / 'video'})")
+    if args.fit:
+        return fit_rows(videos)
     import torch  # noqa: F401  (as choreo would have it loaded)
 
     from choreo.pose import read_video
@@ -78,6 +86,30 @@ def main() -> None:
                 print(f"| {video.name} | {len(poses.people)} | {'default' if person is None else 'all'} "
                       f"({len(poses.chosen)}) | {frames} | {wall:.1f} | {frames / wall:.1f} | {cpu:.1f} | {frames / cpu:.1f} | "
                       f"{took.get('finding dancers', 0):.1f} | {took.get('tracking', 0):.1f} |", flush=True)
+
+
+def fit_rows(videos: list[Path]) -> None:
+    """One row per video: a first ``choreo fit-style`` in a fresh process with an empty cache."""
+    import resource
+
+    from choreo.pose.video import probe
+
+    print("| video | seconds | fit-style wall s | CPU s | wall / video | load before -> after |")
+    print("|---|---|---|---|---|---|")
+    for video in videos:
+        seconds = probe(video).seconds
+        with tempfile.TemporaryDirectory() as tmp:
+            env = {k: v for k, v in os.environ.items() if k != "CHOREO_CACHE_DIR"}
+            env["XDG_CACHE_HOME"] = tmp
+            load0, before = os.getloadavg()[0], resource.getrusage(resource.RUSAGE_CHILDREN)
+            began = time.perf_counter()
+            subprocess.run([sys.executable, "-m", "choreo.cli", "fit-style", str(video), "--name", "bench", "-q",
+                            "-o", str(Path(tmp) / "bench.json")], env=env, check=True)
+            wall = time.perf_counter() - began
+            after = resource.getrusage(resource.RUSAGE_CHILDREN)
+            cpu = after.ru_utime + after.ru_stime - before.ru_utime - before.ru_stime
+            print(f"| {video.name} | {seconds:.1f} | {wall:.1f} | {cpu:.1f} | {wall / seconds:.2f} | "
+                  f"{load0:.2f} -> {os.getloadavg()[0]:.2f} |", flush=True)
 
 
 if __name__ == "__main__":
