@@ -104,7 +104,7 @@ def fit_rows(videos: list[Path]) -> None:
             load0, before = os.getloadavg()[0], resource.getrusage(resource.RUSAGE_CHILDREN)
             began = time.perf_counter()
             subprocess.run([sys.executable, "-m", "choreo.cli", "fit-style", str(video), "--name", "bench", "-q",
-                            "-o", str(Path(tmp) / "bench.json")], env=env, check=True)
+                            "-o", str(Path(tmp) / "bench.json")], env=env, check=True, stdout=subprocess.DEVNULL)
             wall = time.perf_counter() - began
             after = resource.getrusage(resource.RUSAGE_CHILDREN)
             cpu = after.ru_utime + after.ru_stime - before.ru_utime - before.ru_stime
