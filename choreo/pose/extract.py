@@ -7,6 +7,9 @@ Two passes over the frames:
 2. **Track** (every frame, chosen dancers only): a crop that follows the dancer's box goes to a
    single-person BlazePose tracker; a pose is kept only where its torso is the chosen dancer's
    (:func:`_is_mine`), else the frame is a gap for the readers' rules to fill.
+   (The scan's own pose of a dancer is not reused on scanned frames, though it comes from the same
+   landmark model: tried, it differs from the tracker's enough that hiphop-couple.mp4's raw one-frame
+   spikes went 3.4 -> 14.8 a minute and the cleaned jerk 705 -> 825.)
 
 Every dancer's raw landmarks (pixels of the source frames, at the source frame rate) are cached in
 one entry, ``<cache>/poses/<sha256>-<start>-<end>-<settings>.npz``, keyed by the video's content, the
@@ -30,10 +33,12 @@ import numpy as np
 from ..errors import MotionError
 from .blazepose import BLAZEPOSE_NAMES, CHOREO_VOCABULARY, PersonScanner, PoseTracker, to_choreo_names
 from .parallel import PARTS, _Counter, _in_threads, _parts, _segments, workers  # noqa: F401
-from .people import OWNER_GATE, Detection, appearance, Person, deduplicate, detection, link_tracks, merge_tracks, people_from_tracks
+from .people import (OWNER_GATE, Detection, Person, appearance, deduplicate, detection, link_tracks, merge_tracks,
+                     people_from_tracks)
 from .video import MIN_CLIP_SECONDS, VideoInfo, frame_range, frames, native_stderr_silenced, probe
 
-CACHE_VERSION = 2  # bump when the extraction's output changes (2: one entry holds every dancer)
+CACHE_VERSION = 3  # bump when the extraction's output changes (2: one entry holds every dancer; 3: rescans
+#                   stop once the missing dancer is found)
 SCAN_RATE = 4.0  # scans per second of video
 CROP_MARGIN = 1.6  # crop side / the person's box size
 CROP_SIDE = 384  # pixels of the crop handed to the tracker
@@ -273,10 +278,12 @@ def _scan(info: VideoInfo, first: int, stop: Optional[int], progress: StageProgr
     parts = _segments(first, end, _parts(threads), align=every)
     if stop is None:  # the last part runs to the end of what decodes, whatever the container says
         parts[-1] = (parts[-1][0], None)
-    scanners = [PersonScanner(cache_root(), max_people=MAX_PEOPLE) for _ in parts]  # made here: one bundle file
+    # made here, before the threads: one writer of the bundle file; one scanner for every part when the
+    # parts run one after another (IMAGE mode keeps no state between frames: the same scans, 0.8 s less)
+    scanners = [PersonScanner(cache_root(), max_people=MAX_PEOPLE) for _ in range(min(threads, len(parts)))]
     try:
         results = _in_threads(lambda a, b, scanner: _scan_part(info, a, b, every, scanner, counter),
-                              [(a, b, sc) for (a, b), sc in zip(parts, scanners)], threads)
+                              [(a, b, scanners[i % len(scanners)]) for i, (a, b) in enumerate(parts)], threads)
     finally:
         for scanner in scanners:
             scanner.close()
@@ -306,8 +313,9 @@ def _scan_part(info: VideoInfo, first: int, stop: Optional[int], every: int, sca
 
 
 def _scan_frame(scanner: PersonScanner, index: int, rgb: np.ndarray, known: int = 0, always: bool = True) -> list[Detection]:
-    """Everyone in one frame: a scan, then (``always``, or when it found fewer than the ``known`` people
-    of the scan before) up to RESCANS more with the people found so far painted grey."""
+    """Everyone in one frame: a scan, then up to RESCANS more with the people found so far painted grey
+    (``always``: to find people the detector never saw; else only while fewer than the ``known`` people
+    of the scan before are found: a scan that finds no one new costs a whole detector run)."""
     import cv2
 
     hsv = cv2.cvtColor(rgb, cv2.COLOR_RGB2HSV)
@@ -323,6 +331,8 @@ def _scan_frame(scanner: PersonScanner, index: int, rgb: np.ndarray, known: int 
 
     dets = deduplicate(found(rgb))
     for _ in range(RESCANS if dets and (always or len(dets) < known) else 0):
+        if not always and len(dets) >= known:
+            break  # the missing one is found: another rescan would only run the detector on grey
         masked = rgb.copy()
         for d in dets:
             pad = 0.05 * d.size
@@ -353,9 +363,9 @@ def _is_mine(center: np.ndarray, index: int, me: Person, people: list[Person], l
 def _mask_others(crop: np.ndarray, index: int, me: Person, people: list[Person], mine: np.ndarray,
                  x0: float, y0: float, scale: float) -> None:
     """Paint the other dancers grey in ``me``'s crop (in place), except where they overlap ``mine`` (my
-    box): the tracker then cannot lock onto a neighbour standing in the crop."""
+    box): the tracker then cannot lock onto a neighbour standing in the crop. Rectangles painted on the
+    crop, my box's pixels put back after (a per-pixel mask of the whole crop cost 2 ms a frame)."""
     h, w = crop.shape[:2]
-    paint = np.zeros((h, w), bool)
 
     def region(box: np.ndarray, pad: float) -> tuple[slice, slice]:
         size = _box_size(box) * pad
@@ -363,13 +373,16 @@ def _mask_others(crop: np.ndarray, index: int, me: Person, people: list[Person],
         xb, yb = int(np.ceil((box[2] + size - x0) * scale)), int(np.ceil((box[3] + size - y0) * scale))
         return slice(max(ya, 0), max(min(yb, h), 0)), slice(max(xa, 0), max(min(xb, w), 0))
 
-    for other in people:
-        theirs = other.at(index) if other is not me else None
-        if theirs is not None:
-            paint[region(theirs[1], 0.05)] = True
-    if paint.any():
-        paint[region(mine, 0.05)] = False
-        crop[paint] = 127
+    others = [region(theirs[1], 0.05) for other in people if other is not me
+              for theirs in [other.at(index)] if theirs is not None]
+    others = [(ys, xs) for ys, xs in others if ys.stop > ys.start and xs.stop > xs.start]
+    if not others:
+        return
+    ys, xs = region(mine, 0.05)
+    keep = crop[ys, xs].copy()
+    for o in others:
+        crop[o] = 127
+    crop[ys, xs] = keep
 
 
 def _box_size(box: np.ndarray) -> float:
