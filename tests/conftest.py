@@ -137,6 +137,18 @@ def pytest_runtest_protocol(item, nextitem):
         return (yield)
 
 
+def has_mediapipe() -> bool:
+    """Whether MediaPipe imports (requirements-video.txt): the video tests skip without it."""
+    from choreo.errors import ChoreoError
+    from choreo.pose import blazepose
+
+    try:
+        blazepose.import_mediapipe()
+        return True
+    except ChoreoError:
+        return False
+
+
 def fault_injection_module():
     """benchmarks/fault_injection.py as a module (its trials are the fault tests' bodies)."""
     import importlib.util

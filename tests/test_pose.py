@@ -16,7 +16,7 @@ from choreo.errors import ChoreoError, MotionError
 from choreo.pose import blazepose, people
 from choreo.pose.blazepose import BLAZEPOSE_NAMES, CHOREO_VOCABULARY, to_choreo_names
 
-from conftest import DATA
+from conftest import DATA, has_mediapipe
 
 J = skeleton.JOINT_INDEX
 B = {n: i for i, n in enumerate(BLAZEPOSE_NAMES)}
@@ -24,21 +24,13 @@ TWO_DANCERS = DATA / "video" / "two-dancers.mp4"
 CHOREO = [sys.executable, "-m", "choreo.cli"]
 
 
-def _has_mediapipe() -> bool:
-    try:
-        blazepose.import_mediapipe()
-        return True
-    except ChoreoError:
-        return False
-
-
-needs_video = pytest.mark.skipif(not (TWO_DANCERS.is_file() and _has_mediapipe()),
+needs_video = pytest.mark.skipif(not (TWO_DANCERS.is_file() and has_mediapipe()),
                                  reason=f"needs {TWO_DANCERS} (set CHOREO_SHARED) and MediaPipe (requirements-video.txt)")
 # MediaPipe's passes run on two threads (CHOREO_VIDEO_WORKERS=2 here): with a test of the other pytest-xdist
 # worker beside them on two cores, their thread pools wait for a busy core (the module took 2.5x as long)
 pytestmark = pytest.mark.alone
 
-needs_mediapipe = pytest.mark.skipif(not _has_mediapipe(), reason="needs MediaPipe (pip install --no-deps -r requirements-video.txt)")
+needs_mediapipe = pytest.mark.skipif(not has_mediapipe(), reason="needs MediaPipe (pip install --no-deps -r requirements-video.txt)")
 
 
 # ------------------------------------------------------------------------------- the landmark rules
@@ -264,7 +256,7 @@ def cache(tmp_path_factory):
 @pytest.fixture(scope="module")
 def both_dancers(cache, tmp_path_factory):
     """`choreo extract two-dancers.mp4 --person all`: both clips, once for the module (cached after)."""
-    if not (TWO_DANCERS.is_file() and _has_mediapipe()):
+    if not (TWO_DANCERS.is_file() and has_mediapipe()):
         pytest.skip("needs the two-dancers video and MediaPipe")
     out = tmp_path_factory.mktemp("two")
     result = _run("extract", TWO_DANCERS, "--person", "all", "-o", out, cwd=out, env_cache=cache)
@@ -624,7 +616,7 @@ def test_a_video_clip_mostly_without_its_dancer_is_refused():
 def one_and_two_workers(tmp_path_factory):
     """The first 3 s of the video, both dancers, extracted with one worker and with two (no cache: each
     runs the models), once for the two tests below."""
-    if not (TWO_DANCERS.is_file() and _has_mediapipe()):
+    if not (TWO_DANCERS.is_file() and has_mediapipe()):
         pytest.skip("needs the two-dancers video and MediaPipe")
     from choreo.pose import read_video
 

@@ -6,13 +6,12 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from choreo.errors import ChoreoError
 from choreo.pose import blazepose
 from choreo.pose.blazepose import CHOREO_VOCABULARY as NAMES
 from choreo.pose.repair import STRETCH_TORSO, implausible_points, undo_stretching_repairs
 from choreo.pose.smooth import smooth_video_poses
 
-from conftest import DATA
+from conftest import DATA, has_mediapipe
 
 I = {n: i for i, n in enumerate(NAMES)}
 FPS = 30.0
@@ -110,17 +109,9 @@ def test_the_filter_does_not_smear_a_rejected_limb_over_its_neighbours():
     assert (c[near] > 0).all() and report.collapsed_frames == 0
 
 
-def _has_mediapipe() -> bool:
-    try:
-        blazepose.import_mediapipe()
-        return True
-    except ChoreoError:
-        return False
-
-
 @pytest.mark.shared
 @pytest.mark.slow
-@pytest.mark.skipif(not (COUPLE.is_file() and _has_mediapipe()),
+@pytest.mark.skipif(not (COUPLE.is_file() and has_mediapipe()),
                     reason=f"needs {COUPLE} (set CHOREO_SHARED) and MediaPipe (requirements-video.txt)")
 def test_a_real_videos_collapsed_skeleton_becomes_a_gap(tmp_path, monkeypatch):
     # 1.4-3.0 s of hiphop-couple.mp4 (the window's most prominent dancer): for a few frames near 2.2 s, while the title
