@@ -177,7 +177,8 @@ def _offsets(source: np.ndarray, runs: list[tuple[int, int]], fade: int) -> np.n
     """Per frame, how far a foot point must move (T, 2): inside each contact run onto its pin (the point's mean
     over the run: the correction is as small as it can be at both ends), and across the free frames between
     runs eased from the last run's correction to the next one's (a smoothstep over the whole swing, or a
-    fade of ``fade`` frames out of and into each run when the swing is longer than two fades). A swing is
+    fade of ``fade`` frames out of and into each run when the swing is longer than two fades; a swing shorter
+    than a fade borrows frames of the runs beside it, so a pin never changes in under ``fade`` frames). A swing is
     where the leg has time to take up the difference: a foot held to its last frame and let go over a few
     frames accelerates there; spread over the swing, it flies as the free foot does."""
     n = len(source)
@@ -198,7 +199,7 @@ def _offsets(source: np.ndarray, runs: list[tuple[int, int]], fade: int) -> np.n
             borrow = max(0, (fade - (hi - lo) + 1) // 2)
             first = max(lo - borrow, runs[k - 1][0] + (runs[k - 1][1] - runs[k - 1][0] + 1) // 2)
             last = min(hi + borrow, runs[k][1] - (runs[k][1] - runs[k][0]) // 2)
-            before, after = off[first - 1], off[last] if last < n else off[n - 1]
+            before, after = off[first - 1], off[last]  # (last < n: it lies inside the next run)
             w = ease((np.arange(first, last) - first + 1) / (last - first + 1))[:, None]
             off[first:last] = (1 - w) * before + w * after
             continue
@@ -207,12 +208,11 @@ def _offsets(source: np.ndarray, runs: list[tuple[int, int]], fade: int) -> np.n
             continue
         before = off[lo - 1] if lo is not None else None
         after = off[hi] if hi is not None else None
+        span = min(fade, last - first)
         if before is not None:
-            k = min(fade, last - first)
-            off[first : first + k] = (1 - ease((np.arange(k) + 1) / (fade + 1)))[:, None] * before
+            off[first : first + span] = (1 - ease((np.arange(span) + 1) / (fade + 1)))[:, None] * before
         if after is not None:
-            k = min(fade, last - first)
-            off[last - k : last] = ease((np.arange(k) + 1 + fade - k) / (fade + 1))[:, None] * after
+            off[last - span : last] = ease((np.arange(span) + 1 + fade - span) / (fade + 1))[:, None] * after
     return off
 
 
@@ -223,7 +223,8 @@ def lock_feet(world: np.ndarray, contacts: np.ndarray, fade: int = 8, max_drift:
     For each run of contact frames the ankle and toe are pinned, all through the run, at their mean
     positions over it; between runs the correction is eased over the free frames (:func:`_offsets`); the
     knee and ankle are placed by two-bone IK (the leg's own bone lengths in each frame). A run whose foot
-    drifts more than ``max_drift`` torso from where it landed, or which the leg cannot reach, is released there.
+    drifts more than ``max_drift`` torso from where it landed is released there; where the leg cannot reach
+    its pin, the foot is drawn in as far as the leg goes.
 
     The knee's correction is then smoothed over time (a Gaussian of ``smooth`` frames; the pinned ankle and
     toe stay exact): solved frame by frame, IK on a nearly straight 2D leg flicks the knee. Where the
